@@ -1,0 +1,54 @@
+# hdrslam: radiometric calibration and HDR-colour surfel SLAM for RGB-D cameras (CPU only).
+cmake_minimum_required(VERSION 3.22)
+project(hdrslam VERSION 0.1.0 LANGUAGES CXX)
+
+option(HDRSLAM_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(HDRSLAM_BUILD_BENCHMARKS "Build the benchmark programs" ON)
+option(HDRSLAM_SANITIZE "Build with AddressSanitizer + UBSan (disables -Werror)" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
+include(HdrslamHelpers)
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres 2.0 REQUIRED)
+find_package(HdrslamOpenCV REQUIRED)  # core imgproc imgcodecs photo calib3d (Debian ships no OpenCVConfig without libopencv-dev)
+find_package(OpenImageIO REQUIRED CONFIG)
+find_package(OpenEXR REQUIRED CONFIG)
+find_package(spdlog REQUIRED CONFIG)
+find_package(nlohmann_json 3 REQUIRED CONFIG)
+find_package(CLI11 REQUIRED CONFIG)
+
+add_subdirectory(lib)
+add_subdirectory(tools)
+
+if(HDRSLAM_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED CONFIG)
+  add_subdirectory(tests)
+endif()
+if(HDRSLAM_BUILD_BENCHMARKS)
+  add_subdirectory(tests/bench)
+endif()
+
+# Package config so another project can find_package(hdrslam).
+include(CMakePackageConfigHelpers)
+set(HDRSLAM_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/hdrslam)
+install(EXPORT hdrslamTargets NAMESPACE hdrslam:: DESTINATION ${HDRSLAM_CMAKE_DIR})
+configure_package_config_file(cmake/hdrslamConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/hdrslamConfig.cmake INSTALL_DESTINATION ${HDRSLAM_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/hdrslamConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/hdrslamConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/hdrslamConfigVersion.cmake cmake/FindHdrslamOpenCV.cmake
+  DESTINATION ${HDRSLAM_CMAKE_DIR})
+install(DIRECTORY calib_data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/hdrslam/calib_data)

@@ -1,0 +1,35 @@
+# Small helpers shared by lib/, tools/ and tests/.
+
+# Warnings for project code only (third-party headers are SYSTEM includes).
+function(hdrslam_set_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  if(NOT HDRSLAM_SANITIZE)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+  if(HDRSLAM_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+endfunction()
+
+# hdrslam_add_tool(NAME SOURCE): an executable hdrslam-NAME linked to the library and the CLI helpers.
+function(hdrslam_add_tool name source)
+  add_executable(hdrslam-${name} ${source})
+  target_link_libraries(hdrslam-${name} PRIVATE hdrslam_tool_common)
+  hdrslam_set_warnings(hdrslam-${name})
+  install(TARGETS hdrslam-${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endfunction()
+
+# hdrslam_add_test(SOURCE): one GoogleTest executable and one CTest per test file.
+function(hdrslam_add_test source)
+  get_filename_component(name ${source} NAME_WE)
+  get_filename_component(dir ${source} DIRECTORY)
+  get_filename_component(module ${dir} NAME)
+  set(target ${module}_${name})
+  add_executable(${target} ${source})
+  target_link_libraries(${target} PRIVATE hdrslam hdrslam_test_support GTest::gtest_main GTest::gmock)
+  hdrslam_set_warnings(${target})
+  add_test(NAME ${module}/${name} COMMAND ${target} --gtest_color=no)
+  set_tests_properties(${module}/${name} PROPERTIES
+    ENVIRONMENT "HDRSLAM_TOOLS_DIR=${PROJECT_BINARY_DIR}/tools;HDRSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()

@@ -1,0 +1,17 @@
+# The one shared library every tool links. Sources are picked up per module directory.
+file(GLOB_RECURSE HDRSLAM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/*.cc)
+file(GLOB_RECURSE HDRSLAM_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/*.h)
+add_library(hdrslam SHARED ${HDRSLAM_SOURCES} ${HDRSLAM_HEADERS})
+add_library(hdrslam::hdrslam ALIAS hdrslam)
+target_include_directories(hdrslam PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(hdrslam
+  PUBLIC Eigen3::Eigen HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog nlohmann_json::nlohmann_json
+  PRIVATE Ceres::ceres HdrslamOpenCV::imgcodecs HdrslamOpenCV::photo HdrslamOpenCV::calib3d
+          OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads)
+target_compile_definitions(hdrslam PUBLIC HDRSLAM_VERSION="${PROJECT_VERSION}")
+hdrslam_set_warnings(hdrslam)
+set_target_properties(hdrslam PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+install(TARGETS hdrslam EXPORT hdrslamTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY hdrslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")

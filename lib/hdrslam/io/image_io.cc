@@ -1,0 +1,89 @@
+#include "hdrslam/io/image_io.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/error.h"
+
+namespace hdrslam {
+namespace fs = std::filesystem;
+namespace {
+
+std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) ThrowFileError(path, "image file not found");
+  auto input = OIIO::ImageInput::open(path.string());
+  if (!input) {
+    std::string why = OIIO::geterror();
+    if (why.empty()) why = "unknown format";
+    ThrowFileError(path, "cannot read image: " + why);
+  }
+  return input;
+}
+
+int CvDepth(OIIO::TypeDesc format) {
+  if (format == OIIO::TypeDesc::UINT8) return CV_8U;
+  if (format == OIIO::TypeDesc::UINT16) return CV_16U;
+  return CV_32F;
+}
+
+OIIO::TypeDesc OiioType(int depth) {
+  switch (depth) {
+    case CV_8U: return OIIO::TypeDesc::UINT8;
+    case CV_16U: return OIIO::TypeDesc::UINT16;
+    case CV_32F: return OIIO::TypeDesc::FLOAT;
+    default: return OIIO::TypeDesc::UNKNOWN;
+  }
+}
+
+}  // namespace
+
+ImageInfo ReadImageInfo(const fs::path& path) {
+  auto input = Open(path);
+  const OIIO::ImageSpec& spec = input->spec();
+  ImageInfo info{spec.width, spec.height, spec.nchannels, static_cast<int>(spec.format.size() * 8)};
+  input->close();
+  return info;
+}
+
+cv::Mat ReadImage(const fs::path& path) {
+  auto input = Open(path);
+  const OIIO::ImageSpec& spec = input->spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels < 1 || spec.nchannels > 4)
+    ThrowFileError(path, fmt::format("unsupported image layout {}x{}x{}", spec.width, spec.height, spec.nchannels));
+  const int depth = CvDepth(spec.format);
+  cv::Mat image(spec.height, spec.width, CV_MAKETYPE(depth, spec.nchannels));
+  if (!input->read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data)) {
+    ThrowFileError(path, "corrupt or truncated image: " + input->geterror());
+  }
+  input->close();
+  return image;
+}
+
+cv::Mat ReadRgb8(const fs::path& path) {
+  cv::Mat image = ReadImage(path);
+  if (image.depth() != CV_8U)
+    ThrowFileError(path, fmt::format("expected 8 bits per channel, found {}", image.elemSize1() * 8));
+  if (image.channels() == 3) return image;
+  cv::Mat rgb(image.rows, image.cols, CV_8UC3);
+  const int from_alpha[] = {0, 0, 1, 1, 2, 2};
+  const int from_grey[] = {0, 0, 0, 1, 0, 2};
+  cv::mixChannels(&image, 1, &rgb, 1, image.channels() >= 3 ? from_alpha : from_grey, 3);
+  return rgb;
+}
+
+void WriteImage(const fs::path& path, const cv::Mat& image) {
+  HDRSLAM_CHECK(!image.empty(), "{}: refusing to write an empty image", path.string());
+  const OIIO::TypeDesc type = OiioType(image.depth());
+  HDRSLAM_CHECK(type != OIIO::TypeDesc::UNKNOWN, "{}: unsupported pixel type", path.string());
+  cv::Mat contiguous = image.isContinuous() ? image : image.clone();
+  WriteFileAtomic(path, [&](const fs::path& temp) {
+    auto output = OIIO::ImageOutput::create(path.extension().string());
+    if (!output) ThrowFileError(path, "no image writer for this extension: " + OIIO::geterror());
+    OIIO::ImageSpec spec(image.cols, image.rows, image.channels(), type);
+    if (!output->open(temp.string(), spec) || !output->write_image(type, contiguous.data) || !output->close())
+      ThrowFileError(path, "cannot write image: " + output->geterror());
+  });
+}
+
+}  // namespace hdrslam

@@ -1,0 +1,31 @@
+// Image files of any format OpenImageIO reads, as cv::Mat in RGB channel order (never OpenCV's BGR).
+#pragma once
+
+#include <filesystem>
+
+#include <opencv2/core.hpp>
+
+namespace hdrslam {
+
+struct ImageInfo {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  int bits = 0;  // per channel: 8, 16, 32 (float)
+};
+
+// Header only (no pixels). Throws hdrslam::Error naming the file if it is missing or not an image.
+ImageInfo ReadImageInfo(const std::filesystem::path& path);
+
+// Pixels in the file's own type: CV_8U, CV_16U or CV_32F with 1..4 channels.
+cv::Mat ReadImage(const std::filesystem::path& path);
+
+// An 8-bit colour image as CV_8UC3 (RGB); alpha is dropped, grey is replicated to three channels.
+// Throws if the file is not 8 bits per channel.
+cv::Mat ReadRgb8(const std::filesystem::path& path);
+
+// Writes CV_8U / CV_16U / CV_32F with 1, 3 or 4 channels (RGB[A]); the format follows the extension.
+// Atomic: the file appears complete or not at all.
+void WriteImage(const std::filesystem::path& path, const cv::Mat& image);
+
+}  // namespace hdrslam

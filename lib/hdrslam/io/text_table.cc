@@ -1,0 +1,78 @@
+#include "hdrslam/io/text_table.h"
+
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include <spdlog/spdlog.h>
+
+#include "hdrslam/util/error.h"
+
+namespace hdrslam {
+
+TextTable ReadTextTable(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) ThrowFileError(path, "file not found");
+  if (std::filesystem::is_directory(path, ec)) ThrowFileError(path, "is a directory, expected a text file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowFileError(path, "cannot open for reading");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  const std::string text = buffer.str();
+
+  TextTable table;
+  table.path = path;
+  table.last_line_unterminated = !text.empty() && text.back() != '\n';
+  std::istringstream lines(text);
+  std::string line;
+  int number = 0;
+  while (std::getline(lines, line)) {
+    ++number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const auto hash = line.find('#');
+    if (hash != std::string::npos) line.erase(hash);
+    std::istringstream fields(line);
+    TextRow row{number, {}};
+    for (std::string field; fields >> field;) row.fields.push_back(field);
+    if (!row.fields.empty()) table.rows.push_back(std::move(row));
+  }
+  return table;
+}
+
+bool DropTornLastRow(TextTable& table, std::size_t expected_fields) {
+  if (!table.last_line_unterminated || table.rows.empty()) return false;
+  if (table.rows.back().fields.size() >= expected_fields) return false;
+  spdlog::warn("{}: dropping torn last line", FormatLocation(table.path, table.rows.back().line, ""));
+  table.rows.pop_back();
+  return true;
+}
+
+void TextTable::Fail(const TextRow& row, const std::string& message) const { ThrowFileError(path, row.line, message); }
+
+void TextTable::RequireFields(const TextRow& row, std::size_t count, const char* layout) const {
+  if (row.fields.size() < count)
+    Fail(row, fmt::format("expected '{}', found {} field(s)", layout, row.fields.size()));
+}
+
+double TextTable::Double(const TextRow& row, std::size_t index, const char* what) const {
+  if (index >= row.fields.size()) Fail(row, fmt::format("missing {}", what));
+  const std::string& s = row.fields[index];
+  double value = 0.0;
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
+  if (ec != std::errc() || end != s.data() + s.size() || !std::isfinite(value))
+    Fail(row, fmt::format("expected a finite number for {}, found '{}'", what, s));
+  return value;
+}
+
+int TextTable::Int(const TextRow& row, std::size_t index, const char* what) const {
+  if (index >= row.fields.size()) Fail(row, fmt::format("missing {}", what));
+  const std::string& s = row.fields[index];
+  int value = 0;
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
+  if (ec != std::errc() || end != s.data() + s.size())
+    Fail(row, fmt::format("expected an integer for {}, found '{}'", what, s));
+  return value;
+}
+
+}  // namespace hdrslam

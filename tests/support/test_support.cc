@@ -1,0 +1,75 @@
+#include "support/test_support.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <sys/wait.h>
+
+namespace hdrslam::testing {
+namespace fs = std::filesystem;
+
+TempDir::TempDir() {
+  std::random_device device;
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "hdrslam";
+  std::replace(name.begin(), name.end(), '/', '_');
+  path_ = fs::temp_directory_path() / ("hdrslam-" + name + "-" + std::to_string(::getpid()) + "-" +
+                                       std::to_string(device() % 100000));
+  fs::create_directories(path_);
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  if (std::getenv("HDRSLAM_KEEP_TEST_FILES") == nullptr) fs::remove_all(path_, ec);
+}
+
+fs::path ToolsDir() {
+  const char* dir = std::getenv("HDRSLAM_TOOLS_DIR");
+  return dir ? fs::path(dir) : fs::path("tools");
+}
+
+fs::path SourceDir() {
+  const char* dir = std::getenv("HDRSLAM_SOURCE_DIR");
+  return dir ? fs::path(dir) : fs::path(".");
+}
+
+CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
+  const std::string command = "'" + (ToolsDir() / ("hdrslam-" + tool)).string() + "' " + args + " 2>&1";
+  CommandResult result;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (!pipe) return result;
+  std::array<char, 4096> buffer{};
+  std::size_t n = 0;
+  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) result.output.append(buffer.data(), n);
+  const int status = ::pclose(pipe);
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return result;
+}
+
+void WriteText(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+std::string ReadText(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+std::vector<std::string> ListFiles(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& entry : fs::directory_iterator(dir))
+    if (entry.is_regular_file()) names.push_back(entry.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+}  // namespace hdrslam::testing

@@ -1,0 +1,42 @@
+// Shared test helpers: a fresh temporary directory per test, and running the built tools end to end.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace hdrslam::testing {
+
+// A unique directory under the system temp dir, removed when the object dies.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+struct CommandResult {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr together
+};
+
+// Runs tools/hdrslam-<tool> with `args` (a shell-quoted string) from the build tree.
+CommandResult RunToolCommand(const std::string& tool, const std::string& args);
+
+// Directory of the build's tools and of the source tree (set by CTest's environment).
+std::filesystem::path ToolsDir();
+std::filesystem::path SourceDir();
+
+void WriteText(const std::filesystem::path& path, const std::string& text);
+std::string ReadText(const std::filesystem::path& path);
+// Names of the regular files in `dir` (no directories), sorted.
+std::vector<std::string> ListFiles(const std::filesystem::path& dir);
+
+}  // namespace hdrslam::testing

@@ -1,0 +1,12 @@
+# Thin executables: each binds CLI11 flags to a library options struct and calls one library function.
+add_library(hdrslam_tool_common STATIC tool_common.cc tool_common.h)
+target_link_libraries(hdrslam_tool_common PUBLIC hdrslam CLI11::CLI11)
+target_include_directories(hdrslam_tool_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+hdrslam_set_warnings(hdrslam_tool_common)
+
+file(GLOB HDRSLAM_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam-*.cc)
+foreach(source ${HDRSLAM_TOOL_SOURCES})
+  get_filename_component(file ${source} NAME_WE)
+  string(REPLACE "hdrslam-" "" name ${file})
+  hdrslam_add_tool(${name} ${source})
+endforeach()

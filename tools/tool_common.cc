@@ -1,0 +1,39 @@
+#include "tool_common.h"
+
+#include <spdlog/spdlog.h>
+
+#include "hdrslam/util/error.h"
+#include "hdrslam/util/logging.h"
+
+namespace hdrslam {
+
+void AddCommonOptions(CLI::App& app, ToolContext& context) {
+  app.set_version_flag("--version", std::string("hdrslam ") + HDRSLAM_VERSION);
+  app.set_config("--config", "", "Read options from a TOML/INI file (keys are the long flag names)");
+  app.add_flag_function(
+      "-v,--verbose", [&context](std::int64_t count) { context.verbosity = static_cast<int>(count); },
+      "More log output on stderr (-v debug, -vv trace)");
+  app.add_flag_function(
+      "-q,--quiet", [&context](std::int64_t) { context.verbosity = -1; }, "Only warnings and errors on stderr");
+  app.footer("Exit status: 0 success, 1 failure (bad input, failed fit), 2 usage error.");
+}
+
+int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const std::function<int()>& run) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);  // prints help/version (code 0) or the usage error
+    return code == 0 ? 0 : 2;
+  }
+  ConfigureLogging(context.verbosity);
+  try {
+    return run();
+  } catch (const Error& e) {
+    spdlog::error("{}", e.what());
+  } catch (const std::exception& e) {
+    spdlog::error("unexpected failure: {}", e.what());
+  }
+  return 1;
+}
+
+}  // namespace hdrslam
