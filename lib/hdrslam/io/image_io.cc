@@ -78,7 +78,7 @@ void WriteImage(const fs::path& path, const cv::Mat& image) {
   HDRSLAM_CHECK(type != OIIO::TypeDesc::UNKNOWN, "{}: unsupported pixel type", path.string());
   cv::Mat contiguous = image.isContinuous() ? image : image.clone();
   WriteFileAtomic(path, [&](const fs::path& temp) {
-    auto output = OIIO::ImageOutput::create(path.extension().string());
+    auto output = OIIO::ImageOutput::create(path.string());
     if (!output) ThrowFileError(path, "no image writer for this extension: " + OIIO::geterror());
     OIIO::ImageSpec spec(image.cols, image.rows, image.channels(), type);
     if (!output->open(temp.string(), spec) || !output->write_image(type, contiguous.data) || !output->close())

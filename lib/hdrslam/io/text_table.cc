@@ -43,7 +43,7 @@ TextTable ReadTextTable(const std::filesystem::path& path) {
 bool DropTornLastRow(TextTable& table, std::size_t expected_fields) {
   if (!table.last_line_unterminated || table.rows.empty()) return false;
   if (table.rows.back().fields.size() >= expected_fields) return false;
-  spdlog::warn("{}: dropping torn last line", FormatLocation(table.path, table.rows.back().line, ""));
+  spdlog::warn("{}", FormatLocation(table.path, table.rows.back().line, "dropping torn last line"));
   table.rows.pop_back();
   return true;
 }

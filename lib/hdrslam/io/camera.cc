@@ -1,0 +1,160 @@
+// camera.yaml through cv::FileStorage, so that files written by OpenCV tools read back unchanged.
+#include "hdrslam/io/camera.h"
+
+#include <spdlog/fmt/fmt.h>
+
+#include <cmath>
+#include <fstream>
+#include <opencv2/core.hpp>
+#include <sstream>
+
+#include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/error.h"
+
+namespace hdrslam {
+namespace fs = std::filesystem;
+namespace {
+
+constexpr const char* kDistortionKeys[5] = {"k1", "k2", "p1", "p2", "k3"};
+
+bool IsNumber(const cv::FileNode& node) { return node.isInt() || node.isReal(); }
+
+double ReadNumber(const fs::path& path, const cv::FileStorage& storage, const char* key) {
+  const cv::FileNode node = storage[key];
+  if (node.empty() || node.isNone()) ThrowFileError(path, fmt::format("missing key '{}'", key));
+  if (!IsNumber(node)) ThrowFileError(path, fmt::format("key '{}' must be a number", key));
+  const double value = static_cast<double>(node);
+  if (!std::isfinite(value)) ThrowFileError(path, fmt::format("key '{}' must be finite", key));
+  return value;
+}
+
+int ReadInt(const fs::path& path, const cv::FileStorage& storage, const char* key) {
+  const cv::FileNode node = storage[key];
+  if (node.empty() || node.isNone()) ThrowFileError(path, fmt::format("missing key '{}'", key));
+  if (!node.isInt()) ThrowFileError(path, fmt::format("key '{}' must be an integer", key));
+  return static_cast<int>(node);
+}
+
+std::optional<fs::path> ReadOptionalPath(const fs::path& path, const cv::FileStorage& storage, const char* key) {
+  const cv::FileNode node = storage[key];
+  if (node.empty() || node.isNone()) return std::nullopt;
+  if (!node.isString()) ThrowFileError(path, fmt::format("key '{}' must be a string (a path)", key));
+  const std::string value = static_cast<std::string>(node);
+  if (value.empty()) ThrowFileError(path, fmt::format("key '{}' is an empty path", key));
+  return (fs::absolute(path).parent_path() / value).lexically_normal();
+}
+
+// Relative to the yaml's directory when absolute; a relative path is taken to be relative to it already.
+std::string RelativeTo(const fs::path& yaml, const fs::path& file) {
+  if (file.is_relative()) return file.generic_string();
+  return file.lexically_relative(fs::absolute(yaml).parent_path()).generic_string();
+}
+
+}  // namespace
+
+bool CameraInfo::Check() const {
+  HDRSLAM_CHECK(width > 0 && height > 0, "camera: width and height must be > 0 (got {}x{})", width, height);
+  HDRSLAM_CHECK(std::isfinite(fx) && fx > 0.0, "camera: fx must be finite and > 0 (got {})", fx);
+  HDRSLAM_CHECK(std::isfinite(fy) && fy > 0.0, "camera: fy must be finite and > 0 (got {})", fy);
+  HDRSLAM_CHECK(std::isfinite(cx), "camera: cx must be finite (got {})", cx);
+  HDRSLAM_CHECK(std::isfinite(cy), "camera: cy must be finite (got {})", cy);
+  HDRSLAM_CHECK(std::isfinite(depth_scale) && depth_scale > 0.0, "camera: depth_scale must be finite and > 0 (got {})",
+                depth_scale);
+  if (distortion) {
+    for (int i = 0; i < 5; ++i)
+      HDRSLAM_CHECK(std::isfinite((*distortion)[i]), "camera: distortion {} must be finite", kDistortionKeys[i]);
+  }
+  return true;
+}
+
+CameraInfo ReadCameraYaml(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) ThrowFileError(path, "file not found");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowFileError(path, "cannot open for reading");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  std::string text = buffer.str();
+  // OpenCV's parser insists on the %YAML directive; plain YAML without it is accepted too.
+  if (text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n" + text;
+  cv::FileStorage storage;
+  try {
+    if (!storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML))
+      ThrowFileError(path, "cannot open as OpenCV FileStorage YAML");
+  } catch (const cv::Exception& e) {
+    ThrowFileError(path, std::string("not valid OpenCV FileStorage YAML: ") + e.what());
+  }
+
+  CameraInfo camera;
+  camera.width = ReadInt(path, storage, "width");
+  camera.height = ReadInt(path, storage, "height");
+  camera.fx = ReadNumber(path, storage, "fx");
+  camera.fy = ReadNumber(path, storage, "fy");
+  camera.cx = ReadNumber(path, storage, "cx");
+  camera.cy = ReadNumber(path, storage, "cy");
+  camera.depth_scale = ReadNumber(path, storage, "depth_scale");
+
+  // Distortion: all five keys or none.
+  int present = 0;
+  for (const char* key : kDistortionKeys) present += storage[key].empty() || storage[key].isNone() ? 0 : 1;
+  if (present == 5) {
+    std::array<double, 5> distortion{};
+    for (int i = 0; i < 5; ++i) distortion[i] = ReadNumber(path, storage, kDistortionKeys[i]);
+    camera.distortion = distortion;
+  } else if (present != 0) {
+    ThrowFileError(path, "distortion needs all of k1 k2 p1 p2 k3 (or none)");
+  }
+  camera.crf = ReadOptionalPath(path, storage, "crf");
+  camera.vignetting = ReadOptionalPath(path, storage, "vignetting");
+
+  try {
+    camera.Check();
+  } catch (const Error& e) {
+    ThrowFileError(path, e.what());
+  }
+  return camera;
+}
+
+void WriteCameraYaml(const fs::path& path, const CameraInfo& camera) {
+  try {
+    camera.Check();
+  } catch (const Error& e) {
+    ThrowFileError(path, std::string("refusing to write: ") + e.what());
+  }
+  cv::FileStorage storage(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  storage.write("width", camera.width);
+  storage.write("height", camera.height);
+  storage.write("fx", camera.fx);
+  storage.write("fy", camera.fy);
+  storage.write("cx", camera.cx);
+  storage.write("cy", camera.cy);
+  storage.write("depth_scale", camera.depth_scale);
+  if (camera.distortion) {
+    for (int i = 0; i < 5; ++i) storage.write(kDistortionKeys[i], (*camera.distortion)[i]);
+  }
+  if (camera.crf) storage.write("crf", RelativeTo(path, *camera.crf));
+  if (camera.vignetting) storage.write("vignetting", RelativeTo(path, *camera.vignetting));
+  WriteTextFileAtomic(path, storage.releaseAndGetString());
+}
+
+CameraInfo TumCameraPreset(const std::string& name) {
+  // Published TUM RGB-D intrinsics (https://cvg.cit.tum.de/data/datasets/rgbd-dataset/file_formats).
+  CameraInfo camera;
+  camera.width = 640;
+  camera.height = 480;
+  camera.depth_scale = 5000.0;
+  if (name == "fr1") {
+    camera.fx = 517.3, camera.fy = 516.5, camera.cx = 318.6, camera.cy = 255.3;
+    camera.distortion = std::array<double, 5>{0.2624, -0.9531, -0.0054, 0.0026, 1.1633};
+  } else if (name == "fr2") {
+    camera.fx = 520.9, camera.fy = 521.0, camera.cx = 325.1, camera.cy = 249.7;
+    camera.distortion = std::array<double, 5>{0.2312, -0.7849, -0.0033, -0.0001, 0.9172};
+  } else if (name == "fr3") {
+    camera.fx = 535.4, camera.fy = 539.2, camera.cx = 320.1, camera.cy = 247.6;
+  } else {
+    throw Error(fmt::format("unknown TUM camera preset '{}' (expected fr1, fr2 or fr3)", name));
+  }
+  return camera;
+}
+
+}  // namespace hdrslam

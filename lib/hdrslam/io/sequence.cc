@@ -1,0 +1,383 @@
+// Sequence, bracketed and exposure-stack readers: everything is validated here, once, so that later stages
+// can trust timestamps, exposures and paths. Every message names the file and line at fault.
+#include "hdrslam/io/sequence.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "hdrslam/io/text_table.h"
+#include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/error.h"
+
+namespace hdrslam {
+namespace fs = std::filesystem;
+namespace {
+
+// An exposure.txt line belongs to the rgb frame whose timestamp is within this window (docs/formats.md).
+constexpr double kExposureMatchS = 0.001;
+
+fs::path DirectoryOf(const fs::path& file) { return fs::absolute(file).parent_path(); }
+
+fs::path Resolve(const fs::path& directory, const std::string& relative) {
+  return (directory / relative).lexically_normal();
+}
+
+bool Exists(const fs::path& path) {
+  std::error_code ec;
+  return fs::is_regular_file(path, ec);
+}
+
+// The path as written into an index: relative to `directory` when absolute, unchanged when relative.
+std::string PathForIndex(const fs::path& index_file, const fs::path& path, std::size_t entry) {
+  const std::string text =
+      path.is_relative() ? path.generic_string() : path.lexically_relative(DirectoryOf(index_file)).generic_string();
+  if (text.empty()) ThrowFileError(index_file, fmt::format("refusing to write: entry {} has an empty path", entry));
+  if (text.find_first_of(" \t\r\n#") != std::string::npos)
+    ThrowFileError(index_file,
+                   fmt::format("refusing to write: path '{}' of entry {} contains whitespace or '#'", text, entry));
+  return text;
+}
+
+// Formats a timestamp as written (microseconds) and checks it increases strictly at that resolution.
+std::string StampForIndex(const fs::path& file, double timestamp, double& previous, std::size_t entry) {
+  const std::string stamp = fmt::format("{:.6f}", timestamp);
+  const double written = std::stod(stamp);
+  if (!std::isfinite(timestamp) || !(written > previous))
+    ThrowFileError(file, fmt::format("refusing to write: entry {} has timestamp {} not greater than the previous one "
+                                     "(at 1 us resolution)",
+                                     entry, stamp));
+  previous = written;
+  return stamp;
+}
+
+void CheckIncreasing(const TextTable& table, const TextRow& row, double timestamp, double previous, int previous_line) {
+  if (timestamp == previous)
+    table.Fail(row, fmt::format("duplicate timestamp {:.6f} (also on line {})", timestamp, previous_line));
+  if (timestamp < previous)
+    table.Fail(row, fmt::format("timestamp {:.6f} is smaller than the previous one ({:.6f} on line {})", timestamp,
+                                previous, previous_line));
+}
+
+// Index of the entry with the nearest timestamp within `max_difference_s`, or -1. `sorted` increases strictly.
+template <typename T>
+int Nearest(const std::vector<T>& sorted, double timestamp, double max_difference_s) {
+  const auto after = std::lower_bound(sorted.begin(), sorted.end(), timestamp,
+                                      [](const T& entry, double t) { return entry.timestamp < t; });
+  int best = -1;
+  double best_difference = INFINITY;
+  if (after != sorted.end()) {
+    best = static_cast<int>(after - sorted.begin());
+    best_difference = after->timestamp - timestamp;
+  }
+  if (after != sorted.begin() && timestamp - std::prev(after)->timestamp <= best_difference) {
+    best = static_cast<int>(after - sorted.begin()) - 1;
+    best_difference = timestamp - std::prev(after)->timestamp;
+  }
+  return best_difference <= max_difference_s ? best : -1;
+}
+
+CameraInfo ReadCamera(const fs::path& directory, const SequenceReadOptions& options) {
+  const fs::path yaml = directory / "camera.yaml";
+  if (Exists(yaml)) {
+    if (options.camera_preset)
+      spdlog::warn("{}: camera.yaml present, ignoring camera preset '{}'", directory.string(), *options.camera_preset);
+    return ReadCameraYaml(yaml);
+  }
+  if (options.camera_preset) return TumCameraPreset(*options.camera_preset);
+  ThrowFileError(yaml, "file not found, and no camera preset (fr1|fr2|fr3) was given");
+}
+
+void CheckDirectory(const fs::path& directory) {
+  std::error_code ec;
+  if (!fs::exists(directory, ec)) ThrowFileError(directory, "directory not found");
+  if (!fs::is_directory(directory, ec)) ThrowFileError(directory, "not a directory");
+}
+
+std::optional<std::vector<StampedPose>> ReadOptionalGroundTruth(const fs::path& directory) {
+  const fs::path file = directory / "groundtruth.txt";
+  if (!Exists(file)) return std::nullopt;
+  return ReadTumTrajectory(file);
+}
+
+// exposure.txt rows (torn last row already dropped) -> records, one per row.
+std::vector<ExposureRecord> ParseExposures(const TextTable& table) {
+  std::vector<ExposureRecord> records;
+  records.reserve(table.rows.size());
+  int previous_line = 0;
+  for (const TextRow& row : table.rows) {
+    if (row.fields.size() != 2 && row.fields.size() != 3)
+      table.Fail(row, fmt::format("expected 'timestamp exposure_ms [gain]', found {} field(s)", row.fields.size()));
+    ExposureRecord record;
+    record.timestamp = table.Double(row, 0, "timestamp");
+    record.exposure_ms = table.Double(row, 1, "exposure_ms");
+    if (row.fields.size() == 3) record.gain = table.Double(row, 2, "gain");
+    if (!(record.exposure_ms > 0.0))
+      table.Fail(row, fmt::format("exposure_ms must be > 0, found {}", record.exposure_ms));
+    if (!(record.gain > 0.0)) table.Fail(row, fmt::format("gain must be > 0, found {}", record.gain));
+    if (!records.empty()) CheckIncreasing(table, row, record.timestamp, records.back().timestamp, previous_line);
+    previous_line = row.line;
+    records.push_back(record);
+  }
+  return records;
+}
+
+// Pairs each rgb frame with its exposure line: one line per frame, in order, within kExposureMatchS.
+std::vector<ExposureRecord> MatchExposures(const fs::path& rgb_file, const std::vector<TimedPath>& rgb,
+                                           const fs::path& exposure_file) {
+  TextTable table = ReadTextTable(exposure_file);
+  DropTornLastRow(table, 2);
+  const std::vector<ExposureRecord> records = ParseExposures(table);
+  for (std::size_t i = 0; i < std::min(records.size(), rgb.size()); ++i) {
+    if (std::abs(records[i].timestamp - rgb[i].timestamp) > kExposureMatchS)
+      table.Fail(table.rows[i], fmt::format("timestamp {:.6f} does not match the rgb frame at {}:{} ({:.6f}); each rgb "
+                                            "frame needs one exposure line, in order, within 1 ms",
+                                            records[i].timestamp, rgb_file.string(), rgb[i].line, rgb[i].timestamp));
+  }
+  if (records.size() > rgb.size())
+    table.Fail(table.rows[rgb.size()],
+               fmt::format("exposure line without an rgb frame ({} has {} frame(s), {} has {} "
+                           "exposure line(s))",
+                           rgb_file.string(), rgb.size(), exposure_file.filename().string(), records.size()));
+  if (records.size() < rgb.size())
+    ThrowFileError(exposure_file,
+                   fmt::format("no exposure line for the rgb frame at {}:{} ({:.6f}); {} has {} frame(s), this file {} "
+                               "exposure line(s)",
+                               rgb_file.string(), rgb[records.size()].line, rgb[records.size()].timestamp,
+                               rgb_file.filename().string(), rgb.size(), records.size()));
+  return records;
+}
+
+}  // namespace
+
+bool SequenceReadOptions::Check() const {
+  if (camera_preset)
+    HDRSLAM_CHECK(*camera_preset == "fr1" || *camera_preset == "fr2" || *camera_preset == "fr3",
+                  "camera_preset must be fr1, fr2 or fr3 (got '{}')", *camera_preset);
+  HDRSLAM_CHECK(std::isfinite(max_association_s) && max_association_s > 0.0,
+                "max_association_s must be finite and > 0 (got {})", max_association_s);
+  return true;
+}
+
+std::vector<TimedPath> ReadTimedPathIndex(const fs::path& index_file) {
+  TextTable table = ReadTextTable(index_file);
+  DropTornLastRow(table, 2);
+  const fs::path directory = DirectoryOf(index_file);
+  std::vector<TimedPath> entries;
+  entries.reserve(table.rows.size());
+  for (const TextRow& row : table.rows) {
+    if (row.fields.size() != 2)
+      table.Fail(row, fmt::format("expected 'timestamp path', found {} field(s)", row.fields.size()));
+    TimedPath entry;
+    entry.timestamp = table.Double(row, 0, "timestamp");
+    entry.path = Resolve(directory, row.fields[1]);
+    entry.line = row.line;
+    if (!entries.empty()) CheckIncreasing(table, row, entry.timestamp, entries.back().timestamp, entries.back().line);
+    if (!Exists(entry.path)) table.Fail(row, fmt::format("image file '{}' not found", entry.path.string()));
+    entries.push_back(std::move(entry));
+  }
+  return entries;
+}
+
+std::vector<ExposureRecord> ReadExposureIndex(const fs::path& exposure_file) {
+  TextTable table = ReadTextTable(exposure_file);
+  DropTornLastRow(table, 2);
+  return ParseExposures(table);
+}
+
+void WriteTimedPathIndex(const fs::path& index_file, const std::vector<TimedPath>& entries,
+                         const std::string& header_comment) {
+  std::string text;
+  for (std::size_t begin = 0; begin <= header_comment.size() && !header_comment.empty();) {
+    const std::size_t end = std::min(header_comment.find('\n', begin), header_comment.size());
+    text += "# " + header_comment.substr(begin, end - begin) + "\n";
+    begin = end + 1;
+  }
+  text += "# timestamp filename\n";
+  double previous = -INFINITY;
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    const std::string stamp = StampForIndex(index_file, entries[i].timestamp, previous, i);
+    text += stamp + " " + PathForIndex(index_file, entries[i].path, i) + "\n";
+  }
+  WriteTextFileAtomic(index_file, text);
+}
+
+void WriteExposureIndex(const fs::path& exposure_file, const std::vector<ExposureRecord>& records) {
+  std::string text = "# timestamp exposure_ms gain\n";
+  double previous = -INFINITY;
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    const ExposureRecord& record = records[i];
+    const std::string stamp = StampForIndex(exposure_file, record.timestamp, previous, i);
+    if (!std::isfinite(record.exposure_ms) || !(record.exposure_ms > 0.0))
+      ThrowFileError(exposure_file, fmt::format("refusing to write: entry {} has exposure_ms {} (must be > 0)", i,
+                                                record.exposure_ms));
+    if (!std::isfinite(record.gain) || !(record.gain > 0.0))
+      ThrowFileError(exposure_file,
+                     fmt::format("refusing to write: entry {} has gain {} (must be > 0)", i, record.gain));
+    text += fmt::format("{} {:.9g} {:.9g}\n", stamp, record.exposure_ms, record.gain);
+  }
+  WriteTextFileAtomic(exposure_file, text);
+}
+
+Sequence ReadSequence(const fs::path& directory, const SequenceReadOptions& options) {
+  options.Check();
+  CheckDirectory(directory);
+  Sequence sequence;
+  sequence.directory = fs::absolute(directory).lexically_normal();
+  sequence.camera = ReadCamera(sequence.directory, options);
+
+  const fs::path rgb_file = sequence.directory / "rgb.txt";
+  const fs::path depth_file = sequence.directory / "depth.txt";
+  const std::vector<TimedPath> rgb = ReadTimedPathIndex(rgb_file);
+  const std::vector<TimedPath> depth = ReadTimedPathIndex(depth_file);
+  if (rgb.empty()) ThrowFileError(rgb_file, "no frames");
+
+  std::vector<ExposureRecord> exposures;
+  const fs::path exposure_file = sequence.directory / "exposure.txt";
+  sequence.has_exposures = Exists(exposure_file);
+  if (sequence.has_exposures) exposures = MatchExposures(rgb_file, rgb, exposure_file);
+
+  const auto groundtruth = ReadOptionalGroundTruth(sequence.directory);
+  sequence.has_groundtruth = groundtruth.has_value();
+
+  sequence.frames.reserve(rgb.size());
+  for (std::size_t i = 0; i < rgb.size(); ++i) {
+    SequenceFrame frame;
+    frame.timestamp = rgb[i].timestamp;
+    frame.rgb = rgb[i].path;
+    const int d = Nearest(depth, frame.timestamp, options.max_association_s);
+    if (d >= 0) {
+      frame.depth = depth[d].path;
+    } else if (options.require_depth) {
+      ThrowFileError(rgb_file, rgb[i].line,
+                     fmt::format("no depth image within {} s of timestamp {:.6f} in {}", options.max_association_s,
+                                 frame.timestamp, depth_file.string()));
+    }
+    if (sequence.has_exposures) frame.exposure = exposures[i];
+    if (groundtruth) {
+      if (auto pose = NearestPose(*groundtruth, frame.timestamp, options.max_association_s))
+        frame.world_from_camera = pose->world_from_camera;
+    }
+    sequence.frames.push_back(std::move(frame));
+  }
+  return sequence;
+}
+
+BracketedSequence ReadBracketed(const fs::path& directory, const SequenceReadOptions& options) {
+  options.Check();
+  CheckDirectory(directory);
+  BracketedSequence sequence;
+  sequence.directory = fs::absolute(directory).lexically_normal();
+  sequence.camera = ReadCamera(sequence.directory, options);
+
+  const fs::path brackets_file = sequence.directory / "brackets.txt";
+  const fs::path depth_file = sequence.directory / "depth.txt";
+  TextTable table = ReadTextTable(brackets_file);
+  DropTornLastRow(table, 3);
+  int frame_line = 0;                        // first line of the current frame's group
+  std::map<double, int> exposures_in_frame;  // exposure_ms -> line
+  for (const TextRow& row : table.rows) {
+    if (row.fields.size() != 3)
+      table.Fail(row, fmt::format("expected 'timestamp exposure_ms path', found {} field(s)", row.fields.size()));
+    const double timestamp = table.Double(row, 0, "timestamp");
+    const double exposure_ms = table.Double(row, 1, "exposure_ms");
+    if (!(exposure_ms > 0.0)) table.Fail(row, fmt::format("exposure_ms must be > 0, found {}", exposure_ms));
+    const fs::path path = Resolve(sequence.directory, row.fields[2]);
+    if (!Exists(path)) table.Fail(row, fmt::format("image file '{}' not found", path.string()));
+    if (sequence.frames.empty() || timestamp != sequence.frames.back().timestamp) {
+      if (!sequence.frames.empty() && timestamp < sequence.frames.back().timestamp)
+        table.Fail(row, fmt::format("timestamp {:.6f} is smaller than the previous frame's ({:.6f} on line {}); the "
+                                    "shots of a frame must be on consecutive lines, frames in increasing time",
+                                    timestamp, sequence.frames.back().timestamp, frame_line));
+      BracketedFrame frame;
+      frame.timestamp = timestamp;
+      sequence.frames.push_back(std::move(frame));
+      frame_line = row.line;
+      exposures_in_frame.clear();
+    }
+    const auto [it, inserted] = exposures_in_frame.emplace(exposure_ms, row.line);
+    if (!inserted)
+      table.Fail(row, fmt::format("duplicate exposure {} ms for timestamp {:.6f} (also on line {})", exposure_ms,
+                                  timestamp, it->second));
+    sequence.frames.back().shots.push_back({exposure_ms, path});
+  }
+  if (sequence.frames.empty()) ThrowFileError(brackets_file, "no frames");
+
+  const std::vector<TimedPath> depth = ReadTimedPathIndex(depth_file);
+  const auto groundtruth = ReadOptionalGroundTruth(sequence.directory);
+  for (BracketedFrame& frame : sequence.frames) {
+    std::sort(frame.shots.begin(), frame.shots.end(),
+              [](const BracketedShot& a, const BracketedShot& b) { return a.exposure_ms < b.exposure_ms; });
+    const int d = Nearest(depth, frame.timestamp, options.max_association_s);
+    if (d >= 0) {
+      frame.depth = depth[d].path;
+    } else if (options.require_depth) {
+      ThrowFileError(brackets_file, fmt::format("no depth image within {} s of timestamp {:.6f} in {}",
+                                                options.max_association_s, frame.timestamp, depth_file.string()));
+    }
+    if (groundtruth) {
+      if (auto pose = NearestPose(*groundtruth, frame.timestamp, options.max_association_s))
+        frame.world_from_camera = pose->world_from_camera;
+    }
+  }
+  return sequence;
+}
+
+ExposureStack ReadExposureStack(const fs::path& list_or_directory) {
+  std::error_code ec;
+  if (!fs::exists(list_or_directory, ec)) ThrowFileError(list_or_directory, "file or directory not found");
+  ExposureStack stack;
+  stack.source = fs::absolute(list_or_directory).lexically_normal();
+
+  if (fs::is_directory(stack.source, ec)) {
+    const fs::path rgb_file = stack.source / "rgb.txt";
+    const fs::path exposure_file = stack.source / "exposure.txt";
+    const std::vector<TimedPath> rgb = ReadTimedPathIndex(rgb_file);
+    if (!Exists(exposure_file))
+      ThrowFileError(exposure_file, "file not found; an exposure stack directory needs exposure times");
+    const std::vector<ExposureRecord> exposures = MatchExposures(rgb_file, rgb, exposure_file);
+    bool warned = false;
+    for (std::size_t i = 0; i < rgb.size(); ++i) {
+      if (exposures[i].gain != 1.0 && !warned) {
+        spdlog::warn("{}: gain != 1; the stack uses the effective exposure exposure_ms * gain", exposure_file.string());
+        warned = true;
+      }
+      stack.images.push_back({rgb[i].path, exposures[i].exposure_ms * exposures[i].gain, 0});
+    }
+    if (stack.images.empty()) ThrowFileError(rgb_file, "no images");
+    return stack;
+  }
+
+  TextTable table = ReadTextTable(stack.source);
+  DropTornLastRow(table, 2);
+  const fs::path directory = stack.source.parent_path();
+  for (const TextRow& row : table.rows) {
+    if (row.fields.size() != 2)
+      table.Fail(row, fmt::format("expected 'path exposure_ms', found {} field(s)", row.fields.size()));
+    StackImage image;
+    image.path = Resolve(directory, row.fields[0]);
+    image.exposure_ms = table.Double(row, 1, "exposure_ms");
+    image.line = row.line;
+    if (!(image.exposure_ms > 0.0))
+      table.Fail(row, fmt::format("exposure_ms must be > 0, found {}", image.exposure_ms));
+    if (!Exists(image.path)) table.Fail(row, fmt::format("image file '{}' not found", image.path.string()));
+    stack.images.push_back(std::move(image));
+  }
+  if (stack.images.empty()) ThrowFileError(stack.source, "no images");
+  return stack;
+}
+
+void WriteExposureList(const fs::path& list_file, const std::vector<StackImage>& images) {
+  std::string text = "# path exposure_ms\n";
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    if (!std::isfinite(images[i].exposure_ms) || !(images[i].exposure_ms > 0.0))
+      ThrowFileError(list_file, fmt::format("refusing to write: image {} has exposure_ms {} (must be > 0)", i,
+                                            images[i].exposure_ms));
+    text += fmt::format("{} {:.9g}\n", PathForIndex(list_file, images[i].path, i), images[i].exposure_ms);
+  }
+  WriteTextFileAtomic(list_file, text);
+}
+
+}  // namespace hdrslam

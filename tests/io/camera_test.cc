@@ -1,0 +1,201 @@
+// camera.yaml: the docs/formats.md example, round trips, presets and every rejected input.
+#include "hdrslam/io/camera.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "hdrslam/util/error.h"
+#include "support/test_support.h"
+
+namespace hdrslam {
+namespace {
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using testing::ListFiles;
+using testing::TempDir;
+using testing::WriteText;
+
+template <typename F>
+std::string ErrorOf(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "expected hdrslam::Error";
+  return {};
+}
+
+// Verbatim from docs/formats.md, section camera.yaml.
+constexpr const char* kDocExample = R"(%YAML:1.0
+---
+width: 640
+height: 480
+fx: 517.3
+fy: 516.5
+cx: 318.6
+cy: 255.3
+depth_scale: 5000.
+k1: 0.2624
+k2: -0.9531
+p1: -0.0054
+p2: 0.0026
+k3: 1.1633
+crf: calib/camera.crf.txt
+vignetting: calib/vignetting.exr
+)";
+
+TEST(CameraYaml, ParsesTheDocumentedExample) {
+  TempDir dir;
+  WriteText(dir / "camera.yaml", kDocExample);
+  const CameraInfo camera = ReadCameraYaml(dir / "camera.yaml");
+  EXPECT_EQ(camera.width, 640);
+  EXPECT_EQ(camera.height, 480);
+  EXPECT_DOUBLE_EQ(camera.fx, 517.3);
+  EXPECT_DOUBLE_EQ(camera.fy, 516.5);
+  EXPECT_DOUBLE_EQ(camera.cx, 318.6);
+  EXPECT_DOUBLE_EQ(camera.cy, 255.3);
+  EXPECT_DOUBLE_EQ(camera.depth_scale, 5000.0);
+  ASSERT_TRUE(camera.distortion.has_value());
+  EXPECT_DOUBLE_EQ((*camera.distortion)[0], 0.2624);
+  EXPECT_DOUBLE_EQ((*camera.distortion)[1], -0.9531);
+  EXPECT_DOUBLE_EQ((*camera.distortion)[2], -0.0054);
+  EXPECT_DOUBLE_EQ((*camera.distortion)[3], 0.0026);
+  EXPECT_DOUBLE_EQ((*camera.distortion)[4], 1.1633);
+  ASSERT_TRUE(camera.crf.has_value());
+  ASSERT_TRUE(camera.vignetting.has_value());
+  EXPECT_EQ(*camera.crf, dir.path() / "calib" / "camera.crf.txt");
+  EXPECT_EQ(*camera.vignetting, dir.path() / "calib" / "vignetting.exr");
+}
+
+TEST(CameraYaml, ReadsWithoutYamlHeaderAndOptionalKeys) {
+  TempDir dir;
+  WriteText(dir / "camera.yaml", "width: 320\nheight: 240\nfx: 300\nfy: 301.5\ncx: 160\ncy: 120\ndepth_scale: 1000\n");
+  const CameraInfo camera = ReadCameraYaml(dir / "camera.yaml");
+  EXPECT_EQ(camera.width, 320);
+  EXPECT_DOUBLE_EQ(camera.fx, 300.0);  // an integer in the file is fine for a number
+  EXPECT_DOUBLE_EQ(camera.fy, 301.5);
+  EXPECT_DOUBLE_EQ(camera.depth_scale, 1000.0);
+  EXPECT_FALSE(camera.distortion.has_value());
+  EXPECT_FALSE(camera.crf.has_value());
+  EXPECT_FALSE(camera.vignetting.has_value());
+}
+
+TEST(CameraYaml, RoundTripIsExact) {
+  TempDir dir;
+  CameraInfo camera;
+  camera.width = 1280;
+  camera.height = 720;
+  camera.fx = 911.123456789012345;
+  camera.fy = 910.987654321;
+  camera.cx = 640.25 + 1e-9;
+  camera.cy = 359.75;
+  camera.depth_scale = 1000.0;
+  camera.distortion = std::array<double, 5>{0.1, -0.25, 1e-4, -2e-4, 0.03};
+  camera.crf = dir.path() / "calib" / "cam.crf.txt";  // absolute: written relative to the yaml
+  camera.vignetting = fs::path("vig.exr");            // relative: written unchanged
+  WriteCameraYaml(dir / "camera.yaml", camera);
+
+  const std::string text = testing::ReadText(dir / "camera.yaml");
+  EXPECT_THAT(text, HasSubstr("calib/cam.crf.txt"));
+  EXPECT_THAT(text, ::testing::Not(HasSubstr(dir.path().string())));
+
+  const CameraInfo back = ReadCameraYaml(dir / "camera.yaml");
+  EXPECT_EQ(back.width, camera.width);
+  EXPECT_EQ(back.height, camera.height);
+  EXPECT_EQ(back.fx, camera.fx);
+  EXPECT_EQ(back.fy, camera.fy);
+  EXPECT_EQ(back.cx, camera.cx);
+  EXPECT_EQ(back.cy, camera.cy);
+  EXPECT_EQ(back.depth_scale, camera.depth_scale);
+  ASSERT_TRUE(back.distortion.has_value());
+  EXPECT_EQ(*back.distortion, *camera.distortion);
+  EXPECT_EQ(*back.crf, *camera.crf);
+  EXPECT_EQ(*back.vignetting, dir.path() / "vig.exr");
+}
+
+TEST(CameraYaml, RejectsMissingKeyNamingFileAndKey) {
+  TempDir dir;
+  const fs::path file = dir / "camera.yaml";
+  WriteText(file, "%YAML:1.0\nwidth: 640\nheight: 480\nfx: 500\nfy: 500\ncx: 320\ncy: 240\n");
+  const std::string message = ErrorOf([&] { ReadCameraYaml(file); });
+  EXPECT_THAT(message, HasSubstr(file.string()));
+  EXPECT_THAT(message, HasSubstr("depth_scale"));
+}
+
+TEST(CameraYaml, RejectsBadValues) {
+  TempDir dir;
+  const fs::path file = dir / "camera.yaml";
+  const std::string base = "%YAML:1.0\nwidth: 640\nheight: 480\nfy: 500\ncx: 320\ncy: 240\ndepth_scale: 5000\n";
+
+  WriteText(file, base + "fx: -500\n");
+  std::string message = ErrorOf([&] { ReadCameraYaml(file); });
+  EXPECT_THAT(message, HasSubstr(file.string()));
+  EXPECT_THAT(message, HasSubstr("fx"));
+
+  WriteText(file, base + "fx: \"five hundred\"\n");
+  message = ErrorOf([&] { ReadCameraYaml(file); });
+  EXPECT_THAT(message, HasSubstr(file.string()));
+  EXPECT_THAT(message, HasSubstr("fx"));
+
+  WriteText(file, base + "fx: 500\nk1: 0.1\nk2: 0.2\n");
+  message = ErrorOf([&] { ReadCameraYaml(file); });
+  EXPECT_THAT(message, HasSubstr(file.string()));
+  EXPECT_THAT(message, HasSubstr("k1 k2 p1 p2 k3"));
+
+  WriteText(file, "%YAML:1.0\nwidth: 0\nheight: 480\nfx: 5\nfy: 500\ncx: 320\ncy: 240\ndepth_scale: 5000\n");
+  message = ErrorOf([&] { ReadCameraYaml(file); });
+  EXPECT_THAT(message, HasSubstr(file.string()));
+  EXPECT_THAT(message, HasSubstr("width"));
+
+  WriteText(file, "width: [640\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(file.string()));
+
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(dir / "absent.yaml"); }), HasSubstr("absent.yaml"));
+}
+
+TEST(CameraYaml, WriterRefusesInvalidCameraAndWritesNothing) {
+  TempDir dir;
+  CameraInfo camera;
+  camera.depth_scale = 0.0;
+  const std::string message = ErrorOf([&] { WriteCameraYaml(dir / "camera.yaml", camera); });
+  EXPECT_THAT(message, HasSubstr("camera.yaml"));
+  EXPECT_THAT(message, HasSubstr("depth_scale"));
+  EXPECT_TRUE(ListFiles(dir.path()).empty());
+  EXPECT_FALSE(fs::exists(dir / "camera.yaml"));
+}
+
+TEST(TumCameraPreset, HasThePublishedIntrinsics) {
+  const CameraInfo fr1 = TumCameraPreset("fr1");
+  EXPECT_DOUBLE_EQ(fr1.fx, 517.3);
+  EXPECT_DOUBLE_EQ(fr1.fy, 516.5);
+  EXPECT_DOUBLE_EQ(fr1.cx, 318.6);
+  EXPECT_DOUBLE_EQ(fr1.cy, 255.3);
+  ASSERT_TRUE(fr1.distortion.has_value());
+  EXPECT_EQ(*fr1.distortion, (std::array<double, 5>{0.2624, -0.9531, -0.0054, 0.0026, 1.1633}));
+
+  const CameraInfo fr2 = TumCameraPreset("fr2");
+  EXPECT_DOUBLE_EQ(fr2.fx, 520.9);
+  EXPECT_DOUBLE_EQ(fr2.fy, 521.0);
+  EXPECT_DOUBLE_EQ(fr2.cx, 325.1);
+  EXPECT_DOUBLE_EQ(fr2.cy, 249.7);
+  ASSERT_TRUE(fr2.distortion.has_value());
+  EXPECT_EQ(*fr2.distortion, (std::array<double, 5>{0.2312, -0.7849, -0.0033, -0.0001, 0.9172}));
+
+  const CameraInfo fr3 = TumCameraPreset("fr3");
+  EXPECT_DOUBLE_EQ(fr3.fx, 535.4);
+  EXPECT_DOUBLE_EQ(fr3.fy, 539.2);
+  EXPECT_DOUBLE_EQ(fr3.cx, 320.1);
+  EXPECT_DOUBLE_EQ(fr3.cy, 247.6);
+  EXPECT_FALSE(fr3.distortion.has_value());
+
+  for (const CameraInfo& c : {fr1, fr2, fr3}) {
+    EXPECT_EQ(c.width, 640);
+    EXPECT_EQ(c.height, 480);
+    EXPECT_DOUBLE_EQ(c.depth_scale, 5000.0);
+  }
+  EXPECT_THAT(ErrorOf([] { TumCameraPreset("fr4"); }), HasSubstr("fr4"));
+}
+
+}  // namespace
+}  // namespace hdrslam
