@@ -6,8 +6,8 @@ add_library(hdrslam::hdrslam ALIAS hdrslam)
 target_include_directories(hdrslam PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(hdrslam
-  PUBLIC Eigen3::Eigen HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog nlohmann_json::nlohmann_json
-  PRIVATE Ceres::ceres HdrslamOpenCV::imgcodecs HdrslamOpenCV::photo HdrslamOpenCV::calib3d
+  PUBLIC Eigen3::Eigen Ceres::ceres HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog nlohmann_json::nlohmann_json
+  PRIVATE HdrslamOpenCV::imgcodecs HdrslamOpenCV::photo HdrslamOpenCV::calib3d
           OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads)
 target_compile_definitions(hdrslam PUBLIC HDRSLAM_VERSION="${PROJECT_VERSION}")
 hdrslam_set_warnings(hdrslam)
