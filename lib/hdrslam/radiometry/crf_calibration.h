@@ -1,0 +1,70 @@
+// Radiometric response (CRF) calibration from an exposure stack of a static scene (section 2.1, Debevec &
+// Malik): per channel, the log inverse response g(I) = log U(I) over the valid levels and one log irradiance
+// per sampled pixel, fitted with Ceres under a robust loss and a second-difference smoothness prior.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <ceres/ceres.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/response.h"
+
+namespace hdrslam {
+
+struct CrfCalibrationOptions {
+  // Inclusive range of levels that carry information; -1 = detect (the clip levels at either end, where
+  // pixels pile up, are excluded).
+  int valid_min = -1;
+  int valid_max = -1;
+  int saturation_dilation_px = 2;  // pixels around an overexposed pixel also excluded (blooming), per image
+  int samples_per_level = 50;      // target observations per level and channel (stratified sampling)
+  int max_pixels = 20000;          // upper bound on sampled pixels
+  int min_samples_per_level = 20;  // levels with fewer are reported (the prior interpolates them)
+  double smoothness = 0.5;         // weight of the second-difference prior relative to a typical level's data
+  double robust_loss_scale = 0.1;  // Huber threshold on the weighted residual, log units
+  // Pass 2 groups all pixels into this many samples of equal irradiance (under the pass-1 curve) and refits
+  // with every pixel of the stack; 0 = pass 1 only (the stratified sample).
+  int irradiance_groups = 2000;
+  std::uint64_t seed = 7;  // pixel sampling
+  int num_threads = 0;     // 0 = all cores
+  ceres::Solver::Options solver = DefaultSolverOptions();
+
+  static ceres::Solver::Options DefaultSolverOptions();
+  bool Check() const;  // throws hdrslam::Error naming the field
+};
+
+struct CrfCalibrationResult {
+  InverseResponse response;
+  std::array<std::vector<int>, 3> samples_per_level;  // 256 counts per channel
+  std::array<std::vector<int>, 3> sparse_levels;      // valid levels with < min_samples_per_level
+  std::array<double, 3> residual_rms{};              // unweighted, log units
+  std::array<std::string, 3> solver_report;          // Ceres BriefReport of the final pass
+  int num_pixels = 0;
+  int num_images = 0;
+  double seconds = 0.0;
+
+  std::string BriefReport() const;
+  nlohmann::json ToJson() const;
+};
+
+// images: CV_8UC3 (RGB), all the same size; exposures_ms: one per image, > 0, at least 3 distinct.
+// Throws hdrslam::Error for inconsistent input or a stack with no unsaturated level range.
+CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std::vector<double>& exposures_ms,
+                                  const CrfCalibrationOptions& options);
+
+// Two panels, linear and log axes, of the three curves U_c(I) over the valid range; `reference`
+// (e.g. ground truth or an earlier calibration), if given, is drawn dashed after a per-channel scale fit.
+cv::Mat RenderResponsePlot(const InverseResponse& response, const InverseResponse* reference = nullptr,
+                           const std::string& reference_label = "reference");
+
+// Reads and validates a stack's images: 8-bit colour, one size (the first mismatch is named), >= 3 distinct
+// exposure times. Shows progress.
+std::vector<cv::Mat> LoadStackImages(const ExposureStack& stack);
+
+}  // namespace hdrslam

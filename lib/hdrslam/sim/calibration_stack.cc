@@ -1,0 +1,127 @@
+#include "hdrslam/sim/calibration_stack.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include <opencv2/imgproc.hpp>
+
+#include "hdrslam/io/image_io.h"
+#include "hdrslam/io/sequence.h"
+#include "hdrslam/util/error.h"
+#include "hdrslam/util/parallel.h"
+
+namespace hdrslam {
+namespace {
+
+// A smooth random field with a uniform histogram in [0, 1]: low-resolution noise upsampled (bicubic),
+// plus a finer octave, then rank-equalised so every irradiance in the range is equally common.
+cv::Mat UniformSmoothField(int width, int height, std::mt19937_64& rng) {
+  std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
+  cv::Mat field = cv::Mat::zeros(height, width, CV_32F);
+  for (const auto& [cells, amplitude] : {std::pair{6, 1.0f}, std::pair{23, 0.35f}}) {
+    cv::Mat coarse(cells * height / width + 2, cells + 2, CV_32F);
+    for (int y = 0; y < coarse.rows; ++y)
+      for (int x = 0; x < coarse.cols; ++x) coarse.at<float>(y, x) = uniform(rng) * amplitude;
+    cv::Mat fine;
+    cv::resize(coarse, fine, cv::Size(width, height), 0, 0, cv::INTER_CUBIC);
+    field += fine;
+  }
+  // Rank equalisation.
+  std::vector<std::pair<float, int>> order(static_cast<std::size_t>(width) * height);
+  const float* data = field.ptr<float>();
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = {data[i], static_cast<int>(i)};
+  std::sort(order.begin(), order.end());
+  cv::Mat equalised(height, width, CV_32F);
+  float* out = equalised.ptr<float>();
+  for (std::size_t rank = 0; rank < order.size(); ++rank)
+    out[order[rank].second] = (static_cast<float>(rank) + 0.5f) / static_cast<float>(order.size());
+  return equalised;
+}
+
+}  // namespace
+
+bool StackSimulationOptions::Check() const {
+  HDRSLAM_CHECK(width >= 8 && height >= 8, "stack simulation: width and height must be >= 8 (got {}x{})", width,
+                height);
+  HDRSLAM_CHECK(num_exposures >= 1, "stack simulation: num_exposures must be >= 1 (got {})", num_exposures);
+  HDRSLAM_CHECK(min_exposure_ms > 0 && max_exposure_ms >= min_exposure_ms,
+                "stack simulation: need 0 < min_exposure_ms <= max_exposure_ms (got {}, {})", min_exposure_ms,
+                max_exposure_ms);
+  HDRSLAM_CHECK(min_irradiance > 0 && max_irradiance > min_irradiance,
+                "stack simulation: need 0 < min_irradiance < max_irradiance (got {}, {})", min_irradiance,
+                max_irradiance);
+  HDRSLAM_CHECK(mid_grey_electrons > 0 && read_noise_electrons >= 0,
+                "stack simulation: mid_grey_electrons must be > 0 and read_noise_electrons >= 0");
+  return true;
+}
+
+SimulatedStack SimulateExposureStack(const CameraResponseModel& response, const StackSimulationOptions& options) {
+  options.Check();
+  std::mt19937_64 rng(options.seed);
+  const int w = options.width, h = options.height;
+  const cv::Mat base = UniformSmoothField(w, h, rng);
+  std::array<cv::Mat, 3> tints;
+  for (auto& tint : tints) tint = UniformSmoothField(w, h, rng);
+
+  SimulatedStack stack;
+  stack.irradiance.create(h, w, CV_32FC3);
+  const double log_min = std::log10(options.min_irradiance), log_max = std::log10(options.max_irradiance);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const double level = log_min + (log_max - log_min) * base.at<float>(y, x);
+      for (int c = 0; c < 3; ++c) {
+        const double tinted = level + options.tint * (tints[c].at<float>(y, x) - 0.5);
+        stack.irradiance.at<cv::Vec3f>(y, x)[c] = static_cast<float>(std::pow(10.0, tinted));
+      }
+    }
+  }
+
+  // Exposure x producing level 128 per channel: the reference for the electron count.
+  std::array<double, 3> mid_exposure{};
+  for (int c = 0; c < 3; ++c) mid_exposure[c] = response.channels[c].Inverse(128.0 / 255.0);
+
+  const int n = options.num_exposures;
+  for (int k = 0; k < n; ++k) {
+    const double t = n == 1 ? options.min_exposure_ms
+                            : options.min_exposure_ms *
+                                  std::pow(options.max_exposure_ms / options.min_exposure_ms, double(k) / (n - 1));
+    stack.exposures_ms.push_back(t);
+    cv::Mat image(h, w, CV_8UC3);
+    ParallelFor(0, h, [&](std::size_t row) {
+      // One generator per (image, row): deterministic for any thread count.
+      std::mt19937_64 row_rng(options.seed * 1000003u + static_cast<std::uint64_t>(k) * 7919u + row);
+      std::normal_distribution<double> normal(0.0, 1.0);
+      const auto* e = stack.irradiance.ptr<cv::Vec3f>(static_cast<int>(row));
+      auto* out = image.ptr<cv::Vec3b>(static_cast<int>(row));
+      for (int x = 0; x < w; ++x) {
+        for (int c = 0; c < 3; ++c) {
+          const double exposure = t * e[x][c];
+          const double electrons = exposure / mid_exposure[c] * options.mid_grey_electrons;
+          const double sigma = std::sqrt(std::max(electrons, 0.0) + options.read_noise_electrons *
+                                                                        options.read_noise_electrons);
+          const double noisy = std::max(0.0, electrons + sigma * normal(row_rng));
+          const double y_value = response.channels[c].Forward(noisy / options.mid_grey_electrons * mid_exposure[c]);
+          out[x][c] = static_cast<std::uint8_t>(std::clamp(std::lround(y_value * 255.0), 0L, 255L));
+        }
+      }
+    });
+    stack.images.push_back(image);
+  }
+  return stack;
+}
+
+std::filesystem::path WriteSimulatedStack(const SimulatedStack& stack, const std::filesystem::path& directory) {
+  std::filesystem::create_directories(directory);
+  std::vector<StackImage> list;
+  for (std::size_t k = 0; k < stack.images.size(); ++k) {
+    const auto path = directory / fmt::format("stack_{:02d}.png", k);
+    WriteImage(path, stack.images[k]);
+    list.push_back({path, stack.exposures_ms[k], 0});
+  }
+  const auto list_file = directory / "stack.txt";
+  WriteExposureList(list_file, list);
+  return list_file;
+}
+
+}  // namespace hdrslam

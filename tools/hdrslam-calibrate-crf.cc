@@ -1,0 +1,86 @@
+// hdrslam-calibrate-crf: camera response (CRF) calibration from an exposure stack of a static scene.
+#include <ctime>
+
+#include <spdlog/spdlog.h>
+
+#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/io/image_io.h"
+#include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/crf_calibration.h"
+#include "hdrslam/util/atomic_file.h"
+#include "tool_common.h"
+
+int main(int argc, char** argv) {
+  using namespace hdrslam;
+  CLI::App app{
+      "Calibrate the inverse camera response U(I) = f^-1(I) per channel from >= 3 differently exposed 8-bit images "
+      "of a static scene (Debevec-Malik model fitted with Ceres, robust loss, smoothness prior, monotone result).\n"
+      "INPUT is a list file ('path exposure_ms' lines) or a sequence directory (rgb.txt + exposure.txt) recorded by "
+      "a static camera. Output: the CRF text file of docs/formats.md."};
+  ToolContext context;
+  AddCommonOptions(app, context);
+  std::filesystem::path input, output, plot, report, compare;
+  CrfCalibrationOptions options;
+  std::vector<int> valid_range;
+  app.add_option("INPUT", input, "Exposure stack: list file or sequence directory")->required();
+  app.add_option("-o,--output", output, "Output CRF file (text, docs/formats.md)")->required();
+  app.add_option("--plot", plot, "Write a PNG plot of the three curves (linear and log axes)");
+  app.add_option("--report", report, "Write a JSON report (samples per level, residuals, Ceres summaries)");
+  app.add_option("--compare", compare, "Draw this CRF file (e.g. ground truth) dashed in the plot");
+  app.add_option("--valid-range", valid_range, "Inclusive levels LO HI that carry information [default: detected]")
+      ->expected(2);
+  app.add_option("--samples-per-level", options.samples_per_level,
+                 "Target observations per level and channel (stratified sampling)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--max-pixels", options.max_pixels, "Upper bound on sampled pixels")
+      ->capture_default_str()->check(CLI::Range(10, 10000000));
+  app.add_option("--min-samples", options.min_samples_per_level, "Report levels with fewer observations than this")
+      ->capture_default_str();
+  app.add_option("--smoothness", options.smoothness,
+                 "Weight of the second-difference prior on log U, relative to a typical level's data (0 = none)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--robust-scale", options.robust_loss_scale, "Huber loss threshold (log-exposure units)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--dilation", options.saturation_dilation_px,
+                 "Pixels around an overexposed pixel excluded too (blooming), in pixels")
+      ->capture_default_str()->check(CLI::Range(0, 50));
+  app.add_option("--groups", options.irradiance_groups,
+                 "Pass 2: samples of equal irradiance that all pixels are grouped into (0 = sampled pixels only)")
+      ->capture_default_str()->check(CLI::Range(0, 1000000));
+  app.add_option("--seed", options.seed, "Seed of the pixel sampling")->capture_default_str();
+  app.add_option("--threads", options.num_threads, "Worker threads (0 = all cores)")->capture_default_str();
+
+  return RunTool(app, context, argc, argv, [&] {
+    if (valid_range.size() == 2) options.valid_min = valid_range[0], options.valid_max = valid_range[1];
+    options.Check();
+    for (const auto& path : {output, plot, report})
+      if (!path.empty()) CheckOutputPath(path);
+    std::optional<InverseResponse> reference;
+    if (!compare.empty()) reference = ReadInverseResponse(compare);
+
+    const ExposureStack stack = ReadExposureStack(input);
+    const std::vector<cv::Mat> images = LoadStackImages(stack);
+    std::vector<double> exposures;
+    for (const auto& image : stack.images) exposures.push_back(image.exposure_ms);
+    const CrfCalibrationResult result = CalibrateCrf(images, exposures, options);
+    spdlog::info("{}", result.BriefReport());
+
+    const std::time_t now = std::time(nullptr);
+    char date[32];
+    std::strftime(date, sizeof(date), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+    WriteInverseResponse(output, result.response,
+                         {fmt::format("hdrslam-calibrate-crf {} on {} ({} images), {}", HDRSLAM_VERSION,
+                                      input.filename().string(), images.size(), date),
+                          result.BriefReport()});
+    if (!plot.empty())
+      WriteImage(plot, RenderResponsePlot(result.response, reference ? &*reference : nullptr, compare.filename()));
+    if (!report.empty()) {
+      nlohmann::json json = result.ToJson();
+      json["input"] = input.string();
+      json["output"] = output.string();
+      WriteTextFileAtomic(report, json.dump(2) + "\n");
+    }
+    spdlog::info("wrote {}", output.string());
+    return 0;
+  });
+}
