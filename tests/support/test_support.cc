@@ -11,6 +11,8 @@
 #include <sstream>
 #include <sys/wait.h>
 
+#include <spdlog/fmt/fmt.h>
+
 namespace hdrslam::testing {
 namespace fs = std::filesystem;
 
@@ -19,8 +21,8 @@ TempDir::TempDir() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "hdrslam";
   std::replace(name.begin(), name.end(), '/', '_');
-  path_ = fs::temp_directory_path() / ("hdrslam-" + name + "-" + std::to_string(::getpid()) + "-" +
-                                       std::to_string(device() % 100000));
+  // fmt rather than operator+: GCC 12 reports a false -Wrestrict on string concatenation at -O3.
+  path_ = fs::temp_directory_path() / fmt::format("hdrslam-{}-{}-{}", name, ::getpid(), device() % 100000);
   fs::create_directories(path_);
 }
 
@@ -40,7 +42,7 @@ fs::path SourceDir() {
 }
 
 CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
-  const std::string command = "'" + (ToolsDir() / ("hdrslam-" + tool)).string() + "' " + args + " 2>&1";
+  const std::string command = fmt::format("'{}' {} 2>&1", (ToolsDir() / ("hdrslam-" + tool)).string(), args);
   CommandResult result;
   FILE* pipe = ::popen(command.c_str(), "r");
   if (!pipe) return result;

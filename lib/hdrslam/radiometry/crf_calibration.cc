@@ -469,7 +469,9 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
     const ChannelData data{images, masks, log_exposures, static_cast<int>(c), lo, hi};
     fits[c] = FitChannel(data, pixels, options);
     progress.Step();
-  }, options.num_threads);
+  // One thread per channel unless told to use fewer: three equal tasks on two cores finish sooner
+  // interleaved than as two rounds.
+  }, options.num_threads > 0 ? std::min(options.num_threads, 3) : 3);
   progress.Done();
 
   InverseResponse::Table table{};

@@ -30,7 +30,7 @@ struct CrfCalibrationOptions {
   double robust_loss_scale = 0.1;  // Huber threshold on the weighted residual, log units
   // Pass 2 groups all pixels into this many samples of equal irradiance (under the pass-1 curve) and refits
   // with every pixel of the stack; 0 = pass 1 only (the stratified sample).
-  int irradiance_groups = 2000;
+  int irradiance_groups = 1000;
   std::uint64_t seed = 7;  // pixel sampling
   int num_threads = 0;     // 0 = all cores
   ceres::Solver::Options solver = DefaultSolverOptions();
