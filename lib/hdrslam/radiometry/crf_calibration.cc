@@ -39,6 +39,7 @@ struct Observation {
 struct ChannelFit {
   std::vector<double> g;  // log inverse response, valid levels only meaningful
   std::vector<int> counts;
+  int grouped_pixels = 0;
   double residual_rms = 0.0;
   std::string report;
 };
@@ -354,7 +355,10 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
       outlier_threshold[level] = 3.0 * options.robust_loss_scale + slope[level];
     }
     std::vector<double> group_log_irradiance;
-    observations = GroupObservations(data, PixelLogIrradiance(data, fit.g, weight), fit.g, outlier_threshold,
+    const std::vector<double> pixel_log_irradiance = PixelLogIrradiance(data, fit.g, weight);
+    fit.grouped_pixels = static_cast<int>(std::count_if(pixel_log_irradiance.begin(), pixel_log_irradiance.end(),
+                                                        [](double e) { return std::isfinite(e); }));
+    observations = GroupObservations(data, pixel_log_irradiance, fit.g, outlier_threshold,
                                      options.irradiance_groups, group_log_irradiance);
     std::fill(counts.begin(), counts.end(), 0.0);
     for (const Observation& obs : observations)
@@ -490,15 +494,17 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
   }
   result.response = InverseResponse(table, lo, hi);
   result.num_pixels = static_cast<int>(pixels.size());
+  result.num_grouped_pixels = std::max({fits[0].grouped_pixels, fits[1].grouped_pixels, fits[2].grouped_pixels});
   result.num_images = static_cast<int>(images.size());
   result.seconds = timer.ElapsedSeconds();
   return result;
 }
 
 std::string CrfCalibrationResult::BriefReport() const {
-  return fmt::format("CRF fit: {} images, {} pixels, levels [{}, {}], residual RMS (log) R {:.4f} G {:.4f} B {:.4f}, "
-                     "{:.2f} s",
-                     num_images, num_pixels, response.valid_min(), response.valid_max(), residual_rms[0],
+  return fmt::format("CRF fit: {} images, {} sampled + {} grouped pixels, levels [{}, {}], residual RMS (log) "
+                     "R {:.4f} G {:.4f} B {:.4f}, {:.2f} s",
+                     num_images, num_pixels, num_grouped_pixels, response.valid_min(), response.valid_max(),
+                     residual_rms[0],
                      residual_rms[1], residual_rms[2], seconds);
 }
 
@@ -506,7 +512,8 @@ nlohmann::json CrfCalibrationResult::ToJson() const {
   nlohmann::json json;
   json["valid_range"] = {response.valid_min(), response.valid_max()};
   json["num_images"] = num_images;
-  json["num_pixels"] = num_pixels;
+  json["num_sampled_pixels"] = num_pixels;
+  json["num_grouped_pixels"] = num_grouped_pixels;
   json["seconds"] = seconds;
   for (int c = 0; c < 3; ++c) {
     nlohmann::json channel;
@@ -523,33 +530,44 @@ cv::Mat RenderResponsePlot(const InverseResponse& response, const InverseRespons
                            const std::string& reference_label) {
   PlotPanel linear{"Inverse response U(I), linear", "pixel level I", "U (1 at top valid level)", false, {}};
   PlotPanel log{"Inverse response U(I), log axis", "pixel level I", "U", true, {}};
+  PlotPanel difference{"Difference to " + reference_label, "pixel level I", "% of U range", false, {}};
   const int lo = response.valid_min(), hi = response.valid_max();
+  std::vector<PlotSeries> references;
   for (int c = 0; c < 3; ++c) {
     PlotSeries series{std::string(ChannelName(c)), {}, {}, ChannelColour(c)};
     for (int level = lo; level <= hi; ++level) {
       series.x.push_back(level);
       series.y.push_back(response(c, level));
     }
-    if (reference) {
-      // Scale the reference onto this curve (least squares), as a CRF is known only up to scale.
-      double cross = 0.0, norm = 0.0;
-      for (int level = lo; level <= hi; ++level) {
-        cross += (*reference)(c, level) * response(c, level);
-        norm += (*reference)(c, level) * (*reference)(c, level);
-      }
-      const double scale = norm > 0 ? cross / norm : 1.0;
-      PlotSeries ref{c == 0 ? reference_label : std::string(), {}, {}, cv::Scalar(90, 90, 90), true, 1};
-      for (int level = lo; level <= hi; ++level) {
-        ref.x.push_back(level);
-        ref.y.push_back(scale * (*reference)(c, level));
-      }
-      linear.series.push_back(ref);
-      log.series.push_back(ref);
-    }
     linear.series.push_back(series);
     log.series.push_back(series);
+    if (!reference) continue;
+    // Scale the reference onto this curve (least squares), as a CRF is known only up to scale.
+    double cross = 0.0, norm = 0.0;
+    for (int level = lo; level <= hi; ++level) {
+      cross += (*reference)(c, level) * response(c, level);
+      norm += (*reference)(c, level) * (*reference)(c, level);
+    }
+    const double scale = norm > 0 ? cross / norm : 1.0;
+    PlotSeries ref{c == 0 ? reference_label + " (dashed)" : std::string(), {}, {}, cv::Scalar(20, 20, 20), true, 1};
+    PlotSeries diff{std::string(ChannelName(c)), {}, {}, ChannelColour(c)};
+    const double range = response(c, hi) - response(c, lo);
+    for (int level = lo; level <= hi; ++level) {
+      ref.x.push_back(level);
+      ref.y.push_back(scale * (*reference)(c, level));
+      diff.x.push_back(level);
+      diff.y.push_back(100.0 * (response(c, level) - scale * (*reference)(c, level)) / range);
+    }
+    references.push_back(ref);
+    difference.series.push_back(diff);
   }
-  return RenderPlot({linear, log});
+  // References last, so the dashed curves stay visible on top.
+  for (const auto& ref : references) {
+    linear.series.push_back(ref);
+    log.series.push_back(ref);
+  }
+  if (!reference) return RenderPlot({linear, log});
+  return RenderPlot({linear, log, difference});
 }
 
 std::vector<cv::Mat> LoadStackImages(const ExposureStack& stack) {

@@ -45,7 +45,8 @@ struct CrfCalibrationResult {
   std::array<std::vector<int>, 3> sparse_levels;      // valid levels with < min_samples_per_level
   std::array<double, 3> residual_rms{};              // unweighted, log units
   std::array<std::string, 3> solver_report;          // Ceres BriefReport of the final pass
-  int num_pixels = 0;
+  int num_pixels = 0;          // pass 1: stratified sample, one unknown each
+  int num_grouped_pixels = 0;  // pass 2: pixels behind the irradiance groups (0 if pass 2 is off)
   int num_images = 0;
   double seconds = 0.0;
 

@@ -92,7 +92,10 @@ void DrawPanel(cv::Mat& canvas, const PlotPanel& panel) {
   }
 
   // Title, axis labels, legend.
-  cv::putText(canvas, panel.title, {area.x, 26}, kFont, 0.6, kInk, 1, cv::LINE_AA);
+  int baseline = 0;
+  const cv::Size title_size = cv::getTextSize(panel.title, kFont, 0.6, 1, &baseline);
+  cv::putText(canvas, panel.title, {area.x + (area.width - title_size.width) / 2, 18}, kFont, 0.6, kInk, 1,
+              cv::LINE_AA);
   cv::putText(canvas, panel.x_label, {area.x + area.width / 2 - 40, canvas.rows - 12}, kFont, 0.5, kInk, 1,
               cv::LINE_AA);
   cv::putText(canvas, panel.y_label, {4, top - 8}, kFont, 0.45, kInk, 1, cv::LINE_AA);

@@ -48,7 +48,7 @@ void Progress::Draw(bool final) {
     drawn_ = true;
   } else {
     const int quarter = static_cast<int>(fraction * 4.0);
-    if (!final && quarter <= last_quarter_) return;
+    if (quarter <= last_quarter_ && (!final || quarter == 4)) return;  // each quarter once, 100% once
     last_quarter_ = quarter;
     spdlog::info("{}: {}/{} ({:.0f}%, {:.1f} s)", label_, done_, total_, fraction * 100.0, elapsed);
     drawn_ = true;
