@@ -44,6 +44,10 @@ int main(int argc, char** argv) {
   app.add_option("--dilation", options.saturation_dilation_px,
                  "Pixels around an overexposed pixel excluded too (blooming), in pixels")
       ->capture_default_str()->check(CLI::Range(0, 50));
+  app.add_option("--monotonicity-tolerance", options.monotonicity_tolerance,
+                 "Levels a pixel may fall as the exposure grows before both observations count as outliers "
+                 "(-1 = no check)")
+      ->capture_default_str()->check(CLI::Range(-1, 255));
   app.add_option("--groups", options.irradiance_groups,
                  "Pass 2: samples of equal irradiance that all pixels are grouped into (0 = sampled pixels only)")
       ->capture_default_str()->check(CLI::Range(0, 1000000));

@@ -10,6 +10,7 @@ namespace hdrslam {
 void AddCommonOptions(CLI::App& app, ToolContext& context) {
   app.set_version_flag("--version", std::string("hdrslam ") + HDRSLAM_VERSION);
   app.set_config("--config", "", "Read options from a TOML/INI file (keys are the long flag names)");
+  app.allow_config_extras(false);  // a mistyped key in a config file is a usage error, not silently ignored
   app.add_flag_function(
       "-v,--verbose", [&context](std::int64_t count) { context.verbosity = static_cast<int>(count); },
       "More log output on stderr (-v debug, -vv trace)");

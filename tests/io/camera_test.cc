@@ -12,19 +12,10 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using testing::ListFiles;
+using testing::ErrorOf;
+using testing::Loc;
 using testing::TempDir;
 using testing::WriteText;
-
-template <typename F>
-std::string ErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected hdrslam::Error";
-  return {};
-}
 
 // Verbatim from docs/formats.md, section camera.yaml.
 constexpr const char* kDocExample = R"(%YAML:1.0

@@ -14,21 +14,10 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using testing::ListFiles;
+using testing::ErrorOf;
+using testing::Loc;
 using testing::TempDir;
 using testing::WriteText;
-
-template <typename F>
-std::string ErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected hdrslam::Error";
-  return {};
-}
-
-std::string Loc(const fs::path& file, int line) { return file.string() + ":" + std::to_string(line) + ":"; }
 
 // Verbatim from docs/formats.md, section groundtruth.txt.
 constexpr const char* kDocExample = R"(# timestamp tx ty tz qx qy qz qw

@@ -54,6 +54,8 @@ CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
   return result;
 }
 
+std::string Loc(const fs::path& file, int line) { return fmt::format("{}:{}:", file.string(), line); }
+
 void WriteText(const fs::path& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
   out << text;

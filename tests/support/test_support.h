@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include "hdrslam/util/error.h"
+
 namespace hdrslam::testing {
 
 // A unique directory under the system temp dir, removed when the object dies.
@@ -33,6 +35,21 @@ CommandResult RunToolCommand(const std::string& tool, const std::string& args);
 // Directory of the build's tools and of the source tree (set by CTest's environment).
 std::filesystem::path ToolsDir();
 std::filesystem::path SourceDir();
+
+// The message of the hdrslam::Error that f() throws; a test failure (and "") if it throws none.
+template <typename F>
+std::string ErrorOf(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "expected hdrslam::Error";
+  return {};
+}
+
+// "FILE:LINE:", the prefix of a message that names a line of a file.
+std::string Loc(const std::filesystem::path& file, int line);
 
 void WriteText(const std::filesystem::path& path, const std::string& text);
 std::string ReadText(const std::filesystem::path& path);

@@ -37,11 +37,13 @@ TextTable ReadTextTable(const std::filesystem::path& path) {
     for (std::string field; fields >> field;) row.fields.push_back(field);
     if (!row.fields.empty()) table.rows.push_back(std::move(row));
   }
+  table.last_line = number;
   return table;
 }
 
 bool DropTornLastRow(TextTable& table, std::size_t expected_fields) {
-  if (!table.last_line_unterminated || table.rows.empty()) return false;
+  // Only the file's own unterminated last line can be torn; a short row before it is malformed, not torn.
+  if (!table.last_line_unterminated || table.rows.empty() || table.rows.back().line != table.last_line) return false;
   if (table.rows.back().fields.size() >= expected_fields) return false;
   spdlog::warn("{}", FormatLocation(table.path, table.rows.back().line, "dropping torn last line"));
   table.rows.pop_back();

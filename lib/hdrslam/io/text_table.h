@@ -17,6 +17,7 @@ struct TextTable {
   std::filesystem::path path;
   std::vector<TextRow> rows;      // non-empty, non-comment lines
   bool last_line_unterminated = false;  // the file did not end with a newline (a torn write?)
+  int last_line = 0;                    // number of the file's last line
 
   // Field `index` of `row` as a finite double / int; throws "FILE:LINE: expected <what> ..." otherwise.
   double Double(const TextRow& row, std::size_t index, const char* what) const;

@@ -68,8 +68,13 @@ std::pair<int, int> DetectValidRange(const std::vector<cv::Mat>& images, const C
   return {lo, hi};
 }
 
-// Per image: 1 where a pixel is overexposed in any channel or within the dilation radius of one.
-std::vector<cv::Mat> SaturationMasks(const std::vector<cv::Mat>& images, int valid_max, int dilation_px) {
+// Per image, a bit per channel (1 << c) marking observations not to use: every channel of a pixel that is
+// overexposed in any channel or within the dilation radius of one (blooming), and any channel whose level
+// contradicts the neighbouring exposures. A static scene's level never falls as the exposure grows, so a
+// level more than `tolerance` below the next shorter exposure's, or above the next longer one's, is an
+// outlier (a moving object, a glitch); both sides of the contradiction are dropped.
+std::vector<cv::Mat> ObservationMasks(const std::vector<cv::Mat>& images, const std::vector<double>& exposures_ms,
+                                      int valid_max, int dilation_px, int tolerance) {
   std::vector<cv::Mat> masks(images.size());
   ParallelFor(0, images.size(), [&](std::size_t k) {
     std::vector<cv::Mat> planes;
@@ -82,8 +87,29 @@ std::vector<cv::Mat> SaturationMasks(const std::vector<cv::Mat>& images, int val
           cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * dilation_px + 1, 2 * dilation_px + 1));
       cv::dilate(over, over, kernel);
     }
-    masks[k] = over;
+    masks[k] = over & 0x7;
   });
+  if (tolerance < 0) return masks;
+  std::vector<int> order(images.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return exposures_ms[a] < exposures_ms[b]; });
+  const int num_pixels = images[0].rows * images[0].cols;
+  for (std::size_t r = 1; r < order.size(); ++r) {
+    const int shorter = order[r - 1], longer = order[r];
+    if (exposures_ms[longer] <= exposures_ms[shorter]) continue;  // equal exposures: no ordering to check
+    const auto* a = images[shorter].ptr<cv::Vec3b>();
+    const auto* b = images[longer].ptr<cv::Vec3b>();
+    auto* mask_a = masks[shorter].ptr<std::uint8_t>();
+    auto* mask_b = masks[longer].ptr<std::uint8_t>();
+    for (int p = 0; p < num_pixels; ++p) {
+      for (int c = 0; c < 3; ++c) {
+        if (b[p][c] + tolerance < a[p][c]) {
+          mask_a[p] |= 1 << c;
+          mask_b[p] |= 1 << c;
+        }
+      }
+    }
+  }
   return masks;
 }
 
@@ -104,11 +130,11 @@ std::vector<int> SamplePixels(const std::vector<cv::Mat>& images, const std::vec
   for (int pixel : order) {
     bool wanted = false;
     for (std::size_t k = 0; k < images.size(); ++k) {
-      const bool masked = masks[k].ptr<std::uint8_t>()[pixel] != 0;
+      const int masked = masks[k].ptr<std::uint8_t>()[pixel];
       const auto& rgb = images[k].ptr<cv::Vec3b>()[pixel];
       for (int c = 0; c < 3; ++c) {
         const int level = rgb[c];
-        levels[k][c] = (masked || level < lo || level > hi) ? -1 : level;
+        levels[k][c] = ((masked >> c & 1) || level < lo || level > hi) ? -1 : level;
         if (levels[k][c] >= 0 && counts[c][level] < options.samples_per_level) wanted = true;
       }
     }
@@ -216,7 +242,7 @@ struct ChannelData {
   int channel, lo, hi;
 
   int Level(std::size_t image, int pixel) const {
-    if (masks[image].ptr<std::uint8_t>()[pixel]) return -1;
+    if (masks[image].ptr<std::uint8_t>()[pixel] >> channel & 1) return -1;
     const int level = images[image].ptr<cv::Vec3b>()[pixel][channel];
     return (level < lo || level > hi) ? -1 : level;
   }
@@ -420,6 +446,8 @@ bool CrfCalibrationOptions::Check() const {
                 "crf: valid_max must be -1 (auto) or 1..255 (got {})", valid_max);
   HDRSLAM_CHECK(valid_min < 0 || valid_max < 0 || valid_max - valid_min >= 8,
                 "crf: valid range [{}, {}] must span at least 8 levels", valid_min, valid_max);
+  HDRSLAM_CHECK(monotonicity_tolerance >= -1 && monotonicity_tolerance <= 255,
+                "crf: monotonicity_tolerance must be -1 (off) or 0..255 levels (got {})", monotonicity_tolerance);
   HDRSLAM_CHECK(saturation_dilation_px >= 0 && saturation_dilation_px <= 50,
                 "crf: saturation_dilation_px must be in [0, 50] (got {})", saturation_dilation_px);
   HDRSLAM_CHECK(samples_per_level >= 1, "crf: samples_per_level must be >= 1 (got {})", samples_per_level);
@@ -457,7 +485,8 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
                 hi);
   spdlog::info("crf: {} images {}x{}, valid levels [{}, {}]", images.size(), images[0].cols, images[0].rows, lo, hi);
 
-  const auto masks = SaturationMasks(images, hi, options.saturation_dilation_px);
+  const auto masks =
+      ObservationMasks(images, exposures_ms, hi, options.saturation_dilation_px, options.monotonicity_tolerance);
   spdlog::debug("crf: masks after {:.3f} s", timer.ElapsedSeconds());
   const std::vector<int> pixels = SamplePixels(images, masks, lo, hi, options);
   spdlog::debug("crf: sampled {} pixels after {:.3f} s", pixels.size(), timer.ElapsedSeconds());

@@ -23,6 +23,9 @@ struct CrfCalibrationOptions {
   int valid_min = -1;
   int valid_max = -1;
   int saturation_dilation_px = 2;  // pixels around an overexposed pixel also excluded (blooming), per image
+  // A level that falls by more than this as the exposure grows marks both observations as outliers
+  // (moving objects, glitches); -1 = no check.
+  int monotonicity_tolerance = 6;
   int samples_per_level = 50;      // target observations per level and channel (stratified sampling)
   int max_pixels = 20000;          // upper bound on sampled pixels
   int min_samples_per_level = 20;  // levels with fewer are reported (the prior interpolates them)

@@ -59,15 +59,21 @@ void DrawPanel(cv::Mat& canvas, const PlotPanel& panel) {
   };
 
   // Grid and tick labels.
+  // Ticks by integer index: x += step would stall when the range is below the values' resolution.
+  constexpr int kMaxTicks = 50;
   const double x_step = TickStep(x_max - x_min, 8);
-  for (double x = std::ceil(x_min / x_step) * x_step; x <= x_max + 1e-9; x += x_step) {
+  const double x_first = std::ceil(x_min / x_step);
+  for (int i = 0; i < kMaxTicks && (x_first + i) * x_step <= x_max + 1e-9 * std::abs(x_max); ++i) {
+    const double x = (x_first + i) * x_step;
     const cv::Point2d p = to_pixel(x, y_min);
     cv::line(canvas, {int(p.x), area.y}, {int(p.x), area.y + area.height}, kGrid, 1);
     cv::putText(canvas, TickLabel(x, false), {int(p.x) - 12, area.y + area.height + 18}, kFont, 0.42, kInk, 1,
                 cv::LINE_AA);
   }
   const double y_step = panel.log_y ? std::max(1.0, std::round(TickStep(y_max - y_min, 6))) : TickStep(y_max - y_min, 6);
-  for (double y = std::ceil(y_min / y_step) * y_step; y <= y_max + 1e-9; y += y_step) {
+  const double y_first = std::ceil(y_min / y_step);
+  for (int i = 0; i < kMaxTicks && (y_first + i) * y_step <= y_max + 1e-9 * std::abs(y_max); ++i) {
+    const double y = (y_first + i) * y_step;
     const cv::Point2d p = to_pixel(x_min, y);
     cv::line(canvas, {area.x, int(p.y)}, {area.x + area.width, int(p.y)}, kGrid, 1);
     cv::putText(canvas, TickLabel(std::abs(y) < 1e-12 ? 0.0 : y, panel.log_y), {4, int(p.y) + 4}, kFont, 0.42, kInk,

@@ -1,0 +1,193 @@
+// hdrslam-calibrate-crf end to end on simulated stacks: outputs, accuracy, exit codes, and that a failed run
+// names the culprit and leaves nothing behind.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <fstream>
+
+#include <spdlog/fmt/fmt.h>
+
+#include "hdrslam/eval/calibration_metrics.h"
+#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/io/image_io.h"
+#include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/response_models.h"
+#include "hdrslam/sim/calibration_stack.h"
+#include "support/test_support.h"
+
+namespace hdrslam {
+namespace {
+namespace fs = std::filesystem;
+
+using testing::ListFiles;
+using testing::ReadText;
+using testing::RunToolCommand;
+using testing::TempDir;
+using testing::WriteText;
+
+std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
+
+struct StackFixture {
+  TempDir dir;
+  CameraResponseModel model = BuiltinResponseModel("gamma-knee");
+  SimulatedStack stack;
+  fs::path list;
+  StackFixture() {
+    StackSimulationOptions options;
+    options.width = 160;
+    options.height = 120;
+    options.num_exposures = 12;
+    options.seed = 2;
+    stack = SimulateExposureStack(model, options);
+    list = WriteSimulatedStack(stack, dir / "stack");
+    fs::create_directories(dir / "out");
+  }
+  fs::path Out(const std::string& name) const { return dir / "out" / name; }
+  std::string Args(const fs::path& input, const std::string& extra = "") const {
+    return Quote(input) + " -q -o " + Quote(Out("crf.txt")) + " " + extra;
+  }
+};
+
+TEST(CalibrateCrfTool, WritesCrfPlotAndReport) {
+  StackFixture f;
+  const auto run = RunToolCommand("calibrate-crf", f.Args(f.list, "--plot " + Quote(f.Out("crf.png")) +
+                                                                     " --report " + Quote(f.Out("crf.json"))));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_EQ(ListFiles(f.dir / "out"), (std::vector<std::string>{"crf.json", "crf.png", "crf.txt"}));
+  const InverseResponse response = ReadInverseResponse(f.Out("crf.txt"));
+  const CrfError error = CompareInverseResponse(response.table(), f.model.ToInverseResponse().table());
+  // The library test bounds gamma-knee on 160x120 x 14 exposures at 0.5% (2x the worst of six seeds); this stack
+  // (12 exposures, seed 2) measured 0.22% worst channel, 0.11-0.22% for the option variants run below.
+  EXPECT_LT(error.worst(), 0.005) << error.BriefReport();
+  EXPECT_LE(response.valid_max(), 254);
+
+  const auto report = nlohmann::json::parse(ReadText(f.Out("crf.json")));
+  EXPECT_EQ(report["num_images"], 12);
+  for (const char* channel : {"R", "G", "B"}) {
+    ASSERT_TRUE(report["channels"].contains(channel));
+    EXPECT_EQ(report["channels"][channel]["samples_per_level"].size(), 256u);
+    EXPECT_GT(report["channels"][channel]["samples_per_level"][128].get<int>(), 100);
+  }
+  EXPECT_EQ(report["valid_range"][1], response.valid_max());
+
+  const ImageInfo info = ReadImageInfo(f.Out("crf.png"));
+  EXPECT_EQ(info.width, 1280);  // two 640x480 panels
+  EXPECT_EQ(info.height, 480);
+  EXPECT_EQ(info.channels, 3);
+  // Provenance comment at the top of the CRF file.
+  EXPECT_EQ(ReadText(f.Out("crf.txt")).rfind("# hdrslam-calibrate-crf", 0), 0u);
+}
+
+TEST(CalibrateCrfTool, RerunReplacesTheOutputAtomically) {
+  StackFixture f;
+  WriteText(f.Out("crf.txt"), "not a crf\n");
+  const auto run = RunToolCommand("calibrate-crf", f.Args(f.list, "--seed 3"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::string first = ReadText(f.Out("crf.txt"));
+  EXPECT_NO_THROW(ReadInverseResponse(f.Out("crf.txt")));
+  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--seed 3 --smoothness 2")).exit_code, 0);
+  EXPECT_NO_THROW(ReadInverseResponse(f.Out("crf.txt")));
+  EXPECT_NE(ReadText(f.Out("crf.txt")), first);            // really rewritten
+  EXPECT_EQ(ListFiles(f.dir / "out"), std::vector<std::string>{"crf.txt"});  // no temporary left
+}
+
+TEST(CalibrateCrfTool, SequenceDirectoryConfigFileAndComparePlot) {
+  StackFixture f;
+  // The same images as a static-camera sequence: rgb.txt + exposure.txt (docs/formats.md).
+  const fs::path sequence = f.dir / "sequence";
+  fs::create_directories(sequence);
+  std::vector<TimedPath> frames;
+  std::vector<ExposureRecord> exposures;
+  for (std::size_t k = 0; k < f.stack.images.size(); ++k) {
+    const double t = 100.0 + 0.1 * k;
+    frames.push_back({t, f.dir / "stack" / fmt::format("stack_{:02d}.png", k), 0});
+    exposures.push_back({t, f.stack.exposures_ms[k], 1.0});
+  }
+  WriteTimedPathIndex(sequence / "rgb.txt", frames, "timestamp filename");
+  WriteExposureIndex(sequence / "exposure.txt", exposures);
+  WriteText(f.dir / "crf.toml", "smoothness = 1.0\nseed = 5\n");
+  const auto run =
+      RunToolCommand("calibrate-crf", f.Args(sequence, "--config " + Quote(f.dir / "crf.toml")));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const InverseResponse response = ReadInverseResponse(f.Out("crf.txt"));
+  EXPECT_LT(CompareInverseResponse(response.table(), f.model.ToInverseResponse().table()).worst(), 0.005);
+
+  // --compare draws the truth; the plot still has the panel height and at least the two curve panels.
+  WriteInverseResponse(f.dir / "truth.txt", f.model.ToInverseResponse());
+  const auto compare = RunToolCommand(
+      "calibrate-crf", f.Args(f.list, "--plot " + Quote(f.Out("cmp.png")) + " --compare " + Quote(f.dir / "truth.txt")));
+  ASSERT_EQ(compare.exit_code, 0) << compare.output;
+  const ImageInfo info = ReadImageInfo(f.Out("cmp.png"));
+  EXPECT_EQ(info.height, 480);
+  EXPECT_GE(info.width, 1280);
+  // The config file's values are really used: the same as the flags, and not the defaults.
+  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--config " + Quote(f.dir / "crf.toml"))).exit_code, 0);
+  const InverseResponse from_config = ReadInverseResponse(f.Out("crf.txt"));
+  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--smoothness 1.0 --seed 5")).exit_code, 0);
+  EXPECT_EQ(ReadInverseResponse(f.Out("crf.txt")).table(), from_config.table());
+  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list)).exit_code, 0);
+  EXPECT_NE(ReadInverseResponse(f.Out("crf.txt")).table(), from_config.table());
+}
+
+TEST(CalibrateCrfTool, HelpAndUsageErrors) {
+  const auto help = RunToolCommand("calibrate-crf", "--help");
+  EXPECT_EQ(help.exit_code, 0);
+  EXPECT_NE(help.output.find("pixels"), std::string::npos) << help.output;
+  EXPECT_NE(help.output.find("--valid-range"), std::string::npos);
+  StackFixture f;
+  EXPECT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--no-such-flag")).exit_code, 2);
+  EXPECT_EQ(RunToolCommand("calibrate-crf", Quote(f.list)).exit_code, 2);  // no -o
+  EXPECT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--valid-range 10")).exit_code, 2);
+  EXPECT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--smoothness -1")).exit_code, 2);
+  EXPECT_TRUE(ListFiles(f.dir / "out").empty());
+}
+
+TEST(CalibrateCrfTool, BadInputsNameTheCulpritAndWriteNothing) {
+  StackFixture f;
+  auto expect_failure = [&](const std::string& args, const std::string& needle) {
+    const auto run = RunToolCommand("calibrate-crf", args);
+    EXPECT_EQ(run.exit_code, 1) << args << "\n" << run.output;
+    EXPECT_NE(run.output.find(needle), std::string::npos) << "expected '" << needle << "' in:\n" << run.output;
+    EXPECT_TRUE(ListFiles(f.dir / "out").empty()) << args;
+  };
+  const fs::path stack = f.dir / "stack";
+  const std::string outputs = " --plot " + Quote(f.Out("p.png")) + " --report " + Quote(f.Out("r.json"));
+
+  expect_failure(f.Args(f.dir / "nothing.txt", outputs), "nothing.txt");
+
+  WriteText(stack / "zero.txt", "stack_00.png 1\nstack_01.png 2\nstack_02.png 0\nstack_03.png 4\n");
+  expect_failure(f.Args(stack / "zero.txt", outputs), (stack / "zero.txt").string() + ":3:");
+
+  WriteText(stack / "gone.txt", "stack_00.png 1\nstack_77.png 2\nstack_02.png 4\n");
+  expect_failure(f.Args(stack / "gone.txt", outputs), (stack / "gone.txt").string() + ":2:");
+  expect_failure(f.Args(stack / "gone.txt", outputs), "stack_77.png");
+
+  WriteImage(stack / "small.png", cv::Mat(60, 80, CV_8UC3, cv::Scalar(100, 100, 100)));
+  WriteText(stack / "odd.txt", "stack_00.png 1\nstack_01.png 2\nsmall.png 4\n");
+  expect_failure(f.Args(stack / "odd.txt", outputs), "small.png");
+
+  WriteText(stack / "two.txt", "stack_00.png 1\nstack_01.png 2\nstack_02.png 2\nstack_03.png 1\n");
+  expect_failure(f.Args(stack / "two.txt", outputs), "two.txt");
+  expect_failure(f.Args(stack / "two.txt", outputs), "found 2");
+
+  // Output directory missing: named, and no other output written either.
+  expect_failure(Quote(f.list) + " -q -o " + Quote(f.dir / "none" / "crf.txt") + outputs, "none");
+
+  // A truncated PNG in the stack.
+  const std::string png = ReadText(stack / "stack_03.png");
+  WriteText(stack / "torn.png", png.substr(0, png.size() / 2));
+  WriteText(stack / "torn.txt", "stack_00.png 1\nstack_01.png 2\nstack_02.png 4\ntorn.png 8\n");
+  expect_failure(f.Args(stack / "torn.txt", outputs), "torn.png");
+
+  // A fully saturated stack.
+  for (int k = 0; k < 3; ++k)
+    WriteImage(stack / fmt::format("white_{}.png", k), cv::Mat(120, 160, CV_8UC3, cv::Scalar(255, 255, 255)));
+  WriteText(stack / "white.txt", "white_0.png 1\nwhite_1.png 2\nwhite_2.png 4\n");
+  expect_failure(f.Args(stack / "white.txt", outputs), "no unsaturated level range");
+
+  // A --compare file that does not exist fails before any work.
+  expect_failure(f.Args(f.list, outputs + " --compare " + Quote(f.dir / "no_truth.txt")), "no_truth.txt");
+}
+
+}  // namespace
+}  // namespace hdrslam
