@@ -24,8 +24,9 @@ int main(int argc, char** argv) {
   bool no_radial = false, no_gradient = false;
   int threads = 0;
   auto add_common = [&](CLI::App* sub) {
-    sub->add_option("--crf", crf_path, "Inverse response file (docs/formats.md, radical .crf or pcalib.txt)")
-        ->required();
+    sub->add_option("--crf", crf_path,
+                    "Inverse response file (docs/formats.md, radical .crf or pcalib.txt) [default: the sequence's "
+                    "camera.yaml crf in scene mode, else the sRGB curve with a warning]");
     sub->add_option("-o,--output", output, "Output vignetting map: OpenEXR, float R G B in (0, 1]")->required();
     sub->add_option("--plot", plot, "Write a heat-map PNG of the three channels with a colour bar");
     sub->add_option("--report", report, "Write a JSON report (per-channel fit, frame terms, radial model)");
@@ -78,13 +79,25 @@ int main(int argc, char** argv) {
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the heat map is written as PNG (.png)");
     for (const auto& path : {output, plot, report})
       if (!path.empty()) CheckOutputPath(path);
-    const InverseResponse crf = ReadInverseResponse(crf_path);
+    // The CRF: --crf, else (scene mode) the sequence's camera.yaml, else sRGB with a warning.
+    auto load_crf = [&](const std::optional<fs::path>& fallback) {
+      if (!crf_path.empty()) return ReadInverseResponse(crf_path);
+      if (fallback) {
+        crf_path = *fallback;
+        return ReadInverseResponse(crf_path);
+      }
+      spdlog::warn("no --crf given: assuming the sRGB transfer curve; calibrate the response for real results");
+      crf_path = "srgb";
+      return InverseResponse::Srgb();
+    };
     VignettingCalibrationResult result;
     if (flat_mode) {
+      const InverseResponse crf = load_crf(std::nullopt);
       result = CalibrateVignettingFlatField(LoadFlatFieldFrames(input), crf, flat);
     } else {
       CameraInfo camera;
       const std::vector<SceneFrame> frames = LoadSceneFrames(input, &camera, frame_stride);
+      const InverseResponse crf = load_crf(camera.crf);
       result = CalibrateVignettingFromScene(frames, camera, crf, scene);
     }
     if (!result.ok) {

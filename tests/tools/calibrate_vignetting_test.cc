@@ -52,6 +52,17 @@ TEST(CalibrateVignettingTool, FlatFieldWritesMapPlotAndReport) {
   EXPECT_EQ(ReadRgb8(f.dir / "out" / "v.png").channels(), 3);
 }
 
+TEST(CalibrateVignettingTool, WithoutCrfAssumesSrgbAndWarns) {
+  FlatFieldFixture f;
+  const auto run = RunToolCommand("calibrate-vignetting", "flat-field '" + f.list.string() + "' -o '" +
+                                                              (f.dir / "out" / "v.exr").string() + "'");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_NE(run.output.find("assuming the sRGB transfer curve"), std::string::npos) << run.output;
+  // The frames went through the gamma-knee response, so sRGB linearisation distorts the map measurably.
+  const auto error = RmsRelativeError(ReadVignetting(f.dir / "out" / "v.exr").factors(), f.data.vignetting);
+  EXPECT_GT(error[1], 0.015);
+}
+
 TEST(CalibrateVignettingTool, BadInputsNameTheFileAndWriteNothing) {
   FlatFieldFixture f;
   auto expect_failure = [&](const std::string& args, const std::string& needle) {
