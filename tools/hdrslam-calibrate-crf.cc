@@ -8,6 +8,7 @@
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/error.h"
 #include "tool_common.h"
 
 int main(int argc, char** argv) {
@@ -57,8 +58,12 @@ int main(int argc, char** argv) {
   return RunTool(app, context, argc, argv, [&] {
     if (valid_range.size() == 2) options.valid_min = valid_range[0], options.valid_max = valid_range[1];
     options.Check();
-    for (const auto& path : {output, plot, report})
-      if (!path.empty()) CheckOutputPath(path);
+    if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the plot is written as PNG (.png)");
+    if (!report.empty() && report.extension() != ".json") ThrowFileError(report, "the report is JSON (.json)");
+    AtomicOutputs outputs;  // all or nothing
+    const auto output_temp = outputs.Add(output);
+    const auto plot_temp = plot.empty() ? plot : outputs.Add(plot);
+    const auto report_temp = report.empty() ? report : outputs.Add(report);
     std::optional<InverseResponse> reference;
     if (!compare.empty()) reference = ReadInverseResponse(compare);
 
@@ -66,24 +71,35 @@ int main(int argc, char** argv) {
     const std::vector<cv::Mat> images = LoadStackImages(stack);
     std::vector<double> exposures;
     for (const auto& image : stack.images) exposures.push_back(image.exposure_ms);
-    const CrfCalibrationResult result = CalibrateCrf(images, exposures, options);
+    CrfCalibrationResult result;
+    try {
+      result = CalibrateCrf(images, exposures, options);
+    } catch (const Error& e) {
+      ThrowFileError(input, e.what());  // the library's message, naming the stack it is about
+    }
+    if (!result.ok) {
+      spdlog::error("{}: {}", input.string(), result.message);
+      return 1;
+    }
     spdlog::info("{}", result.BriefReport());
 
     const std::time_t now = std::time(nullptr);
     char date[32];
     std::strftime(date, sizeof(date), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
-    WriteInverseResponse(output, result.response,
+    WriteInverseResponse(output_temp, result.response,
                          {fmt::format("hdrslam-calibrate-crf {} on {} ({} images), {}", HDRSLAM_VERSION,
                                       input.filename().string(), images.size(), date),
                           result.BriefReport()});
     if (!plot.empty())
-      WriteImage(plot, RenderResponsePlot(result.response, reference ? &*reference : nullptr, compare.filename()));
+      WriteImage(plot_temp,
+                 RenderResponsePlot(result.response, reference ? &*reference : nullptr, compare.filename()));
     if (!report.empty()) {
       nlohmann::json json = result.ToJson();
       json["input"] = input.string();
       json["output"] = output.string();
-      WriteTextFileAtomic(report, json.dump(2) + "\n");
+      WriteTextFileAtomic(report_temp, json.dump(2) + "\n");
     }
+    outputs.CommitAll();
     spdlog::info("wrote {}", output.string());
     return 0;
   });

@@ -191,3 +191,54 @@ TEST(CalibrateCrfTool, BadInputsNameTheCulpritAndWriteNothing) {
 
 }  // namespace
 }  // namespace hdrslam
+
+namespace hdrslam {
+namespace {
+
+// Failures found in review: each must exit 1, name the input, and leave no output behind.
+TEST(CalibrateCrfTool, StacksThatCannotDefineACurveFailAndWriteNothing) {
+  StackFixture f;
+  auto expect_failure = [&](const fs::path& list, const std::string& needle, const std::string& extra = "") {
+    const auto run = RunToolCommand("calibrate-crf", f.Args(list, extra));
+    EXPECT_EQ(run.exit_code, 1) << run.output;
+    EXPECT_NE(run.output.find(needle), std::string::npos) << run.output;
+    EXPECT_TRUE(ListFiles(f.dir / "out").empty()) << run.output;
+  };
+  // The same image at every exposure: no response to exposure, the fit's residual gives it away.
+  std::string same;
+  for (std::size_t k = 0; k < f.stack.images.size(); ++k)
+    same += fmt::format("stack/stack_05.png {}\n", f.stack.exposures_ms[k]);
+  WriteText(f.dir / "same.txt", same);
+  expect_failure(f.dir / "same.txt", "do not fit the model");
+  // A blank blue channel: no curve can be fitted for it.
+  std::string blank;
+  for (std::size_t k = 0; k < f.stack.images.size(); ++k) {
+    cv::Mat image = f.stack.images[k].clone();
+    image.forEach<cv::Vec3b>([](cv::Vec3b& p, const int*) { p[2] = 0; });
+    WriteImage(f.dir / fmt::format("blank_{}.png", k), image);
+    blank += fmt::format("blank_{}.png {}\n", k, f.stack.exposures_ms[k]);
+  }
+  WriteText(f.dir / "blank.txt", blank);
+  expect_failure(f.dir / "blank.txt", "channel B");
+  // A last line without its exposure (and no newline) is an error, not a silently dropped image.
+  std::string text = ReadText(f.list);
+  text = text.substr(0, text.rfind(' '));
+  WriteText(f.dir / "stack" / "short.txt", text);
+  expect_failure(f.dir / "stack" / "short.txt", "short.txt:");
+  // A plot that is not PNG is refused before any work, and -o is not written either.
+  expect_failure(f.list, "crf.jpg", "--plot " + Quote(f.Out("crf.jpg")));
+}
+
+TEST(CalibrateCrfTool, RelativeOutputDirectoriesGiveReadableLists) {
+  TempDir dir;
+  const std::string cd = "cd " + Quote(dir.path()) + " && ";
+  const std::string capture = (testing::ToolsDir() / "hdrslam-capture").string();
+  const std::string crf = (testing::ToolsDir() / "hdrslam-calibrate-crf").string();
+  const std::string command = cd + Quote(capture) + " -q simulate crf-stack --width 96 --height 72 --exposures 8 " +
+                              "-o rel/stack && " + Quote(crf) + " -q rel/stack/stack.txt -o crf.txt 2>&1";
+  ASSERT_EQ(std::system(command.c_str()), 0) << command;
+  EXPECT_EQ(ReadInverseResponse(dir / "crf.txt").valid_max() > 200, true);
+}
+
+}  // namespace
+}  // namespace hdrslam

@@ -30,10 +30,12 @@ bool Exists(const fs::path& path) {
   return fs::is_regular_file(path, ec);
 }
 
-// The path as written into an index: relative to `directory` when absolute, unchanged when relative.
+// The path as written into an index: relative to the index file's directory. A relative `path` is taken as
+// relative to the working directory, like any path a program is given.
 std::string PathForIndex(const fs::path& index_file, const fs::path& path, std::size_t entry) {
-  const std::string text =
-      path.is_relative() ? path.generic_string() : path.lexically_relative(DirectoryOf(index_file)).generic_string();
+  const std::string text = path.empty() ? std::string()
+                                        : fs::absolute(path).lexically_normal().lexically_relative(
+                                              DirectoryOf(index_file).lexically_normal()).generic_string();
   if (text.empty()) ThrowFileError(index_file, fmt::format("refusing to write: entry {} has an empty path", entry));
   if (text.find_first_of(" \t\r\n#") != std::string::npos)
     ThrowFileError(index_file,
@@ -350,8 +352,9 @@ ExposureStack ReadExposureStack(const fs::path& list_or_directory) {
     return stack;
   }
 
+  // A list file is written by hand or at once, never appended while recording: no torn-line rule, a short
+  // last line is an error like any other.
   TextTable table = ReadTextTable(stack.source);
-  DropTornLastRow(table, 2);
   const fs::path directory = stack.source.parent_path();
   for (const TextRow& row : table.rows) {
     if (row.fields.size() != 2)

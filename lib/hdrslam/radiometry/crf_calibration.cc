@@ -22,6 +22,7 @@ namespace hdrslam {
 namespace {
 
 constexpr int kLevels = InverseResponse::kLevels;
+constexpr int kMinObservedLevels = 8;  // fewer observed levels per channel cannot define a curve
 
 // One residual: sample `sample` (a pixel, or a group of pixels of equal irradiance) seen at one exposure,
 // its members on `terms` levels (fractions sum to 1).
@@ -42,6 +43,7 @@ struct ChannelFit {
   int grouped_pixels = 0;
   double residual_rms = 0.0;
   std::string report;
+  bool usable = true;  // Ceres returned a usable solution in every pass
 };
 
 // A clip level is one where pixels pile up: many more than on the few levels next to it.
@@ -186,9 +188,10 @@ std::vector<double> HatWeights(int lo, int hi) {
 // One Ceres solve of the Debevec-Malik problem for one channel: samples are eliminated (Schur), the reduced
 // system is the curve g. g(anchor) is held at its value, as the response is known only up to scale.
 // robust: Huber loss on each residual; otherwise the problem is linear least squares (one Gauss-Newton step).
-std::string Solve(const std::vector<Observation>& observations, int num_samples, const std::vector<double>& weight,
-                  const std::vector<double>& counts, int lo, int hi, int anchor, const CrfCalibrationOptions& options,
-                  bool robust, std::vector<double>& g, std::vector<double>& log_irradiance) {
+ceres::Solver::Summary Solve(const std::vector<Observation>& observations, int num_samples,
+                             const std::vector<double>& weight, const std::vector<double>& counts, int lo, int hi,
+                             int anchor, const CrfCalibrationOptions& options, bool robust, std::vector<double>& g,
+                             std::vector<double>& log_irradiance) {
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
@@ -231,7 +234,7 @@ std::string Solve(const std::vector<Observation>& observations, int num_samples,
   ceres::Solver::Summary summary;
   ceres::Solve(solver, &problem, &summary);
   spdlog::debug("{}", summary.FullReport());
-  return summary.BriefReport();
+  return summary;
 }
 
 // Everything one channel's fit reads: the stack, masks and valid range.
@@ -342,6 +345,11 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
       counts[level] += 1.0;
     }
   }
+  const int observed_levels = static_cast<int>(std::count_if(counts.begin(), counts.end(), [](double n) { return n > 0; }));
+  HDRSLAM_CHECK(observed_levels >= kMinObservedLevels,
+                "crf: channel {} has unsaturated observations on only {} levels in [{}, {}] (need {}): is the "
+                "channel blank, or is every image over- or underexposed in it?",
+                ChannelName(data.channel), observed_levels, lo, hi, kMinObservedLevels);
   int anchor = (lo + hi) / 2;
   for (int d = 0; d <= hi - lo; ++d) {
     if (anchor + d <= hi && counts[anchor + d] > 0) { anchor += d; break; }
@@ -358,8 +366,10 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
   for (std::size_t i = 0; i < pixels.size(); ++i)
     if (seen[i] > 0) log_irradiance[i] /= seen[i];
   Timer timer;
-  fit.report = Solve(observations, static_cast<int>(pixels.size()), weight, counts, lo, hi, anchor, options,
-                     /*robust=*/true, fit.g, log_irradiance);
+  ceres::Solver::Summary summary = Solve(observations, static_cast<int>(pixels.size()), weight, counts, lo, hi,
+                                         anchor, options, /*robust=*/true, fit.g, log_irradiance);
+  fit.usable = summary.IsSolutionUsable();
+  fit.report = summary.BriefReport();
   spdlog::debug("crf: channel {} pass 1 {:.3f} s", data.channel, timer.ElapsedSeconds());
 
   // Pass 2, every pixel: pixels of equal irradiance under the pass-1 curve form one sample each, so the fit
@@ -389,12 +399,18 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
     std::fill(counts.begin(), counts.end(), 0.0);
     for (const Observation& obs : observations)
       for (const Term& term : obs.terms) counts[term.level] += obs.members * term.fraction;
-    fit.report = Solve(observations, static_cast<int>(group_log_irradiance.size()), weight, counts, lo, hi, anchor,
-                       options, /*robust=*/false, fit.g, group_log_irradiance);
+    summary = Solve(observations, static_cast<int>(group_log_irradiance.size()), weight, counts, lo, hi, anchor,
+                    options, /*robust=*/false, fit.g, group_log_irradiance);
+    fit.usable = fit.usable && summary.IsSolutionUsable();
+    fit.report = summary.BriefReport();
   }
   spdlog::debug("crf: channel {} pass 2 done {:.3f} s", data.channel, timer.ElapsedSeconds());
   fit.counts.assign(kLevels, 0);
   for (int level = 0; level < kLevels; ++level) fit.counts[level] = static_cast<int>(std::lround(counts[level]));
+
+  std::vector<double> monotone_weight(kLevels);
+  for (int level = 0; level < kLevels; ++level) monotone_weight[level] = counts[level] + 1.0;
+  MakeNonDecreasing(fit.g, monotone_weight, lo, hi);
 
   // Per-pixel residual RMS under the final curve.
   const std::vector<double> final_log_irradiance = PixelLogIrradiance(data, fit.g, weight);
@@ -411,10 +427,6 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
   }
   fit.residual_rms = n > 0 ? std::sqrt(sum / n) : 0.0;
   spdlog::debug("crf: channel {} residuals done {:.3f} s", data.channel, timer.ElapsedSeconds());
-
-  std::vector<double> monotone_weight(kLevels);
-  for (int level = 0; level < kLevels; ++level) monotone_weight[level] = counts[level] + 1.0;
-  MakeNonDecreasing(fit.g, monotone_weight, lo, hi);
   return fit;
 }
 
@@ -455,6 +467,7 @@ bool CrfCalibrationOptions::Check() const {
   HDRSLAM_CHECK(min_samples_per_level >= 0, "crf: min_samples_per_level must be >= 0");
   HDRSLAM_CHECK(smoothness >= 0 && std::isfinite(smoothness), "crf: smoothness must be >= 0 (got {})", smoothness);
   HDRSLAM_CHECK(irradiance_groups >= 0, "crf: irradiance_groups must be >= 0 (got {})", irradiance_groups);
+  HDRSLAM_CHECK(max_residual_rms > 0, "crf: max_residual_rms must be > 0 (got {})", max_residual_rms);
   HDRSLAM_CHECK(robust_loss_scale > 0, "crf: robust_loss_scale must be > 0 (got {})", robust_loss_scale);
   std::string why;
   HDRSLAM_CHECK(solver.IsValid(&why), "crf: invalid Ceres solver options: {}", why);
@@ -522,6 +535,20 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
                    result.sparse_levels[c].front());
   }
   result.response = InverseResponse(table, lo, hi);
+  // Expected failures are results, not exceptions: the tool reports them and writes nothing.
+  for (int c = 0; c < 3 && result.ok; ++c) {
+    if (!fits[c].usable) {
+      result.ok = false;
+      result.message = fmt::format("channel {}: the solver found no usable solution ({})", ChannelName(c),
+                                   fits[c].report);
+    } else if (fits[c].residual_rms > options.max_residual_rms) {
+      result.ok = false;
+      result.message = fmt::format(
+          "channel {}: the images do not fit the model (residual RMS {:.3f} > {:.3f} log units): is the scene static, "
+          "the camera fixed, and did only the exposure time change between images?",
+          ChannelName(c), fits[c].residual_rms, options.max_residual_rms);
+    }
+  }
   result.num_pixels = static_cast<int>(pixels.size());
   result.num_grouped_pixels = std::max({fits[0].grouped_pixels, fits[1].grouped_pixels, fits[2].grouped_pixels});
   result.num_images = static_cast<int>(images.size());

@@ -31,6 +31,9 @@ struct CrfCalibrationOptions {
   int min_samples_per_level = 20;  // levels with fewer are reported (the prior interpolates them)
   double smoothness = 0.5;         // weight of the second-difference prior relative to a typical level's data
   double robust_loss_scale = 0.1;  // Huber threshold on the weighted residual, log units
+  // A fit whose per-pixel residual RMS exceeds this (log units) is a failure: the images do not follow the
+  // model (a moving scene or camera, automatic gain, ...). Good stacks give 0.05-0.2.
+  double max_residual_rms = 0.5;
   // Pass 2 groups all pixels into this many samples of equal irradiance (under the pass-1 curve) and refits
   // with every pixel of the stack; 0 = pass 1 only (the stratified sample).
   int irradiance_groups = 1000;
@@ -43,6 +46,8 @@ struct CrfCalibrationOptions {
 };
 
 struct CrfCalibrationResult {
+  bool ok = true;       // false: the fit failed (message says why); `response` must not be used
+  std::string message;
   InverseResponse response;
   std::array<std::vector<int>, 3> samples_per_level;  // 256 counts per channel
   std::array<std::vector<int>, 3> sparse_levels;      // valid levels with < min_samples_per_level

@@ -1,5 +1,6 @@
 #include "hdrslam/util/atomic_file.h"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -25,12 +26,35 @@ AtomicFile::~AtomicFile() {
   }
 }
 
+namespace {
+// Flushes a file (or directory) to disk, so a rename after it cannot expose an empty or torn file after a
+// power loss. Best effort: a file system that cannot sync is not an error.
+void SyncPath(const fs::path& path, bool directory) {
+  const int fd = ::open(path.c_str(), directory ? O_RDONLY | O_DIRECTORY : O_RDONLY);
+  if (fd < 0) return;
+  ::fsync(fd);
+  ::close(fd);
+}
+}  // namespace
+
 void AtomicFile::Commit() {
   std::error_code ec;
   if (!fs::exists(temp_, ec)) ThrowFileError(target_, "output was not written");
+  SyncPath(temp_, false);
   fs::rename(temp_, target_, ec);
   if (ec) ThrowFileError(target_, "cannot move output into place: " + ec.message());
   committed_ = true;
+  SyncPath(target_.has_parent_path() ? target_.parent_path() : fs::path("."), true);
+}
+
+std::filesystem::path AtomicOutputs::Add(const std::filesystem::path& target) {
+  CheckOutputPath(target);
+  files_.push_back(std::make_unique<AtomicFile>(target));
+  return files_.back()->temp_path();
+}
+
+void AtomicOutputs::CommitAll() {
+  for (auto& file : files_) file->Commit();
 }
 
 void WriteFileAtomic(const fs::path& path, const std::function<void(const fs::path&)>& write) {

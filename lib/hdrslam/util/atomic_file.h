@@ -4,7 +4,9 @@
 
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace hdrslam {
 
@@ -24,6 +26,18 @@ class AtomicFile {
   std::filesystem::path target_;
   std::filesystem::path temp_;
   bool committed_ = false;
+};
+
+// Several outputs of one run: each is written to its own temporary, and all are renamed into place only
+// after every one was written, so a failure half-way leaves none of them (and no temporaries).
+class AtomicOutputs {
+ public:
+  // Checks the target's directory and returns the temporary path to write it to.
+  std::filesystem::path Add(const std::filesystem::path& target);
+  void CommitAll();
+
+ private:
+  std::vector<std::unique_ptr<AtomicFile>> files_;
 };
 
 // Writes `contents` to `path` atomically.
