@@ -29,14 +29,14 @@ int main(int argc, char** argv) {
   app.add_option("--report", report, "Write a JSON report (samples per level, residuals, Ceres summaries)");
   app.add_option("--compare", compare, "Draw this CRF file (e.g. ground truth) dashed in the plot");
   app.add_option("--valid-range", valid_range, "Inclusive levels LO HI that carry information [default: detected]")
-      ->expected(2);
+      ->expected(2)->check(CLI::Range(0, 255));
   app.add_option("--samples-per-level", options.samples_per_level,
                  "Target observations per level and channel (stratified sampling)")
       ->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--max-pixels", options.max_pixels, "Upper bound on sampled pixels")
       ->capture_default_str()->check(CLI::Range(10, 10000000));
   app.add_option("--min-samples", options.min_samples_per_level, "Report levels with fewer observations than this")
-      ->capture_default_str();
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_option("--smoothness", options.smoothness,
                  "Weight of the second-difference prior on log U, relative to a typical level's data (0 = none)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
@@ -53,10 +53,18 @@ int main(int argc, char** argv) {
                  "Pass 2: samples of equal irradiance that all pixels are grouped into (0 = sampled pixels only)")
       ->capture_default_str()->check(CLI::Range(0, 1000000));
   app.add_option("--seed", options.seed, "Seed of the pixel sampling")->capture_default_str();
-  app.add_option("--threads", options.num_threads, "Worker threads (0 = all cores)")->capture_default_str();
+  app.add_option("--max-residual", options.max_residual_rms,
+                 "Fail when the per-pixel residual RMS exceeds this (log units; good stacks give 0.05-0.2)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--threads", options.num_threads, "Worker threads (0 = all cores)")
+      ->capture_default_str()->check(CLI::Range(0, 1024));
 
   return RunTool(app, context, argc, argv, [&] {
-    if (valid_range.size() == 2) options.valid_min = valid_range[0], options.valid_max = valid_range[1];
+    if (valid_range.size() == 2) {
+      if (valid_range[1] - valid_range[0] < 8)
+        throw CLI::ValidationError("--valid-range", "needs LO < HI and at least 8 levels");
+      options.valid_min = valid_range[0], options.valid_max = valid_range[1];
+    }
     options.Check();
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the plot is written as PNG (.png)");
     if (!report.empty() && report.extension() != ".json") ThrowFileError(report, "the report is JSON (.json)");

@@ -31,7 +31,8 @@ int main(int argc, char** argv) {
     sub->add_option("--plot", plot, "Write a heat-map PNG of the three channels with a colour bar");
     sub->add_option("--report", report, "Write a JSON report (per-channel fit, frame terms, radial model)");
     sub->add_flag("--no-radial", no_radial, "Skip the comparison fit of the radial polynomial V(r)");
-    sub->add_option("--threads", threads, "Worker threads for Ceres (0 = all cores) [default: 0]");
+    sub->add_option("--threads", threads, "Worker threads for Ceres (0 = all cores) [default: 0]")
+        ->check(CLI::Range(0, 1024));
   };
   CLI::App* flat_cmd = app.add_subcommand(
       "flat-field", "Frames of a uniform surface (white paper, diffuser) at known exposures, camera turned between "
@@ -61,7 +62,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::PositiveNumber);
   scene_cmd->add_option("--frame-stride", frame_stride, "Use every n-th frame of the sequence [default: 1]")
       ->check(CLI::PositiveNumber);
-  scene_cmd->add_option("--max-points", scene.max_points, "Cap on surface points")->capture_default_str();
+  scene_cmd->add_option("--max-points", scene.max_points, "Cap on surface points")
+      ->capture_default_str()->check(CLI::Range(10, 10000000));
   scene_cmd->add_option("--curvature-sigma", scene.curvature_sigma,
                         "Smoothness prior: expected |d2 log V / dx2|, x in units of the longer image side")
       ->capture_default_str()->check(CLI::PositiveNumber);
@@ -91,14 +93,23 @@ int main(int argc, char** argv) {
       return InverseResponse::Srgb();
     };
     VignettingCalibrationResult result;
-    if (flat_mode) {
-      const InverseResponse crf = load_crf(std::nullopt);
-      result = CalibrateVignettingFlatField(LoadFlatFieldFrames(input), crf, flat);
-    } else {
-      CameraInfo camera;
-      const std::vector<SceneFrame> frames = LoadSceneFrames(input, &camera, frame_stride);
-      const InverseResponse crf = load_crf(camera.crf);
-      result = CalibrateVignettingFromScene(frames, camera, crf, scene);
+    try {
+      if (flat_mode) {
+        const InverseResponse crf = load_crf(std::nullopt);
+        result = CalibrateVignettingFlatField(LoadFlatFieldFrames(input), crf, flat);
+      } else {
+        // The CRF is resolved from camera.yaml before any image is read.
+        std::optional<fs::path> yaml_crf;
+        if (crf_path.empty() && fs::exists(input / "camera.yaml")) yaml_crf = ReadCameraYaml(input / "camera.yaml").crf;
+        const InverseResponse crf = load_crf(yaml_crf);
+        CameraInfo camera;
+        const std::vector<SceneFrame> frames = LoadSceneFrames(input, &camera, frame_stride);
+        result = CalibrateVignettingFromScene(frames, camera, crf, scene);
+      }
+    } catch (const Error& e) {
+      const std::string message = e.what();
+      if (message.find(input.string()) != std::string::npos) throw;
+      ThrowFileError(input, message);  // name the input the library's message is about
     }
     if (!result.ok) {
       spdlog::error("{}: {}", input.string(), result.BriefReport());

@@ -6,6 +6,7 @@
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/calibration_stack.h"
 #include "hdrslam/sim/flat_field.h"
+#include "hdrslam/util/error.h"
 #include "tool_common.h"
 
 int main(int argc, char** argv) {
@@ -27,9 +28,8 @@ int main(int argc, char** argv) {
   flat.height = 480;
   auto add_common = [&](CLI::App* command, int& width, int& height, std::uint64_t& seed) {
     command->add_option("-o,--output", output, "Output directory (created; files inside are replaced)")->required();
-    command->add_option("--response", response_name,
-                        "Built-in camera response: s-curve, gamma-knee, compressive, srgb")
-        ->capture_default_str();
+    command->add_option("--response", response_name, "Built-in camera response")
+        ->capture_default_str()->check(CLI::IsMember({"s-curve", "gamma-knee", "compressive", "srgb", "linear"}));
     command->add_option("--width", width, "Image width, pixels")->capture_default_str()->check(CLI::Range(8, 8192));
     command->add_option("--height", height, "Image height, pixels")->capture_default_str()->check(CLI::Range(8, 8192));
     command->add_option("--seed", seed, "Random seed (scene, noise)")->capture_default_str();
@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
       "crf-stack", "Exposure stack of a static scene: stack_NN.png, stack.txt (list file), crf_true.txt");
   add_common(crf_stack, stack.width, stack.height, stack.seed);
   crf_stack->add_option("--exposures", stack.num_exposures, "Number of exposures, geometric from min to max")
-      ->capture_default_str()->check(CLI::Range(1, 1000));
+      ->capture_default_str()->check(CLI::Range(3, 1000));
   crf_stack->add_option("--min-exposure", stack.min_exposure_ms, "Shortest exposure, ms")->capture_default_str();
   crf_stack->add_option("--max-exposure", stack.max_exposure_ms, "Longest exposure, ms")->capture_default_str();
   crf_stack->add_option("--mid-electrons", stack.mid_grey_electrons, "Electrons collected at level 128 (shot noise)")
@@ -52,7 +52,7 @@ int main(int argc, char** argv) {
                     "crf.txt");
   add_common(flat_field, flat.width, flat.height, flat.seed);
   flat_field->add_option("--frames", flat.num_frames, "Number of frames")->capture_default_str()->check(
-      CLI::Range(1, 10000));
+      CLI::Range(3, 10000));
   flat_field->add_option("--min-gradient", flat.min_gradient, "Smallest lighting gradient across the image (relative)")
       ->capture_default_str();
   flat_field->add_option("--max-gradient", flat.max_gradient, "Largest lighting gradient across the image (relative)")
@@ -60,6 +60,9 @@ int main(int argc, char** argv) {
 
   return RunTool(app, context, argc, argv, [&] {
     const CameraResponseModel response = BuiltinResponseModel(response_name);
+    crf_stack->parsed() ? stack.Check() : flat.Check();  // before anything is created
+    if (std::filesystem::exists(output) && !std::filesystem::is_directory(output))
+      ThrowFileError(output, "exists and is not a directory");
     std::filesystem::create_directories(output);
     if (crf_stack->parsed()) {
       const SimulatedStack data = SimulateExposureStack(response, stack);

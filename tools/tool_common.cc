@@ -10,7 +10,8 @@ namespace hdrslam {
 void AddCommonOptions(CLI::App& app, ToolContext& context) {
   app.set_version_flag("--version", std::string("hdrslam ") + HDRSLAM_VERSION);
   app.set_config("--config", "", "Read options from a TOML/INI file (keys are the long flag names)");
-  app.allow_config_extras(false);  // a mistyped key in a config file is a usage error, not silently ignored
+  app.allow_config_extras(false);
+  app.fallthrough();  // subcommands created after this accept -v/-q/--config too (CLI11 copies the setting)  // a mistyped key in a config file is a usage error, not silently ignored
   app.add_flag_function(
       "-v,--verbose", [&context](std::int64_t count) { context.verbosity = static_cast<int>(count); },
       "More log output on stderr (-v debug, -vv trace)");
@@ -29,6 +30,9 @@ int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const st
   ConfigureLogging(context.verbosity);
   try {
     return run();
+  } catch (const CLI::Error& e) {  // a usage error only found after parsing (e.g. two flags that conflict)
+    spdlog::error("{}: {}", e.get_name(), e.what());
+    return 2;
   } catch (const Error& e) {
     spdlog::error("{}", e.what());
   } catch (const std::exception& e) {

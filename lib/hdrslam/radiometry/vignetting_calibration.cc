@@ -373,6 +373,9 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
   // Joint robust fit per channel: log V per cell (Schur-eliminated) and {log a, bx, by} per frame.
   std::vector<std::vector<double>> log_v(3, std::vector<double>(num_cells, 0.0));
   std::vector<std::vector<std::array<double, 3>>> frame_terms(3, std::vector<std::array<double, 3>>(num_frames));
+  // Frames without a single unsaturated cell in a channel have no fitted terms there: the per-pixel pass
+  // must not use them either.
+  std::array<std::vector<bool>, 3> frame_fitted;
   Timer solve_timer;
   int cells_in_fit = 0;
   for (int c = 0; c < 3; ++c) {
@@ -414,6 +417,7 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
       }
       ordering->AddElementToGroup(&log_v[c][i], 0);
     }
+    frame_fitted[c] = frame_in_problem;
     std::vector<double*> gauge_blocks;
     for (int k = 0; k < num_frames; ++k) {
       if (!frame_in_problem[k]) continue;
@@ -481,6 +485,7 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
         for (int c = 0; c < 3; ++c) {
           values.clear();
           for (int k = 0; k < num_frames; ++k) {
+            if (!frame_fitted[c][k]) continue;
             const float u = lut[c][frames[k].rgb.at<cv::Vec3b>(y, x)[c]];
             if (u <= 0.0f) continue;
             const auto& f = frame_terms[c][k];
