@@ -9,6 +9,7 @@
 #include <spdlog/fmt/fmt.h>
 #include <spdlog/spdlog.h>
 
+#include "hdrslam/geometry/pinhole.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/vignetting.h"
@@ -695,6 +696,7 @@ VignettingCalibrationResult CalibrateVignettingFromScene(const std::vector<Scene
   });
 
   // Surface points from keyframes and their observations in all frames (occlusion by depth consistency).
+  const PinholeCamera lens(camera.fx, camera.fy, camera.cx, camera.cy, camera.distortion);
   std::vector<ScenePoint> points;
   const int border = options.border_px;
   for (int kf = 0; kf < num_frames; kf += options.keyframe_stride) {
@@ -711,14 +713,14 @@ VignettingCalibrationResult CalibrateVignettingFromScene(const std::vector<Scene
         if (l[1] <= 0 || rr[1] <= 0 || up[1] <= 0 || dn[1] <= 0) continue;
         const double gradient = 0.5 * std::hypot(rr[1] - l[1], dn[1] - up[1]) / centre[1];
         if (gradient > options.max_relative_gradient) continue;
-        const Eigen::Vector3d world = frames[kf].world_from_camera *
-                                      Eigen::Vector3d(z * (x - camera.cx) / camera.fx, z * (y - camera.cy) / camera.fy, z);
+        const Eigen::Vector3d world = frames[kf].world_from_camera * lens.Backproject(x, y, z);
         ScenePoint point;
         float min_u = 1e9f, max_u = -1e9f, min_v = 1e9f, max_v = -1e9f;
         for (int k = 0; k < num_frames; ++k) {
           const Eigen::Vector3d p = camera_from_world[k] * world;
           if (p.z() <= 0.0) continue;
-          const double u = camera.fx * p.x() / p.z() + camera.cx, v = camera.fy * p.y() / p.z() + camera.cy;
+          const Eigen::Vector2d pixel = lens.Project(p);  // raw pixel: V is a property of the sensor
+          const double u = pixel.x(), v = pixel.y();
           if (u < border || v < border || u > width - 1 - border || v > height - 1 - border) continue;
           const float measured = frames[k].depth_m.at<float>(static_cast<int>(std::lround(v)), static_cast<int>(std::lround(u)));
           if (!(measured > 0.0f) || std::abs(measured - p.z()) > options.depth_tolerance * p.z()) continue;
