@@ -7,8 +7,7 @@ target_include_directories(hdrslam PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(hdrslam
   PUBLIC Eigen3::Eigen Ceres::ceres HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog nlohmann_json::nlohmann_json
-  PRIVATE HdrslamOpenCV::imgcodecs HdrslamOpenCV::photo HdrslamOpenCV::calib3d
-          OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads)
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads)
 target_compile_definitions(hdrslam PUBLIC HDRSLAM_VERSION="${PROJECT_VERSION}")
 hdrslam_set_warnings(hdrslam)
 set_target_properties(hdrslam PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})

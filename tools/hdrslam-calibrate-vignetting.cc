@@ -2,6 +2,7 @@
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/io/calibration_files.h"
+#include "hdrslam/io/image_io.h"
 #include "hdrslam/radiometry/vignetting_calibration.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
@@ -122,7 +123,7 @@ int main(int argc, char** argv) {
       cv::split(result.map, planes);
       HeatmapOptions heatmap;
       heatmap.title = "vignetting V(u), " + result.mode;
-      WriteHeatmapPng(plot, planes, {"R", "G", "B"}, heatmap);
+      WriteImage(plot, RenderHeatmap(planes, {"R", "G", "B"}, heatmap));
     }
     if (!report.empty()) {
       nlohmann::json json = result.ToJson();

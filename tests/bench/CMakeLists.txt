@@ -3,6 +3,6 @@ file(GLOB HDRSLAM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_
 foreach(source ${HDRSLAM_BENCH_SOURCES})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE hdrslam HdrslamOpenCV::photo HdrslamOpenCV::imgcodecs Ceres::ceres)
+  target_link_libraries(${name} PRIVATE hdrslam HdrslamOpenCV::photo Ceres::ceres)
   hdrslam_set_warnings(${name})
 endforeach()

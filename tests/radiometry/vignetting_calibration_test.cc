@@ -188,7 +188,7 @@ TEST(Heatmap, RendersPanelsWithColourBar) {
   EXPECT_EQ(image.type(), CV_8UC3);
   EXPECT_GT(image.cols, 100);
   TempDir dir;
-  WriteHeatmapPng(dir / "map.png", {a, b}, {"R", "G"});
+  WriteImage(dir / "map.png", image);
   EXPECT_EQ(ReadRgb8(dir / "map.png").size(), image.size());
   EXPECT_THROW(RenderHeatmap({a}, {"R", "G"}), Error);
 }

@@ -163,8 +163,6 @@ InverseResponse ReadTextResponse(const fs::path& path) {
     hi = table.Int(*range_row, 2, "HI");
     if (lo < 0 || hi > 255 || lo >= hi)
       table.Fail(*range_row, fmt::format("valid_range {} {} must satisfy 0 <= LO < HI <= 255", lo, hi));
-  } else {
-    spdlog::warn("{}: no valid_range line, assuming valid_range {} {}", path.string(), lo, hi);
   }
   if (data_rows.size() != 3) {
     const std::string message =
@@ -177,6 +175,8 @@ InverseResponse ReadTextResponse(const fs::path& path) {
     rgb[c] = ParseResponseRow(table, *data_rows[c], ChannelName(c));
     if (!(rgb[c][hi] > 0.0)) table.Fail(*data_rows[c], fmt::format("row {} is zero at HI = {}", ChannelName(c), hi));
   }
+  // Warned only once the rows are valid, so a file that is no CRF at all gets one message, not two.
+  if (range_row == nullptr) spdlog::warn("{}: no valid_range line, assuming valid_range {} {}", path.string(), lo, hi);
   return MakeResponse(path, rgb, lo, hi);
 }
 
@@ -320,8 +320,14 @@ VignettingMap ReadExr(const fs::path& path, std::optional<cv::Size> size) {
 }  // namespace
 
 InverseResponse ReadInverseResponse(const fs::path& path) {
-  const std::string prefix = ReadPrefix(path, 4);
+  const std::string prefix = ReadPrefix(path, 512);
   if (HasRadicalMagic(prefix)) return ReadRadicalCrf(path);
+  // A text CRF has no NUL or other control bytes; an image or other binary file given by mistake gets one
+  // clear message instead of a parse error about its "rows".
+  for (const unsigned char ch : prefix)
+    if (ch == 0 || (ch < 32 && ch != '\n' && ch != '\r' && ch != '\t'))
+      ThrowFileError(path, "not a CRF file (binary content; expected the text format of docs/formats.md or "
+                           "radical's .crf)");
   return ReadTextResponse(path);
 }
 

@@ -54,7 +54,12 @@ cv::Mat ReadImage(const fs::path& path) {
   const int depth = CvDepth(spec.format);
   cv::Mat image(spec.height, spec.width, CV_MAKETYPE(depth, spec.nchannels));
   if (!input->read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data)) {
-    ThrowFileError(path, "corrupt or truncated image: " + input->geterror());
+    // Take every pending error, so OpenImageIO does not print them again when the reader is destroyed.
+    std::string why = input->geterror();
+    while (input->has_error()) input->geterror();
+    OIIO::geterror();
+    const auto first_line = why.find('\n');
+    ThrowFileError(path, "corrupt or truncated image: " + why.substr(0, first_line));
   }
   input->close();
   return image;

@@ -4,11 +4,9 @@
 #include <cmath>
 #include <limits>
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <spdlog/fmt/fmt.h>
 
-#include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -98,16 +96,6 @@ cv::Mat RenderHeatmap(const std::vector<cv::Mat>& panels, const std::vector<std:
   cv::Mat rgb;
   cv::cvtColor(canvas, rgb, cv::COLOR_BGR2RGB);
   return rgb;
-}
-
-void WriteHeatmapPng(const std::filesystem::path& path, const std::vector<cv::Mat>& panels,
-                     const std::vector<std::string>& names, const HeatmapOptions& options) {
-  const cv::Mat rgb = RenderHeatmap(panels, names, options);
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  std::vector<unsigned char> png;
-  if (!cv::imencode(".png", bgr, png)) ThrowFileError(path, "could not encode the heat map as PNG");
-  WriteTextFileAtomic(path, std::string(png.begin(), png.end()));
 }
 
 }  // namespace hdrslam

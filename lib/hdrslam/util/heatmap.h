@@ -25,8 +25,4 @@ struct HeatmapOptions {
 cv::Mat RenderHeatmap(const std::vector<cv::Mat>& panels, const std::vector<std::string>& names,
                       const HeatmapOptions& options = {});
 
-// RenderHeatmap written as a PNG, atomically. Throws hdrslam::Error naming `path` on failure.
-void WriteHeatmapPng(const std::filesystem::path& path, const std::vector<cv::Mat>& panels,
-                     const std::vector<std::string>& names, const HeatmapOptions& options = {});
-
 }  // namespace hdrslam
