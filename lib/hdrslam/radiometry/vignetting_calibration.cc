@@ -346,6 +346,8 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
   std::vector<double> cell_obs(static_cast<std::size_t>(num_frames) * num_cells * 3,
                                std::numeric_limits<double>::quiet_NaN());
   result.frames.resize(num_frames);
+  // Progress: cell means per frame, the three channel solves, the two per-pixel passes over the rows.
+  Progress progress("flat-field calibration", static_cast<std::size_t>(num_frames) + 3 + 2 * height);
   ParallelFor(0, num_frames, [&](std::size_t k) {
     const FlatFieldFrame& frame = frames[k];
     std::vector<double> values;
@@ -369,6 +371,7 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
         }
       }
     result.frames[k].saturated_pixels = saturated;
+    progress.Step();
   });
 
   // Joint robust fit per channel: log V per cell (Schur-eliminated) and {log a, bx, by} per frame.
@@ -379,7 +382,7 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
   std::array<std::vector<bool>, 3> frame_fitted;
   Timer solve_timer;
   int cells_in_fit = 0;
-  for (int c = 0; c < 3; ++c) {
+  for (int c = 0; c < 3; ++c, progress.Step()) {
     auto obs = [&](int k, int i) { return cell_obs[(static_cast<std::size_t>(k) * num_cells + i) * 3 + c]; };
     // Initial values: frame level = median of its cells; cell level = median of its ratios to that.
     std::vector<double> scratch;
@@ -506,6 +509,7 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
                 IrlsMean(values, median, options.irls_scale * sigma, options.irls_iterations));
           }
         }
+      progress.Step();
     });
     if (pass == 0)
       for (int c = 0; c < 3; ++c) {
@@ -758,7 +762,8 @@ VignettingCalibrationResult CalibrateVignettingFromScene(const std::vector<Scene
   const double h = static_cast<double>(spacing) / std::max(width, height);
   std::vector<cv::Mat> planes(3);
   Timer solve_timer;
-  for (int c = 0; c < 3; ++c) {
+  Progress progress("scene vignetting fit (3 channels)", 3);
+  for (int c = 0; c < 3; ++c, progress.Step()) {
     std::vector<double> nodes(static_cast<std::size_t>(gnx) * gny, 0.0);
     std::vector<double> log_radiance(points.size(), 0.0);
     ceres::Problem problem;

@@ -10,6 +10,7 @@
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
+#include "hdrslam/util/progress.h"
 
 namespace hdrslam {
 namespace {
@@ -82,7 +83,8 @@ SimulatedStack SimulateExposureStack(const CameraResponseModel& response, const 
   for (int c = 0; c < 3; ++c) mid_exposure[c] = response.channels[c].Inverse(128.0 / 255.0);
 
   const int n = options.num_exposures;
-  for (int k = 0; k < n; ++k) {
+  Progress progress("simulating exposure stack", n);
+  for (int k = 0; k < n; ++k, progress.Step()) {
     const double t = n == 1 ? options.min_exposure_ms
                             : options.min_exposure_ms *
                                   std::pow(options.max_exposure_ms / options.min_exposure_ms, double(k) / (n - 1));

@@ -12,6 +12,7 @@
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/vignetting.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/progress.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -100,7 +101,8 @@ SimulatedFlatField SimulateFlatField(const CameraResponseModel& response, const 
   const double side = std::max(options.width, options.height);
   const double phase = 2.0 * std::numbers::pi * uniform(rng);
 
-  for (int k = 0; k < options.num_frames; ++k) {
+  Progress progress("simulating flat-field frames", options.num_frames);
+  for (int k = 0; k < options.num_frames; ++k, progress.Step()) {
     const double exposure_ms = options.min_exposure_ms + (options.max_exposure_ms - options.min_exposure_ms) * uniform(rng);
     const double level = options.min_gain + (options.max_gain - options.min_gain) * uniform(rng);
     cv::Vec3d gain;
