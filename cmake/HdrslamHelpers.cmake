@@ -3,6 +3,11 @@
 # Warnings for project code only (third-party headers are SYSTEM includes).
 function(hdrslam_set_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra)
+  # GCC 12 reports false -Wrestrict errors inside libstdc++'s string concatenation at -O3 (GCC PR 105651).
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12
+     AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    target_compile_options(${target} PRIVATE -Wno-restrict)
+  endif()
   if(NOT HDRSLAM_SANITIZE)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

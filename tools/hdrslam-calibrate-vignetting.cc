@@ -80,8 +80,10 @@ int main(int argc, char** argv) {
     flat_mode ? flat.Check() : scene.Check();
     if (output.extension() != ".exr") ThrowFileError(output, "the vignetting map is written as OpenEXR (.exr)");
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the heat map is written as PNG (.png)");
-    for (const auto& path : {output, plot, report})
-      if (!path.empty()) CheckOutputPath(path);
+    AtomicOutputs outputs;  // all or nothing
+    const auto output_temp = outputs.Add(output);
+    const auto plot_temp = plot.empty() ? plot : outputs.Add(plot);
+    const auto report_temp = report.empty() ? report : outputs.Add(report);
     // The CRF: --crf, else (scene mode) the sequence's camera.yaml, else sRGB with a warning.
     auto load_crf = [&](const std::optional<fs::path>& fallback) {
       if (!crf_path.empty()) return ReadInverseResponse(crf_path);
@@ -117,13 +119,13 @@ int main(int argc, char** argv) {
       return 1;
     }
     spdlog::info("{}", result.BriefReport());
-    WriteVignetting(output, VignettingMap(result.map));
+    WriteVignetting(output_temp, VignettingMap(result.map));
     if (!plot.empty()) {
       std::vector<cv::Mat> planes;
       cv::split(result.map, planes);
       HeatmapOptions heatmap;
       heatmap.title = "vignetting V(u), " + result.mode;
-      WriteImage(plot, RenderHeatmap(planes, {"R", "G", "B"}, heatmap));
+      WriteImage(plot_temp, RenderHeatmap(planes, {"R", "G", "B"}, heatmap));
     }
     if (!report.empty()) {
       nlohmann::json json = result.ToJson();
@@ -131,8 +133,9 @@ int main(int argc, char** argv) {
       json["crf"] = crf_path.string();
       json["output"] = output.string();
       json["version"] = HDRSLAM_VERSION;
-      WriteTextFileAtomic(report, json.dump(2) + "\n");
+      WriteTextFileAtomic(report_temp, json.dump(2) + "\n");
     }
+    outputs.CommitAll();
     spdlog::info("wrote {}", output.string());
     return 0;
   });

@@ -108,7 +108,7 @@ TEST(FlatFieldCalibration, ExcludesSaturatedPixels) {
   const auto result = CalibrateVignettingFlatField(ToFrames(data), srgb.ToInverseResponse());
   ASSERT_TRUE(result.ok) << result.message;
   int saturated = 0;
-  for (const auto& f : result.frames) saturated += f.saturated_pixels;
+  for (const auto& f : result.frames) saturated += f.saturated_values;
   EXPECT_GT(saturated, 1000);
   const auto error = RmsRelativeError(result.map, data.vignetting);
   const double tolerance = NoiseTolerance(sim, data, srgb);

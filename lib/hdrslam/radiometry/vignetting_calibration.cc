@@ -370,7 +370,7 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
             cell_obs[(k * num_cells + cy * ncx + cx) * 3 + c] = TrimmedMean(values, options.cell_trim_fraction);
         }
       }
-    result.frames[k].saturated_pixels = saturated;
+    result.frames[k].saturated_values = saturated;
     progress.Step();
   });
 
@@ -884,7 +884,7 @@ nlohmann::json VignettingCalibrationResult::ToJson() const {
     report["frames"].push_back({{"gain", f.gain},
                                 {"gradient_x", f.gradient_x},
                                 {"gradient_y", f.gradient_y},
-                                {"saturated_pixels", f.saturated_pixels}});
+                                {"saturated_values", f.saturated_values}});
   return report;
 }
 

@@ -125,7 +125,7 @@ struct FlatFieldFrameTerms {
   std::array<double, 3> gain{};        // a_k per channel (relative to the mean)
   std::array<double, 3> gradient_x{};  // bx_k per channel, relative change across the longer side
   std::array<double, 3> gradient_y{};
-  int saturated_pixels = 0;
+  int saturated_values = 0;  // channel values outside the CRF's valid range (a pixel counts up to 3 times)
 };
 
 struct VignettingCalibrationResult {
