@@ -3,6 +3,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "hdrslam/eval/calibration_metrics.h"
 #include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
@@ -27,7 +28,8 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", output, "Output CRF file (text, docs/formats.md)")->required();
   app.add_option("--plot", plot, "Write a PNG plot of the three curves (linear and log axes)");
   app.add_option("--report", report, "Write a JSON report (samples per level, residuals, Ceres summaries)");
-  app.add_option("--compare", compare, "Draw this CRF file (e.g. ground truth) dashed in the plot");
+  app.add_option("--compare", compare,
+                 "A reference CRF (e.g. ground truth): logs the difference and draws it dashed in the plot");
   app.add_option("--valid-range", valid_range, "Inclusive levels LO HI that carry information [default: detected]")
       ->expected(2)->check(CLI::Range(0, 255));
   app.add_option("--samples-per-level", options.samples_per_level,
@@ -90,6 +92,11 @@ int main(int argc, char** argv) {
       return 1;
     }
     spdlog::info("{}", result.BriefReport());
+    if (reference) {
+      const CrfError difference = CompareInverseResponse(result.response.table(), reference->table());
+      spdlog::info("difference to {} over levels 5..250 after a per-channel scale fit: {}", compare.string(),
+                   difference.BriefReport());
+    }
 
     const std::time_t now = std::time(nullptr);
     char date[32];

@@ -18,7 +18,7 @@ int main(int argc, char** argv) {
   ToolContext context;
   AddCommonOptions(app, context);
   app.require_subcommand(1);
-  fs::path input, crf_path, output, plot, report;
+  fs::path input, crf_path, output, plot, report, compare;
   FlatFieldCalibrationOptions flat;
   SceneCalibrationOptions scene;
   int frame_stride = 1;
@@ -32,6 +32,8 @@ int main(int argc, char** argv) {
     sub->add_option("--plot", plot, "Write a heat-map PNG of the three channels with a colour bar");
     sub->add_option("--report", report, "Write a JSON report (per-channel fit, frame terms, radial model)");
     sub->add_flag("--no-radial", no_radial, "Skip the comparison fit of the radial polynomial V(r)");
+    sub->add_option("--compare", compare, "A reference map (e.g. ground truth EXR): logs the per-pixel RMS "
+                                          "relative difference, per channel");
     sub->add_option("--threads", threads, "Worker threads for Ceres (0 = all cores) [default: 0]")
         ->check(CLI::Range(0, 1024));
   };
@@ -84,6 +86,8 @@ int main(int argc, char** argv) {
     const auto output_temp = outputs.Add(output);
     const auto plot_temp = plot.empty() ? plot : outputs.Add(plot);
     const auto report_temp = report.empty() ? report : outputs.Add(report);
+    std::optional<VignettingMap> reference;
+    if (!compare.empty()) reference = ReadVignetting(compare);
     // The CRF: --crf, else (scene mode) the sequence's camera.yaml, else sRGB with a warning.
     auto load_crf = [&](const std::optional<fs::path>& fallback) {
       if (!crf_path.empty()) return ReadInverseResponse(crf_path);
@@ -119,6 +123,14 @@ int main(int argc, char** argv) {
       return 1;
     }
     spdlog::info("{}", result.BriefReport());
+    if (reference) {
+      if (reference->factors().size() != result.map.size())
+        ThrowFileError(compare, fmt::format("reference map is {}x{}, the calibrated one {}x{}", reference->width(),
+                                            reference->height(), result.map.cols, result.map.rows));
+      const auto rms = RmsRelativeError(result.map, reference->factors());
+      spdlog::info("difference to {}: per-pixel RMS relative R {:.3f}% G {:.3f}% B {:.3f}%", compare.string(),
+                   100 * rms[0], 100 * rms[1], 100 * rms[2]);
+    }
     WriteVignetting(output_temp, VignettingMap(result.map));
     if (!plot.empty()) {
       std::vector<cv::Mat> planes;
