@@ -8,7 +8,9 @@ target_include_directories(hdrslam PUBLIC
 target_link_libraries(hdrslam
   PUBLIC Eigen3::Eigen Ceres::ceres HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog nlohmann_json::nlohmann_json
   PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads)
-target_compile_definitions(hdrslam PUBLIC HDRSLAM_VERSION="${PROJECT_VERSION}")
+configure_file(${PROJECT_SOURCE_DIR}/cmake/version.h.in ${PROJECT_BINARY_DIR}/include/hdrslam/version.h @ONLY)
+target_include_directories(hdrslam PUBLIC $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>)
+install(FILES ${PROJECT_BINARY_DIR}/include/hdrslam/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hdrslam)
 hdrslam_set_warnings(hdrslam)
 set_target_properties(hdrslam PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 install(TARGETS hdrslam EXPORT hdrslamTargets

@@ -10,6 +10,7 @@
 #include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/version.h"
 #include "tool_common.h"
 
 int main(int argc, char** argv) {

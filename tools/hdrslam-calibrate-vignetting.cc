@@ -7,6 +7,7 @@
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/heatmap.h"
+#include "hdrslam/version.h"
 #include "tool_common.h"
 
 int main(int argc, char** argv) {

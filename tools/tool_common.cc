@@ -4,6 +4,7 @@
 
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/logging.h"
+#include "hdrslam/version.h"
 
 namespace hdrslam {
 

@@ -32,6 +32,13 @@ struct StackSpec {
 std::vector<StackSpec> ReadConfig(const std::string& path, int& lo, int& hi) {
   cv::FileStorage fs(path, cv::FileStorage::READ);
   if (!fs.isOpened()) throw Error(path + ": cannot open benchmark config");
+  // FileStorage reads a missing key as 0: insist on every key, so a typo cannot silently change the benchmark.
+  for (const char* key : {"width", "height", "num_exposures", "min_exposure_ms", "max_exposure_ms", "min_irradiance",
+                          "max_irradiance", "tint", "error_levels", "stacks"})
+    if (fs[key].empty()) throw Error(path + ": missing key '" + key + "'");
+  for (const auto& node : fs["stacks"])
+    for (const char* key : {"name", "shape", "a", "b", "c", "knee", "mid_grey_electrons", "read_noise_electrons", "seed"})
+      if (node[key].empty()) throw Error(path + ": a stack lacks key '" + key + "'");
   StackSimulationOptions base;
   base.width = static_cast<int>(fs["width"]);
   base.height = static_cast<int>(fs["height"]);
