@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "hdrslam/util/error.h"
+#include "support/docs_examples.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -17,28 +18,10 @@ using testing::Loc;
 using testing::TempDir;
 using testing::WriteText;
 
-// Verbatim from docs/formats.md, section camera.yaml.
-constexpr const char* kDocExample = R"(%YAML:1.0
----
-width: 640
-height: 480
-fx: 517.3
-fy: 516.5
-cx: 318.6
-cy: 255.3
-depth_scale: 5000.
-k1: 0.2624
-k2: -0.9531
-p1: -0.0054
-p2: 0.0026
-k3: 1.1633
-crf: calib/camera.crf.txt
-vignetting: calib/vignetting.exr
-)";
 
 TEST(CameraYaml, ParsesTheDocumentedExample) {
   TempDir dir;
-  WriteText(dir / "camera.yaml", kDocExample);
+  WriteText(dir / "camera.yaml", testing::kDocCameraYaml);
   const CameraInfo camera = ReadCameraYaml(dir / "camera.yaml");
   EXPECT_EQ(camera.width, 640);
   EXPECT_EQ(camera.height, 480);

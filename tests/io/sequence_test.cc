@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "hdrslam/util/error.h"
+#include "support/docs_examples.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -36,23 +37,6 @@ constexpr const char* kDocExposure = R"(# timestamp exposure_ms gain
 1305031102.211214 20.0 1.0
 1305031102.243211 20.0 2.5
 )";
-constexpr const char* kDocCamera = R"(%YAML:1.0
----
-width: 640
-height: 480
-fx: 517.3
-fy: 516.5
-cx: 318.6
-cy: 255.3
-depth_scale: 5000.
-k1: 0.2624
-k2: -0.9531
-p1: -0.0054
-p2: 0.0026
-k3: 1.1633
-crf: calib/camera.crf.txt
-vignetting: calib/vignetting.exr
-)";
 constexpr const char* kDocGroundTruth = R"(# timestamp tx ty tz qx qy qz qw
 1305031102.175304 1.3405 0.6266 1.6575 0.6574 0.6126 -0.2949 -0.3248
 1305031102.211214 1.3303 0.6256 1.6464 0.6579 0.6161 -0.2932 -0.3189
@@ -75,7 +59,7 @@ stack/img_03.png 5
 void WriteDocSequence(const fs::path& dir) {
   WriteText(dir / "rgb.txt", kDocRgb);
   WriteText(dir / "exposure.txt", kDocExposure);
-  WriteText(dir / "camera.yaml", kDocCamera);
+  WriteText(dir / "camera.yaml", testing::kDocCameraYaml);
   WriteText(dir / "groundtruth.txt", kDocGroundTruth);
   WriteText(dir / "depth.txt",
             "# depth maps\n1305031102.179304 depth/a.png\n1305031102.215214 depth/b.png\n"
@@ -304,7 +288,7 @@ TEST(Bracketed, ReadsTheDocumentedExample) {
   TempDir dir;
   WriteText(dir / "brackets.txt", kDocBrackets);
   WriteText(dir / "depth.txt", "100.001 depth/100.png\n101.001 depth/101.png\n");
-  WriteText(dir / "camera.yaml", kDocCamera);
+  WriteText(dir / "camera.yaml", testing::kDocCameraYaml);
   for (const char* name : {"100_05", "100_10", "100_20", "101_05", "101_10"})
     Touch(dir / "shots" / (std::string(name) + ".png"));
   Touch(dir / "depth" / "100.png");
@@ -327,7 +311,7 @@ TEST(Bracketed, ReadsTheDocumentedExample) {
 TEST(Bracketed, RejectsBadLinesNamingFileAndLine) {
   TempDir dir;
   WriteText(dir / "depth.txt", "100.0 depth/100.png\n");
-  WriteText(dir / "camera.yaml", kDocCamera);
+  WriteText(dir / "camera.yaml", testing::kDocCameraYaml);
   Touch(dir / "depth" / "100.png");
   for (const char* name : {"a", "b", "c"}) Touch(dir / "shots" / (std::string(name) + ".png"));
   const fs::path brackets = fs::absolute(dir / "brackets.txt").lexically_normal();
