@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
   std::vector<int> valid_range;
   app.add_option("INPUT", input, "Exposure stack: list file or sequence directory")->required();
   app.add_option("-o,--output", output, "Output CRF file (text, docs/formats.md)")->required();
-  app.add_option("--plot", plot, "Write a PNG plot of the three curves (linear and log axes)");
+  app.add_option("--plot", plot, "Write a PNG plot of the three curves (linear and log axes; a difference panel with --compare)");
   app.add_option("--report", report, "Write a JSON report (samples per level, residuals, Ceres summaries)");
   app.add_option("--compare", compare,
                  "A reference CRF (e.g. ground truth): logs the difference and draws it dashed in the plot");
@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
   app.add_option("--samples-per-level", options.samples_per_level,
                  "Target observations per level and channel (stratified sampling)")
       ->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--max-pixels", options.max_pixels, "Upper bound on sampled pixels")
+  app.add_option("--max-pixels", options.max_pixels, "Upper bound on pass 1's stratified sample, pixels")
       ->capture_default_str()->check(CLI::Range(10, 10000000));
   app.add_option("--min-samples", options.min_samples_per_level, "Report levels with fewer observations than this")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
