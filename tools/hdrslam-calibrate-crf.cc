@@ -73,8 +73,8 @@ int main(int argc, char** argv) {
     if (!report.empty() && report.extension() != ".json") ThrowFileError(report, "the report is JSON (.json)");
     AtomicOutputs outputs;  // all or nothing
     const auto output_temp = outputs.Add(output);
-    const auto plot_temp = plot.empty() ? plot : outputs.Add(plot);
-    const auto report_temp = report.empty() ? report : outputs.Add(report);
+    const auto plot_temp = outputs.Add(plot);
+    const auto report_temp = outputs.Add(report);
     std::optional<InverseResponse> reference;
     if (!compare.empty()) reference = ReadInverseResponse(compare);
 
@@ -82,12 +82,7 @@ int main(int argc, char** argv) {
     const std::vector<cv::Mat> images = LoadStackImages(stack);
     std::vector<double> exposures;
     for (const auto& image : stack.images) exposures.push_back(image.exposure_ms);
-    CrfCalibrationResult result;
-    try {
-      result = CalibrateCrf(images, exposures, options);
-    } catch (const Error& e) {
-      ThrowFileError(input, e.what());  // the library's message, naming the stack it is about
-    }
+    const CrfCalibrationResult result = NamingInput(input, [&] { return CalibrateCrf(images, exposures, options); });
     if (!result.ok) {
       spdlog::error("{}: {}", input.string(), result.message);
       return 1;

@@ -85,8 +85,8 @@ int main(int argc, char** argv) {
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the heat map is written as PNG (.png)");
     AtomicOutputs outputs;  // all or nothing
     const auto output_temp = outputs.Add(output);
-    const auto plot_temp = plot.empty() ? plot : outputs.Add(plot);
-    const auto report_temp = report.empty() ? report : outputs.Add(report);
+    const auto plot_temp = outputs.Add(plot);
+    const auto report_temp = outputs.Add(report);
     std::optional<VignettingMap> reference;
     if (!compare.empty()) reference = ReadVignetting(compare);
     // The CRF: --crf, else (scene mode) the sequence's camera.yaml, else sRGB with a warning.
@@ -100,25 +100,19 @@ int main(int argc, char** argv) {
       crf_path = "srgb";
       return InverseResponse::Srgb();
     };
-    VignettingCalibrationResult result;
-    try {
+    const VignettingCalibrationResult result = NamingInput(input, [&] {
       if (flat_mode) {
         const InverseResponse crf = load_crf(std::nullopt);
-        result = CalibrateVignettingFlatField(LoadFlatFieldFrames(input), crf, flat);
-      } else {
-        // The CRF is resolved from camera.yaml before any image is read.
-        std::optional<fs::path> yaml_crf;
-        if (crf_path.empty() && fs::exists(input / "camera.yaml")) yaml_crf = ReadCameraYaml(input / "camera.yaml").crf;
-        const InverseResponse crf = load_crf(yaml_crf);
-        CameraInfo camera;
-        const std::vector<SceneFrame> frames = LoadSceneFrames(input, &camera, frame_stride);
-        result = CalibrateVignettingFromScene(frames, camera, crf, scene);
+        return CalibrateVignettingFlatField(LoadFlatFieldFrames(input), crf, flat);
       }
-    } catch (const Error& e) {
-      const std::string message = e.what();
-      if (message.find(input.string()) != std::string::npos) throw;
-      ThrowFileError(input, message);  // name the input the library's message is about
-    }
+      // The CRF is resolved from camera.yaml before any image is read.
+      std::optional<fs::path> yaml_crf;
+      if (crf_path.empty() && fs::exists(input / "camera.yaml")) yaml_crf = ReadCameraYaml(input / "camera.yaml").crf;
+      const InverseResponse crf = load_crf(yaml_crf);
+      CameraInfo camera;
+      const std::vector<SceneFrame> frames = LoadSceneFrames(input, &camera, frame_stride);
+      return CalibrateVignettingFromScene(frames, camera, crf, scene);
+    });
     if (!result.ok) {
       spdlog::error("{}: {}", input.string(), result.BriefReport());
       return 1;

@@ -1,10 +1,13 @@
 // What every hdrslam-<tool> shares: -v/-q, --config, exit codes (0 ok, 1 failure, 2 usage), top-level catch.
 #pragma once
 
+#include <filesystem>
 #include <functional>
 #include <string>
 
 #include <CLI/CLI.hpp>
+
+#include "hdrslam/util/error.h"
 
 namespace hdrslam {
 
@@ -14,6 +17,19 @@ struct ToolContext {
 
 // Adds -v/-q and --config (TOML/INI via CLI11, keys = long flag names) to `app`.
 void AddCommonOptions(CLI::App& app, ToolContext& context);
+
+// Runs f() and returns its result. An hdrslam::Error whose message does not already name `input` is
+// rethrown as "INPUT: message", so library errors (which know no file names) still name the culprit.
+template <typename F>
+decltype(auto) NamingInput(const std::filesystem::path& input, F&& f) {
+  try {
+    return f();
+  } catch (const Error& e) {
+    const std::string message = e.what();
+    if (message.find(input.string()) != std::string::npos) throw;
+    ThrowFileError(input, message);
+  }
+}
 
 // Parses argv, configures logging, calls run() and maps results and exceptions to exit codes.
 // run() returns the exit code (0 or 1); hdrslam::Error and other exceptions become 1, CLI errors 2.

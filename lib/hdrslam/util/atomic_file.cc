@@ -48,6 +48,7 @@ void AtomicFile::Commit() {
 }
 
 std::filesystem::path AtomicOutputs::Add(const std::filesystem::path& target) {
+  if (target.empty()) return target;
   CheckOutputPath(target);
   files_.push_back(std::make_unique<AtomicFile>(target));
   return files_.back()->temp_path();

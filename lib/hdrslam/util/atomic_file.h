@@ -32,7 +32,8 @@ class AtomicFile {
 // after every one was written, so a failure half-way leaves none of them (and no temporaries).
 class AtomicOutputs {
  public:
-  // Checks the target's directory and returns the temporary path to write it to.
+  // Checks the target's directory and returns the temporary path to write it to. An empty target (an
+  // optional output not asked for) is returned as is and not registered.
   std::filesystem::path Add(const std::filesystem::path& target);
   void CommitAll();
 
