@@ -217,6 +217,9 @@ bool SceneCalibrationOptions::Check() const {
   HDRSLAM_CHECK(keyframe_stride >= 1, "SceneCalibrationOptions.keyframe_stride = {} must be >= 1", keyframe_stride);
   HDRSLAM_CHECK(max_points >= 1, "SceneCalibrationOptions.max_points = {} must be >= 1", max_points);
   HDRSLAM_CHECK(min_observations >= 2, "SceneCalibrationOptions.min_observations = {} must be >= 2", min_observations);
+  HDRSLAM_CHECK(max_observations_per_point >= min_observations,
+                "SceneCalibrationOptions.max_observations_per_point = {} must be >= min_observations ({})",
+                max_observations_per_point, min_observations);
   HDRSLAM_CHECK(min_position_spread_px >= 0.0, "SceneCalibrationOptions.min_position_spread_px = {} must be >= 0",
                 min_position_spread_px);
   HDRSLAM_CHECK(max_relative_gradient > 0.0, "SceneCalibrationOptions.max_relative_gradient = {} must be > 0",
@@ -703,12 +706,20 @@ VignettingCalibrationResult CalibrateVignettingFromScene(const std::vector<Scene
   const PinholeCamera lens(camera.fx, camera.fy, camera.cx, camera.cy, camera.distortion);
   std::vector<ScenePoint> points;
   const int border = options.border_px;
+  // Long sequences: keyframes are sampled more sparsely so that about twice max_points candidates are made in
+  // all (they are thinned to max_points below), and each point is looked up in every frame_step-th frame only.
+  const int num_keyframes = (num_frames + options.keyframe_stride - 1) / options.keyframe_stride;
+  const double per_keyframe = 2.0 * options.max_points / num_keyframes;
+  const int step = std::max(options.sample_step_px,
+                            static_cast<int>(std::ceil(std::sqrt(static_cast<double>(width) * height / per_keyframe))));
+  const int frame_step = std::max(1, (num_frames + options.max_observations_per_point - 1) /
+                                         options.max_observations_per_point);
   for (int kf = 0; kf < num_frames; kf += options.keyframe_stride) {
-    std::vector<std::vector<ScenePoint>> rows((height - 2 * border) / options.sample_step_px + 1);
+    std::vector<std::vector<ScenePoint>> rows((height - 2 * border) / step + 1);
     ParallelFor(0, rows.size(), [&](std::size_t r) {
-      const int y = border + static_cast<int>(r) * options.sample_step_px;
+      const int y = border + static_cast<int>(r) * step;
       if (y >= height - border) return;
-      for (int x = border; x < width - border; x += options.sample_step_px) {
+      for (int x = border; x < width - border; x += step) {
         const float z = frames[kf].depth_m.at<float>(y, x);
         const cv::Vec3f& centre = linear[kf].at<cv::Vec3f>(y, x);
         if (!(z > 0.0f) || centre[1] <= 0.0f) continue;
@@ -720,7 +731,7 @@ VignettingCalibrationResult CalibrateVignettingFromScene(const std::vector<Scene
         const Eigen::Vector3d world = frames[kf].world_from_camera * lens.Backproject(x, y, z);
         ScenePoint point;
         float min_u = 1e9f, max_u = -1e9f, min_v = 1e9f, max_v = -1e9f;
-        for (int k = 0; k < num_frames; ++k) {
+        for (int k = kf % frame_step; k < num_frames; k += frame_step) {  // the keyframe itself included
           const Eigen::Vector3d p = camera_from_world[k] * world;
           if (p.z() <= 0.0) continue;
           const Eigen::Vector2d pixel = lens.Project(p);  // raw pixel: V is a property of the sensor

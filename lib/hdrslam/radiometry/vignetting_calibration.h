@@ -87,6 +87,8 @@ struct SceneCalibrationOptions {
   int sample_step_px = 6;               // keyframe pixels sampled on this grid
   int keyframe_stride = 2;              // every n-th frame is a keyframe that seeds surface points
   int max_points = 20000;               // cap on surface points (evenly thinned)
+  int max_observations_per_point = 40;  // a point is looked up in at most this many frames (evenly spread), so
+                                        // that long sequences cost time and memory like short ones
   int min_observations = 3;             // a point needs this many frames (keyframe included)
   double min_position_spread_px = 8.0;  // ... seen at image positions at least this far apart
   double max_relative_gradient = 0.15;  // skip textured spots: |grad I| / I per pixel above this
