@@ -1,0 +1,495 @@
+// Scene descriptions: names of the enums, validation, and the scene YAML (cv::FileStorage) reader and writer.
+#include <spdlog/fmt/fmt.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <set>
+#include <sstream>
+
+#include "hdrslam/io/ply.h"
+#include "hdrslam/sim/scene.h"
+#include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/error.h"
+
+namespace hdrslam {
+namespace fs = std::filesystem;
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+template <typename Kind, std::size_t N>
+Kind KindFromString(const std::string& name, const std::pair<const char*, Kind> (&names)[N], const char* what) {
+  std::string list;
+  for (const auto& [n, k] : names) {
+    if (name == n) return k;
+    list += list.empty() ? n : fmt::format(", {}", n);
+  }
+  throw Error(fmt::format("unknown {} '{}' (expected one of: {})", what, name, list));
+}
+
+constexpr std::pair<const char*, TextureKind> kTextureNames[] = {{"none", TextureKind::kNone},
+                                                                 {"noise", TextureKind::kNoise},
+                                                                 {"checker", TextureKind::kChecker},
+                                                                 {"stripes", TextureKind::kStripes},
+                                                                 {"marks", TextureKind::kMarks}};
+constexpr std::pair<const char*, ShapeKind> kShapeNames[] = {
+    {"box", ShapeKind::kBox}, {"sphere", ShapeKind::kSphere}, {"plane", ShapeKind::kPlane}, {"mesh", ShapeKind::kMesh}};
+
+bool Finite(const Eigen::Vector3d& v) { return v.allFinite(); }
+std::string Str(const Eigen::Vector3d& v) { return fmt::format("[{}, {}, {}]", v.x(), v.y(), v.z()); }
+
+bool IsRigid(const Eigen::Isometry3d& pose) {
+  const Eigen::Matrix3d r = pose.linear();
+  return pose.matrix().allFinite() && (r.transpose() * r - Eigen::Matrix3d::Identity()).norm() < 1e-6 &&
+         r.determinant() > 0.0;
+}
+
+void CheckTexture(const Texture& t, const std::string& prefix) {
+  HDRSLAM_CHECK(std::isfinite(t.scale_m) && t.scale_m > 0.0, "{}texture.scale_m must be > 0 (got {})", prefix,
+                t.scale_m);
+  HDRSLAM_CHECK(std::isfinite(t.contrast) && t.contrast >= 0.0 && t.contrast <= 1.0,
+                "{}texture.contrast must be in [0, 1] (got {})", prefix, t.contrast);
+  HDRSLAM_CHECK(t.seed <= static_cast<std::uint64_t>(std::numeric_limits<std::int32_t>::max()),
+                "{}texture.seed must be in [0, 2^31 - 1] (got {})", prefix, t.seed);
+}
+
+void CheckMaterial(const Material& m, const std::string& prefix) {
+  HDRSLAM_CHECK(Finite(m.albedo) && m.albedo.minCoeff() >= 0.0 && m.albedo.maxCoeff() <= 1.0,
+                "{}albedo must be in [0, 1] (got {})", prefix, Str(m.albedo));
+  HDRSLAM_CHECK(Finite(m.emission) && m.emission.minCoeff() >= 0.0, "{}emission must be finite and >= 0 (got {})",
+                prefix, Str(m.emission));
+  CheckTexture(m.texture, prefix);
+}
+
+// ------------------------------------------------------------------------------------------ YAML reading
+bool IsNumber(const cv::FileNode& node) { return node.isInt() || node.isReal(); }
+bool Present(const cv::FileNode& node) { return !node.empty() && !node.isNone(); }
+
+// One map of the file: knows where it is ("shapes[2] (desk)") and which keys it may hold.
+class MapReader {
+ public:
+  MapReader(const fs::path& file, const cv::FileNode& node, std::string where,
+            std::initializer_list<const char*> allowed)
+      : file_(file), node_(node), where_(std::move(where)) {
+    if (!node.isMap()) Fail(fmt::format("{} must be a map", where_.empty() ? "the document" : where_));
+    std::set<std::string> names;
+    std::string list;
+    for (const char* key : allowed) {
+      names.insert(key);
+      list += list.empty() ? key : fmt::format(", {}", key);
+    }
+    for (const std::string& key : node.keys())
+      if (!names.count(key)) Fail(fmt::format("{}unknown key '{}' (expected one of: {})", Prefix(), key, list));
+  }
+
+  [[noreturn]] void Fail(const std::string& message) const { ThrowFileError(file_, message); }
+  [[noreturn]] void FailKey(const char* key, const std::string& message) const {
+    Fail(fmt::format("{}key '{}' {}", Prefix(), key, message));
+  }
+  std::string Prefix() const { return where_.empty() ? "" : where_ + ": "; }
+  const std::string& where() const { return where_; }
+  bool Has(const char* key) const { return Present(node_[key]); }
+  cv::FileNode Node(const char* key) const {
+    if (!Has(key)) FailKey(key, "is missing");
+    return node_[key];
+  }
+
+  double Number(const char* key) const {
+    const cv::FileNode node = Node(key);
+    if (!IsNumber(node)) FailKey(key, "must be a number");
+    const double value = static_cast<double>(node);
+    if (!std::isfinite(value)) FailKey(key, "must be finite");
+    return value;
+  }
+  double Number(const char* key, double fallback) const { return Has(key) ? Number(key) : fallback; }
+  int Int(const char* key) const {
+    const cv::FileNode node = Node(key);
+    if (!node.isInt()) FailKey(key, "must be an integer");
+    return static_cast<int>(node);
+  }
+  std::string String(const char* key) const {
+    const cv::FileNode node = Node(key);
+    if (!node.isString()) FailKey(key, "must be a string");
+    return static_cast<std::string>(node);
+  }
+  bool Bool(const char* key, bool fallback) const {
+    if (!Has(key)) return fallback;
+    const cv::FileNode node = node_[key];
+    if (node.isInt() && (static_cast<int>(node) == 0 || static_cast<int>(node) == 1)) return static_cast<int>(node);
+    if (node.isString()) {
+      const std::string s = static_cast<std::string>(node);
+      if (s == "true") return true;
+      if (s == "false") return false;
+    }
+    FailKey(key, "must be 0, 1, true or false");
+  }
+  template <int N>
+  Eigen::Matrix<double, N, 1> Vector(const char* key) const {
+    const cv::FileNode node = Node(key);
+    if (!node.isSeq() || static_cast<int>(node.size()) != N) FailKey(key, fmt::format("must be a list of {} numbers", N));
+    Eigen::Matrix<double, N, 1> v;
+    for (int i = 0; i < N; ++i) {
+      if (!IsNumber(node[i])) FailKey(key, fmt::format("must be a list of {} numbers", N));
+      v[i] = static_cast<double>(node[i]);
+      if (!std::isfinite(v[i])) FailKey(key, "must be finite");
+    }
+    return v;
+  }
+  Eigen::Vector3d Vec3(const char* key, const Eigen::Vector3d& fallback) const {
+    return Has(key) ? Vector<3>(key) : fallback;
+  }
+  // A sequence (possibly absent = empty).
+  std::vector<cv::FileNode> Sequence(const char* key) const {
+    std::vector<cv::FileNode> items;
+    if (!Has(key)) return items;
+    const cv::FileNode node = node_[key];
+    if (!node.isSeq()) FailKey(key, "must be a list");
+    for (const cv::FileNode& item : node) items.push_back(item);
+    return items;
+  }
+
+  // position + rotation_deg (XYZ Euler) or rotation_quat [w, x, y, z].
+  Eigen::Isometry3d Pose() const {
+    const Eigen::Vector3d position = Vec3("position", Eigen::Vector3d::Zero());
+    if (Has("rotation_deg") && Has("rotation_quat"))
+      FailKey("rotation_quat", "cannot be given together with 'rotation_deg'");
+    if (Has("rotation_quat")) {
+      const Eigen::Vector4d q = Vector<4>("rotation_quat");
+      if (std::abs(q.norm() - 1.0) > 1e-3) FailKey("rotation_quat", "must be a unit quaternion [w, x, y, z]");
+      Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+      pose.linear() = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
+      pose.translation() = position;
+      return pose;
+    }
+    return PoseFromEulerDeg(position, Vec3("rotation_deg", Eigen::Vector3d::Zero()));
+  }
+
+ private:
+  const fs::path& file_;
+  cv::FileNode node_;
+  std::string where_;
+};
+
+// Runs a Check-style function and turns its message into one naming the file.
+template <typename F>
+void CheckIn(const fs::path& file, F&& check) {
+  try {
+    check();
+  } catch (const Error& e) {
+    ThrowFileError(file, e.what());
+  }
+}
+
+Material ReadMaterial(const fs::path& file, const cv::FileNode& node, const std::string& where) {
+  const MapReader r(file, node, where + " material", {"albedo", "texture", "emission"});
+  Material m;
+  m.albedo = r.Vec3("albedo", m.albedo);
+  m.emission = r.Vec3("emission", m.emission);
+  if (r.Has("texture")) {
+    const MapReader t(file, r.Node("texture"), where + " material.texture", {"kind", "scale_m", "contrast", "seed"});
+    const std::string kind = t.String("kind");
+    try {
+      m.texture.kind = TextureKindFromString(kind);
+    } catch (const Error& e) {
+      t.FailKey("kind", e.what());
+    }
+    m.texture.scale_m = t.Number("scale_m", m.texture.scale_m);
+    m.texture.contrast = t.Number("contrast", m.texture.contrast);
+    if (t.Has("seed")) {
+      const int seed = t.Int("seed");
+      if (seed < 0) t.FailKey("seed", "must be >= 0");
+      m.texture.seed = static_cast<std::uint64_t>(seed);
+    }
+  }
+  return m;
+}
+
+std::string RelativeTo(const fs::path& yaml, const fs::path& file) {
+  if (file.is_relative()) return file.generic_string();
+  return file.lexically_relative(fs::absolute(yaml).parent_path()).generic_string();
+}
+
+void WriteVector(cv::FileStorage& out, const char* key, const Eigen::VectorXd& v) {
+  out << key << "[:";
+  for (int i = 0; i < v.size(); ++i) out << v[i];
+  out << "]";
+}
+
+void WritePose(cv::FileStorage& out, const Eigen::Isometry3d& pose) {
+  WriteVector(out, "position", pose.translation());
+  WriteVector(out, "rotation_deg", EulerDegFromRotation(pose.linear()));
+}
+
+}  // namespace
+
+const char* ToString(TextureKind kind) {
+  for (const auto& [n, k] : kTextureNames)
+    if (k == kind) return n;
+  return "?";
+}
+TextureKind TextureKindFromString(const std::string& name) { return KindFromString(name, kTextureNames, "texture kind"); }
+const char* ToString(ShapeKind kind) {
+  for (const auto& [n, k] : kShapeNames)
+    if (k == kind) return n;
+  return "?";
+}
+ShapeKind ShapeKindFromString(const std::string& name) { return KindFromString(name, kShapeNames, "shape kind"); }
+
+Eigen::Isometry3d PoseFromEulerDeg(const Eigen::Vector3d& position, const Eigen::Vector3d& rotation_deg) {
+  const Eigen::Vector3d r = rotation_deg * (kPi / 180.0);
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = (Eigen::AngleAxisd(r.z(), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(r.y(), Eigen::Vector3d::UnitY()) *
+                   Eigen::AngleAxisd(r.x(), Eigen::Vector3d::UnitX()))
+                      .toRotationMatrix();
+  pose.translation() = position;
+  return pose;
+}
+
+Eigen::Vector3d EulerDegFromRotation(const Eigen::Matrix3d& rotation) {
+  // R = Rz(c) Ry(b) Rx(a): R20 = -sin b, R21 = cos b sin a, R22 = cos b cos a, R10 = sin c cos b, R00 = cos c cos b.
+  const double b = std::asin(std::clamp(-rotation(2, 0), -1.0, 1.0));
+  double a, c;
+  if (std::abs(rotation(2, 0)) < 1.0 - 1e-12) {
+    a = std::atan2(rotation(2, 1), rotation(2, 2));
+    c = std::atan2(rotation(1, 0), rotation(0, 0));
+  } else {  // gimbal lock: only a -/+ c is defined; put it all in a
+    c = 0.0;
+    a = std::atan2(-rotation(1, 2), rotation(1, 1));
+  }
+  return Eigen::Vector3d(a, b, c) * (180.0 / kPi);
+}
+
+bool Texture::Check() const {
+  CheckTexture(*this, "");
+  return true;
+}
+bool Material::Check() const {
+  CheckMaterial(*this, "material.");
+  return true;
+}
+
+bool SceneDescription::Check() const {
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < shapes.size(); ++i) {
+    const Shape& s = shapes[i];
+    const std::string prefix = fmt::format("shapes[{}] ({}): ", i, s.name);
+    HDRSLAM_CHECK(!s.name.empty(), "shapes[{}]: name must not be empty", i);
+    HDRSLAM_CHECK(names.insert(s.name).second, "{}name '{}' is not unique", prefix, s.name);
+    HDRSLAM_CHECK(IsRigid(s.world_from_object), "{}pose must be a finite rigid transform", prefix);
+    if (s.kind == ShapeKind::kBox)
+      HDRSLAM_CHECK(Finite(s.size) && s.size.minCoeff() > 0.0, "{}size must be > 0 (got {})", prefix, Str(s.size));
+    if (s.kind == ShapeKind::kPlane)
+      HDRSLAM_CHECK(Finite(s.size) && s.size.x() > 0.0 && s.size.y() > 0.0, "{}size x and y must be > 0 (got {})",
+                    prefix, Str(s.size));
+    if (s.kind == ShapeKind::kSphere)
+      HDRSLAM_CHECK(std::isfinite(s.radius) && s.radius > 0.0, "{}radius must be > 0 (got {})", prefix, s.radius);
+    if (s.kind == ShapeKind::kMesh) {
+      HDRSLAM_CHECK(!s.mesh.empty(), "{}mesh must name a PLY file", prefix);
+      HDRSLAM_CHECK(std::isfinite(s.mesh_scale) && s.mesh_scale > 0.0, "{}mesh_scale must be > 0 (got {})", prefix,
+                    s.mesh_scale);
+    }
+    CheckMaterial(s.material, prefix + "material.");
+  }
+  for (std::size_t i = 0; i < point_lights.size(); ++i) {
+    const PointLight& l = point_lights[i];
+    HDRSLAM_CHECK(Finite(l.position), "point_lights[{}]: position must be finite", i);
+    HDRSLAM_CHECK(Finite(l.intensity) && l.intensity.minCoeff() >= 0.0,
+                  "point_lights[{}]: intensity must be finite and >= 0 (got {})", i, Str(l.intensity));
+  }
+  for (std::size_t i = 0; i < area_lights.size(); ++i) {
+    const AreaLight& l = area_lights[i];
+    const std::string prefix = fmt::format("area_lights[{}] ({}): ", i, l.name);
+    HDRSLAM_CHECK(!l.name.empty(), "area_lights[{}]: name must not be empty", i);
+    HDRSLAM_CHECK(names.insert(l.name).second, "{}name '{}' is not unique among shapes and area lights", prefix,
+                  l.name);
+    HDRSLAM_CHECK(IsRigid(l.world_from_light), "{}pose must be a finite rigid transform", prefix);
+    HDRSLAM_CHECK(l.size.allFinite() && l.size.minCoeff() > 0.0, "{}size must be > 0 (got [{}, {}])", prefix,
+                  l.size.x(), l.size.y());
+    HDRSLAM_CHECK(Finite(l.radiance) && l.radiance.minCoeff() >= 0.0, "{}radiance must be finite and >= 0 (got {})",
+                  prefix, Str(l.radiance));
+    HDRSLAM_CHECK(l.samples >= 1 && l.samples <= 4096, "{}samples must be in [1, 4096] (got {})", prefix, l.samples);
+  }
+  HDRSLAM_CHECK(Finite(ambient) && ambient.minCoeff() >= 0.0, "ambient must be finite and >= 0 (got {})", Str(ambient));
+  HDRSLAM_CHECK(Finite(path.look_at) && Finite(path.start), "path: look_at and start must be finite");
+  HDRSLAM_CHECK(Finite(path.up) && path.up.norm() > 1e-9, "path: up must be a finite non-zero vector");
+  HDRSLAM_CHECK(std::isfinite(path.radius_m) && path.radius_m >= 0.0, "path: radius_m must be >= 0 (got {})",
+                path.radius_m);
+  HDRSLAM_CHECK((path.look_at - path.start).norm() > 1e-9, "path: look_at must differ from start");
+  return true;
+}
+
+SceneDescription ReadSceneYaml(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) ThrowFileError(path, "file not found");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowFileError(path, "cannot open for reading");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  std::string text = buffer.str();
+  if (text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n" + text;
+  cv::FileStorage storage;
+  try {
+    if (!storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML))
+      ThrowFileError(path, "cannot open as OpenCV FileStorage YAML");
+  } catch (const cv::Exception& e) {
+    ThrowFileError(path, std::string("not valid OpenCV FileStorage YAML: ") + e.what());
+  }
+
+  const MapReader top(path, storage.root(), "", {"name", "ambient", "path", "shapes", "point_lights", "area_lights"});
+  SceneDescription scene;
+  scene.name = top.Has("name") ? top.String("name") : path.stem().string();
+  scene.ambient = top.Vec3("ambient", scene.ambient);
+  if (top.Has("path")) {
+    const MapReader p(path, top.Node("path"), "path", {"look_at", "start", "up", "radius_m"});
+    scene.path.look_at = p.Vector<3>("look_at");
+    scene.path.start = p.Vector<3>("start");
+    scene.path.up = p.Vec3("up", scene.path.up);
+    scene.path.radius_m = p.Number("radius_m", scene.path.radius_m);
+  }
+  if (!top.Has("shapes")) top.FailKey("shapes", "is missing (a list of shapes, may be empty: [])");
+  const std::vector<cv::FileNode> shapes = top.Sequence("shapes");
+  for (std::size_t i = 0; i < shapes.size(); ++i) {
+    const std::string where = fmt::format("shapes[{}]", i);
+    // The name first (unchecked), so that every other message can name the shape.
+    const cv::FileNode name_node = shapes[i].isMap() ? shapes[i]["name"] : cv::FileNode();
+    const std::string name = Present(name_node) && name_node.isString() ? static_cast<std::string>(name_node) : "";
+    const MapReader r(path, shapes[i], name.empty() ? where : fmt::format("{} ({})", where, name),
+                      {"name", "kind", "position", "rotation_deg", "rotation_quat", "size", "radius", "mesh",
+                       "mesh_scale", "material"});
+    Shape shape;
+    shape.name = r.String("name");
+    const std::string kind = r.String("kind");
+    try {
+      shape.kind = ShapeKindFromString(kind);
+    } catch (const Error& e) {
+      r.FailKey("kind", e.what());
+    }
+    shape.world_from_object = r.Pose();
+    // Keys that do not apply to the kind are errors too: a sphere with a size is a typo waiting to bite.
+    auto forbid = [&](const char* key) {
+      if (r.Has(key)) r.FailKey(key, fmt::format("does not apply to a {}", ToString(shape.kind)));
+    };
+    switch (shape.kind) {
+      case ShapeKind::kBox: shape.size = r.Vector<3>("size"); break;
+      case ShapeKind::kPlane: {
+        const Eigen::Vector2d size = r.Vector<2>("size");
+        shape.size = Eigen::Vector3d(size.x(), size.y(), 0.0);
+        break;
+      }
+      case ShapeKind::kSphere: shape.radius = r.Number("radius"); break;
+      case ShapeKind::kMesh: {
+        const std::string mesh = r.String("mesh");
+        if (mesh.empty()) r.FailKey("mesh", "is an empty path");
+        shape.mesh = (fs::absolute(path).parent_path() / mesh).lexically_normal();
+        shape.mesh_scale = r.Number("mesh_scale", 1.0);
+        try {
+          ReadPlyMesh(shape.mesh);
+        } catch (const Error& e) {
+          r.FailKey("mesh", fmt::format("cannot be loaded: {}", e.what()));
+        }
+        break;
+      }
+    }
+    if (shape.kind != ShapeKind::kBox && shape.kind != ShapeKind::kPlane) forbid("size");
+    if (shape.kind != ShapeKind::kSphere) forbid("radius");
+    if (shape.kind != ShapeKind::kMesh) {
+      forbid("mesh");
+      forbid("mesh_scale");
+    }
+    if (r.Has("material")) shape.material = ReadMaterial(path, r.Node("material"), r.where());
+    scene.shapes.push_back(shape);
+  }
+  const std::vector<cv::FileNode> points = top.Sequence("point_lights");
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const MapReader r(path, points[i], fmt::format("point_lights[{}]", i), {"position", "intensity"});
+    PointLight light;
+    light.position = r.Vector<3>("position");
+    light.intensity = r.Vector<3>("intensity");
+    scene.point_lights.push_back(light);
+  }
+  const std::vector<cv::FileNode> areas = top.Sequence("area_lights");
+  for (std::size_t i = 0; i < areas.size(); ++i) {
+    const cv::FileNode name_node = areas[i].isMap() ? areas[i]["name"] : cv::FileNode();
+    const std::string name = Present(name_node) && name_node.isString() ? static_cast<std::string>(name_node) : "";
+    const std::string where = fmt::format("area_lights[{}]", i);
+    const MapReader r(path, areas[i], name.empty() ? where : fmt::format("{} ({})", where, name),
+                      {"name", "position", "rotation_deg", "rotation_quat", "size", "radiance", "samples", "visible"});
+    AreaLight light;
+    light.name = r.String("name");
+    light.world_from_light = r.Pose();
+    light.size = r.Vector<2>("size");
+    light.radiance = r.Vector<3>("radiance");
+    if (r.Has("samples")) light.samples = r.Int("samples");
+    light.visible = r.Bool("visible", true);
+    scene.area_lights.push_back(light);
+  }
+  CheckIn(path, [&] { scene.Check(); });
+  return scene;
+}
+
+void WriteSceneYaml(const fs::path& path, const SceneDescription& scene) {
+  try {
+    scene.Check();
+  } catch (const Error& e) {
+    ThrowFileError(path, std::string("refusing to write: ") + e.what());
+  }
+  cv::FileStorage out(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  out << "name" << scene.name;
+  WriteVector(out, "ambient", scene.ambient);
+  out << "path" << "{";
+  WriteVector(out, "look_at", scene.path.look_at);
+  WriteVector(out, "start", scene.path.start);
+  WriteVector(out, "up", scene.path.up);
+  out << "radius_m" << scene.path.radius_m << "}";
+  out << "shapes" << "[";
+  for (const Shape& s : scene.shapes) {
+    out << "{" << "name" << s.name << "kind" << ToString(s.kind);
+    WritePose(out, s.world_from_object);
+    if (s.kind == ShapeKind::kBox) WriteVector(out, "size", s.size);
+    if (s.kind == ShapeKind::kPlane) WriteVector(out, "size", s.size.head<2>());
+    if (s.kind == ShapeKind::kSphere) out << "radius" << s.radius;
+    if (s.kind == ShapeKind::kMesh) out << "mesh" << RelativeTo(path, s.mesh) << "mesh_scale" << s.mesh_scale;
+    out << "material" << "{";
+    WriteVector(out, "albedo", s.material.albedo);
+    WriteVector(out, "emission", s.material.emission);
+    const Texture& t = s.material.texture;
+    out << "texture" << "{" << "kind" << ToString(t.kind) << "scale_m" << t.scale_m << "contrast" << t.contrast
+        << "seed" << static_cast<int>(t.seed) << "}";
+    out << "}" << "}";
+  }
+  out << "]";
+  out << "point_lights" << "[";
+  for (const PointLight& l : scene.point_lights) {
+    out << "{";
+    WriteVector(out, "position", l.position);
+    WriteVector(out, "intensity", l.intensity);
+    out << "}";
+  }
+  out << "]";
+  out << "area_lights" << "[";
+  for (const AreaLight& l : scene.area_lights) {
+    out << "{" << "name" << l.name;
+    WritePose(out, l.world_from_light);
+    WriteVector(out, "size", l.size);
+    WriteVector(out, "radiance", l.radiance);
+    out << "samples" << l.samples << "visible" << (l.visible ? 1 : 0) << "}";
+  }
+  out << "]";
+  WriteTextFileAtomic(path, out.releaseAndGetString());
+}
+
+SceneDescription LoadScene(const std::string& name_or_path) {
+  for (const std::string& name : BuiltinSceneNames())
+    if (name == name_or_path) return BuiltinScene(name);
+  if (!std::filesystem::exists(name_or_path)) {
+    std::string names;
+    for (const std::string& name : BuiltinSceneNames()) names += (names.empty() ? "" : ", ") + name;
+    ThrowFileError(name_or_path, "no such scene file, and not a built-in scene (" + names + ")");
+  }
+  return ReadSceneYaml(name_or_path);
+}
+
+}  // namespace hdrslam
