@@ -2,7 +2,7 @@
 # Debian installs OpenCVConfig.cmake only with the full libopencv-dev (~480 packages: VTK, Qt, MPI);
 # the per-module -dev packages ship headers and libraries, which is all we need.
 find_path(HdrslamOpenCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4)
-set(HdrslamOpenCV_MODULES core imgproc photo)  # photo: the CRF benchmark's OpenCV baselines
+set(HdrslamOpenCV_MODULES core imgproc photo videoio)  # photo: the CRF benchmark's OpenCV baselines; videoio: webcams
 set(_hdrslam_opencv_libs)
 foreach(module ${HdrslamOpenCV_MODULES})
   find_library(HdrslamOpenCV_${module}_LIBRARY opencv_${module})

@@ -7,7 +7,11 @@ target_include_directories(hdrslam PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(hdrslam
   PUBLIC Eigen3::Eigen Ceres::ceres HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog nlohmann_json::nlohmann_json
-  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads)
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads HdrslamOpenCV::videoio)
+if(HDRSLAM_HAVE_OPENNI2)
+  target_link_libraries(hdrslam PRIVATE OpenNI2::OpenNI2)
+  target_compile_definitions(hdrslam PRIVATE HDRSLAM_HAVE_OPENNI2)
+endif()
 configure_file(${PROJECT_SOURCE_DIR}/cmake/version.h.in ${PROJECT_BINARY_DIR}/include/hdrslam/version.h @ONLY)
 target_include_directories(hdrslam PUBLIC $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>)
 install(FILES ${PROJECT_BINARY_DIR}/include/hdrslam/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hdrslam)

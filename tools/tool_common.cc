@@ -11,14 +11,22 @@ namespace hdrslam {
 void AddCommonOptions(CLI::App& app, ToolContext& context) {
   app.set_version_flag("--version", std::string("hdrslam ") + HDRSLAM_VERSION);
   app.set_config("--config", "", "Read options from a TOML/INI file (keys are the long flag names)");
-  app.allow_config_extras(false);
-  app.fallthrough();  // subcommands created after this accept -v/-q/--config too (CLI11 copies the setting)  // a mistyped key in a config file is a usage error, not silently ignored
+  app.allow_config_extras(false);  // a mistyped key in a config file is a usage error, not silently ignored
+  app.fallthrough();  // subcommands created after this accept -v/-q/--config too (CLI11 copies the setting)
   app.add_flag_function(
       "-v,--verbose", [&context](std::int64_t count) { context.verbosity = static_cast<int>(count); },
       "More log output on stderr (-v debug, -vv trace)");
   app.add_flag_function(
       "-q,--quiet", [&context](std::int64_t) { context.verbosity = -1; }, "Only warnings and errors on stderr");
   app.footer("Exit status: 0 success, 1 failure (bad input, failed fit), 2 usage error.");
+}
+
+void PrepareOutputDirectory(const std::filesystem::path& directory) {
+  std::error_code ec;
+  if (std::filesystem::exists(directory, ec) && !std::filesystem::is_directory(directory, ec))
+    ThrowFileError(directory, "exists and is not a directory");
+  std::filesystem::create_directories(directory, ec);
+  if (ec) ThrowFileError(directory, "cannot create the output directory: " + ec.message());
 }
 
 int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const std::function<int()>& run) {

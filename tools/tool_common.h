@@ -31,6 +31,9 @@ decltype(auto) NamingInput(const std::filesystem::path& input, F&& f) {
   }
 }
 
+// Creates `directory` (and parents) unless it exists; an existing non-directory is an error naming it.
+void PrepareOutputDirectory(const std::filesystem::path& directory);
+
 // Parses argv, configures logging, calls run() and maps results and exceptions to exit codes.
 // run() returns the exit code (0 or 1); hdrslam::Error and other exceptions become 1, CLI errors 2.
 int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const std::function<int()>& run);

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <vector>
 
+#include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
 #include "hdrslam/util/logging.h"
 #include "hdrslam/util/parallel.h"
@@ -17,24 +18,13 @@
 namespace {
 using namespace hdrslam;
 
-Eigen::Isometry3d LookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
-  const Eigen::Vector3d z = (target - position).normalized();
-  const Eigen::Vector3d x = z.cross(up).normalized();
-  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-  pose.linear().col(0) = x;
-  pose.linear().col(1) = z.cross(x);
-  pose.linear().col(2) = z;
-  pose.translation() = position;
-  return pose;
-}
-
 // A short arc around the start position, looking at the hint's target.
 std::vector<Eigen::Isometry3d> Poses(const CameraPathHint& hint, int count) {
   std::vector<Eigen::Isometry3d> poses;
   for (int i = 0; i < count; ++i) {
     const double a = 2.0 * 3.14159265358979 * i / count;
     const Eigen::Vector3d offset(0.2 * std::cos(a), 0.1 * std::sin(a), 0.05 * std::sin(2 * a));
-    poses.push_back(LookAtPose(hint.start + offset, hint.look_at, hint.up));
+    poses.push_back(LookAt(hint.start + offset, hint.look_at, hint.up));
   }
   return poses;
 }

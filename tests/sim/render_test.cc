@@ -9,23 +9,11 @@
 #include <cmath>
 
 #include "hdrslam/geometry/pinhole.h"
+#include "hdrslam/sim/camera_path.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
 namespace {
-
-// camera_path.h's LookAt belongs to another module; the tests carry their own (x right, y down, z forward).
-Eigen::Isometry3d LookAtForTest(const Eigen::Vector3d& position, const Eigen::Vector3d& target,
-                                const Eigen::Vector3d& up) {
-  const Eigen::Vector3d z = (target - position).normalized();
-  const Eigen::Vector3d x = z.cross(up).normalized();
-  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-  pose.linear().col(0) = x;
-  pose.linear().col(1) = z.cross(x);
-  pose.linear().col(2) = z;
-  pose.translation() = position;
-  return pose;
-}
 
 SceneDescription OneShape(const Shape& shape) {
   SceneDescription scene;
@@ -109,7 +97,7 @@ TEST(Render, SphereSilhouetteAndDepthFollowTheFormula) {
 }
 
 Eigen::Isometry3d HintPose(const SceneDescription& scene) {
-  return LookAtForTest(scene.path.start, scene.path.look_at, scene.path.up);
+  return LookAt(scene.path.start, scene.path.look_at, scene.path.up);
 }
 
 TEST(Render, PixelRadianceIsTheGroundTruthOfTheBackProjectedPoint) {

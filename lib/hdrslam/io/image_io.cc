@@ -86,6 +86,9 @@ void WriteImage(const fs::path& path, const cv::Mat& image) {
     auto output = OIIO::ImageOutput::create(path.string());
     if (!output) ThrowFileError(path, "no image writer for this extension: " + OIIO::geterror());
     OIIO::ImageSpec spec(image.cols, image.rows, image.channels(), type);
+    // zlib level 3 instead of 6: about twice as fast for a few percent more bytes, which matters when a capture
+    // writes two PNGs per frame.
+    spec.attribute("png:compressionLevel", 3);
     if (!output->open(temp.string(), spec) || !output->write_image(type, contiguous.data) || !output->close())
       ThrowFileError(path, "cannot write image: " + output->geterror());
   });

@@ -1,0 +1,12 @@
+# Finds OpenNI2 (Debian: libopenni2-dev, header openni2/OpenNI.h, library OpenNI2) as the imported target
+# OpenNI2::OpenNI2. Only the capture module's RGB-D camera source uses it.
+find_path(OpenNI2_INCLUDE_DIR OpenNI.h PATH_SUFFIXES openni2)
+find_library(OpenNI2_LIBRARY OpenNI2)
+include(FindPackageHandleStandardArgs)
+find_package_handle_standard_args(OpenNI2 REQUIRED_VARS OpenNI2_LIBRARY OpenNI2_INCLUDE_DIR)
+if(OpenNI2_FOUND AND NOT TARGET OpenNI2::OpenNI2)
+  add_library(OpenNI2::OpenNI2 UNKNOWN IMPORTED)
+  set_target_properties(OpenNI2::OpenNI2 PROPERTIES
+    IMPORTED_LOCATION "${OpenNI2_LIBRARY}" INTERFACE_INCLUDE_DIRECTORIES "${OpenNI2_INCLUDE_DIR}")
+endif()
+mark_as_advanced(OpenNI2_INCLUDE_DIR OpenNI2_LIBRARY)

@@ -1,0 +1,108 @@
+#include "capture_cli.h"
+
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "hdrslam/io/camera.h"
+
+#include "hdrslam/sim/scene.h"
+#include "hdrslam/util/error.h"
+
+namespace hdrslam {
+
+void AddSyntheticOptions(CLI::App& app, CaptureCli& cli) {
+  const std::string group = "Synthetic source (synthetic:SCENE and simulate)";
+  SyntheticSourceOptions& s = cli.synthetic;
+  app.add_option("--response", s.response,
+                 "Camera response of the virtual camera: a built-in model (s-curve, gamma-knee, compressive, srgb, "
+                 "linear) or a CRF file")->capture_default_str()->group(group);
+  app.add_option("--vignetting", s.vignetting,
+                 "Vignetting of the virtual camera: 'builtin', 'none' or an EXR map of the camera's size")
+      ->capture_default_str()->group(group);
+  app.add_option("--camera", cli.camera_yaml, "camera.yaml with the virtual camera's intrinsics (default: 640x480, "
+                                              "f = 525 px)")->check(CLI::ExistingFile)->group(group);
+  app.add_option("--trajectory", s.trajectory, "TUM trajectory file for the virtual camera (default: a built-in path)")
+      ->check(CLI::ExistingFile)->group(group);
+  app.add_option("--path", cli.path_kind, "Built-in path when no --trajectory: static, handheld, orbit, pan")
+      ->capture_default_str()->check(CLI::IsMember({"static", "handheld", "orbit", "pan"}))->group(group);
+  app.add_option("--duration", s.path.duration_s, "Length of the built-in path, seconds")
+      ->capture_default_str()->check(CLI::Range(0.0, 3600.0))->group(group);
+  app.add_option("--speed", s.path.speed_m_s, "Mean speed of the built-in path, m/s")
+      ->capture_default_str()->check(CLI::Range(0.0, 5.0))->group(group);
+  app.add_option("--fps", s.frame_rate_hz, "Frame rate of the virtual camera, frames/s")
+      ->capture_default_str()->check(CLI::Range(0.1, 1000.0))->group(group);
+  app.add_option("--seed", s.camera.seed, "Random seed of the sensor noise and the built-in path")
+      ->capture_default_str()->group(group);
+  app.add_flag("--motion-blur", s.camera.motion_blur.enabled,
+               "Render motion blur over the exposure time (slower: up to 8 renders per frame)")->group(group);
+  app.add_flag("--no-noise", cli.no_noise, "No sensor or depth noise (quantisation and saturation stay)")->group(group);
+  app.add_option("--min-exposure-limit", s.camera.limits.min_exposure_ms, "Shortest exposure the camera can do, ms")
+      ->capture_default_str()->group(group);
+  app.add_option("--max-exposure-limit", s.camera.limits.max_exposure_ms, "Longest exposure the camera can do, ms")
+      ->capture_default_str()->group(group);
+  app.add_option("--max-gain-limit", s.camera.limits.max_gain, "Highest gain the camera can do (linear factor)")
+      ->capture_default_str()->group(group);
+  app.add_option("--texel", s.scene_options.cache_texel_m, "Spacing of the baked lighting samples, metres")
+      ->capture_default_str()->check(CLI::Range(0.001, 1.0))->group(group);
+}
+
+void AddControllerOptions(CLI::App& app, CaptureCli& cli) {
+  const std::string group = "Exposure control";
+  app.add_option("--controller", cli.controller,
+                 "fixed: --exposure/--gain for every frame; schedule: --schedule cycled frame by frame; auto: a "
+                 "camera's built-in auto exposure (steers the frame's mean or median level to --target, damped)")
+      ->capture_default_str()->check(CLI::IsMember({"fixed", "schedule", "auto"}))->group(group);
+  app.add_option("--schedule", cli.schedule.exposures_ms, "schedule: exposures cycled frame by frame, ms")
+      ->capture_default_str()->group(group);
+  app.add_option("--exposure", cli.fixed.exposure_ms, "fixed: exposure time, ms")->capture_default_str()->group(group);
+  app.add_option("--gain", cli.fixed.gain, "fixed, schedule: gain (linear factor)")->capture_default_str()->group(group);
+  app.add_option("--target", cli.automatic.target_level, "auto: target level of the metric, 0..255")
+      ->capture_default_str()->check(CLI::Range(1.0, 254.0))->group(group);
+  app.add_option("--metering", cli.metering, "auto: metric of the frame's green channel")
+      ->capture_default_str()->check(CLI::IsMember({"mean", "median"}))->group(group);
+  app.add_option("--damping", cli.automatic.damping, "auto: share of the log-exposure correction applied per frame")
+      ->capture_default_str()->check(CLI::Range(0.01, 1.0))->group(group);
+  app.add_option("--auto-max-exposure", cli.automatic.max_exposure_ms,
+                 "auto: longest exposure it chooses before raising the gain, ms (motion blur)")
+      ->capture_default_str()->group(group);
+  app.add_option("--initial-exposure", cli.automatic.initial_exposure_ms, "auto: exposure of the first frame, ms")
+      ->capture_default_str()->group(group);
+}
+
+SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli) {
+  SyntheticSourceOptions options = cli.synthetic;
+  if (cli.camera_yaml) options.camera.camera = ReadCameraYaml(*cli.camera_yaml);
+  options.path.kind = PathKindFromString(cli.path_kind);
+  options.path.seed = options.camera.seed;
+  if (cli.no_noise) {
+    options.camera.noise.enabled = false;
+    options.camera.depth.enabled = false;
+  }
+  options.Check();
+  return options;
+}
+
+std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli) {
+  if (cli.controller == "fixed") return MakeFixedController(cli.fixed);
+  if (cli.controller == "schedule") {
+    ScheduleControllerOptions options = cli.schedule;
+    options.gain = cli.fixed.gain;
+    return MakeScheduleController(options);
+  }
+  AutoControllerOptions options = cli.automatic;
+  options.metering = MeteringModeFromString(cli.metering);
+  return MakeAutoController(options);
+}
+
+double RecordedTexel(const std::string& scene, double fallback) {
+  const std::filesystem::path truth = std::filesystem::path(scene).parent_path() / "truth.json";
+  if (!std::filesystem::is_regular_file(truth)) return fallback;
+  std::ifstream in(truth);
+  const nlohmann::json report = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!report.is_object() || !report.contains("cache_texel_m") || !report["cache_texel_m"].is_number())
+    ThrowFileError(truth, "not a simulator truth.json (no number 'cache_texel_m')");
+  return report["cache_texel_m"].get<double>();
+}
+
+}  // namespace hdrslam

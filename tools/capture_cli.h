@@ -1,0 +1,40 @@
+// The flags of hdrslam-capture's sources and controllers, shared by its record, stack and simulate modes.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "hdrslam/capture/controller.h"
+#include "hdrslam/capture/sources.h"
+
+namespace hdrslam {
+
+struct CaptureCli {
+  SyntheticSourceOptions synthetic;
+  std::optional<std::filesystem::path> camera_yaml;  // intrinsics of the virtual camera
+  std::string path_kind = "handheld";
+  bool no_noise = false;
+  std::string controller = "auto";
+  FixedControllerOptions fixed;
+  ScheduleControllerOptions schedule;
+  AutoControllerOptions automatic;
+  std::string metering = "mean";
+};
+
+// "Synthetic source" flags: --response, --vignetting, --camera, --trajectory, --path, --duration, --fps, --seed,
+// --motion-blur, --no-noise, exposure limits.
+void AddSyntheticOptions(CLI::App& app, CaptureCli& cli);
+// "Exposure control" flags: --controller, --exposure, --gain, --target, --metering, --damping.
+void AddControllerOptions(CLI::App& app, CaptureCli& cli);
+// The synthetic options with the camera file, path kind and noise switch applied (validated).
+SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli);
+std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli);
+// The lighting-cache spacing a recording's ground truth was rendered with (truth.json beside a scene file), or
+// `fallback` for scenes that are not a recording's truth.
+double RecordedTexel(const std::string& scene, double fallback);
+
+}  // namespace hdrslam
