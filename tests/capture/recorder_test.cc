@@ -232,6 +232,24 @@ TEST(RecordSequence, FailureMidwayLeavesTheFramesBefore) {
   EXPECT_EQ(sequence.frames.size(), 3u);
 }
 
+TEST(RecordSequence, AFailedFirstFrameLeavesNoRecordingInTheWayOfARetry) {
+  TempDir dir;
+  FakeSource::Options fake;
+  fake.num_frames = 4;
+  const auto controller = MakeFixedController({});
+  const fs::path blocker = dir / "rec/rgb" / fmt::format("{:.6f}.png", 1000.0);
+  fs::create_directories(blocker);
+  {
+    FakeSource source(fake);
+    EXPECT_THAT(ErrorOf([&] { RecordSequence(source, *controller, dir / "rec"); }), HasSubstr("1000.000000.png"));
+  }
+  EXPECT_FALSE(fs::exists(dir / "rec" / "rgb.txt"));
+  fs::remove(blocker);
+  FakeSource source(fake);
+  EXPECT_EQ(RecordSequence(source, *controller, dir / "rec").frames, 4);
+  EXPECT_EQ(ReadSequence(dir / "rec").frames.size(), 4u);
+}
+
 TEST(RecordStack, CrfSweepIsGeometricAndReadable) {
   TempDir dir;
   FakeSource::Options fake;
