@@ -28,7 +28,7 @@ int main(int argc, char** argv) {
   auto add_common = [&](CLI::App* sub) {
     sub->add_option("--crf", crf_path,
                     "Inverse response file (docs/formats.md, radical .crf or pcalib.txt) [default: the sequence's "
-                    "camera.yaml crf in scene mode, else the sRGB curve with a warning]");
+                    "camera.yaml crf when the input is a sequence directory, else the sRGB curve with a warning]");
     sub->add_option("-o,--output", output, "Output vignetting map: OpenEXR, float R G B in (0, 1]")->required();
     sub->add_option("--plot", plot, "Write a heat-map PNG of the three channels with a colour bar");
     sub->add_option("--report", report, "Write a JSON report (per-channel fit, frame terms, radial model)");
@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
     const auto report_temp = outputs.Add(report);
     std::optional<VignettingMap> reference;
     if (!compare.empty()) reference = ReadVignetting(compare);
-    // The CRF: --crf, else (scene mode) the sequence's camera.yaml, else sRGB with a warning.
+    // The CRF: --crf, else a sequence directory's camera.yaml, else sRGB with a warning.
     auto load_crf = [&](const std::optional<fs::path>& fallback) {
       if (!crf_path.empty()) return ReadInverseResponse(crf_path);
       if (fallback) {
@@ -101,14 +101,12 @@ int main(int argc, char** argv) {
       return InverseResponse::Srgb();
     };
     const VignettingCalibrationResult result = NamingInput(input, [&] {
-      if (flat_mode) {
-        const InverseResponse crf = load_crf(std::nullopt);
-        return CalibrateVignettingFlatField(LoadFlatFieldFrames(input), crf, flat);
-      }
-      // The CRF is resolved from camera.yaml before any image is read.
+      // The CRF is resolved from a sequence directory's camera.yaml before any image is read.
       std::optional<fs::path> yaml_crf;
-      if (crf_path.empty() && fs::exists(input / "camera.yaml")) yaml_crf = ReadCameraYaml(input / "camera.yaml").crf;
+      if (crf_path.empty() && fs::is_directory(input) && fs::exists(input / "camera.yaml"))
+        yaml_crf = ReadCameraYaml(input / "camera.yaml").crf;
       const InverseResponse crf = load_crf(yaml_crf);
+      if (flat_mode) return CalibrateVignettingFlatField(LoadFlatFieldFrames(input), crf, flat);
       CameraInfo camera;
       const std::vector<SceneFrame> frames = LoadSceneFrames(input, &camera, frame_stride);
       return CalibrateVignettingFromScene(frames, camera, crf, scene);

@@ -100,6 +100,24 @@ TEST(CaptureTool, SceneModeVignettingOnASimulatedSequenceWithinTwoPercent) {
   for (int c = 0; c < 3; ++c) EXPECT_LT(error[c], 0.02) << "channel " << c;
 }
 
+TEST(CaptureTool, FlatFieldStackOfTheWallCalibratesWithTheSequencesOwnCrf) {
+  TempDir dir;
+  const auto stack = RunToolCommand("capture", "-q stack --kind flat-field --source synthetic:flat-wall --camera " +
+                                                   Quote(SmallCamera(dir, 160, 120)) + " --frames-per-step 24 -o " +
+                                                   Quote(dir / "flat"));
+  ASSERT_EQ(stack.exit_code, 0) << stack.output;
+  EXPECT_EQ(ReadExposureStack(dir / "flat").images.size(), 24u);
+  const auto run = RunToolCommand("calibrate-vignetting", "flat-field " + Quote(dir / "flat") + " -o " +
+                                                              Quote(dir / "v.exr"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_EQ(run.output.find("sRGB"), std::string::npos) << "camera.yaml's CRF was not used:\n" << run.output;
+  const auto error = RmsRelativeError(ReadVignetting(dir / "v.exr").factors(),
+                                      ReadVignetting(dir / "flat" / "truth" / "vignetting_true.exr").factors());
+  // The wall's lighting gradient turns little with the camera, so the gauge (mean gradient = 0) leaves a tilt:
+  // 1.7-1.8% measured (docs/capture.md); 'simulate flat-field' turns the gradient and reaches 0.5%.
+  for (int c = 0; c < 3; ++c) EXPECT_LT(error[c], 0.03) << "channel " << c;
+}
+
 TEST(CaptureTool, BracketedDirectoryReplaysAsAVirtualCamera) {
   TempDir dir;
   const auto simulate = RunToolCommand("capture", "-q simulate bracketed --scene office --camera " +
