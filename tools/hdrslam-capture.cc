@@ -110,6 +110,9 @@ int main(int argc, char** argv) {
   return RunTool(app, context, argc, argv, [&]() -> int {
     const std::string response = cli.synthetic.response;
     if (crf_stack->parsed() || flat_field->parsed()) {
+      if (std::filesystem::exists(response))
+        throw CLI::ValidationError("--response", "simulate crf-stack and flat-field take a built-in curve; for a CRF "
+                                                 "file record with 'stack --source synthetic:...'");
       const CameraResponseModel model = BuiltinResponseModel(response);
       crf.seed = flat.seed = cli.synthetic.camera.seed;
       crf_stack->parsed() ? crf.Check() : flat.Check();  // before anything is created
