@@ -1,0 +1,67 @@
+// The paper's 64-bit HDR surfel colour (section 4.2) and its fusion (eq. 4) and saturation (eq. 5) rules.
+// c1 > 0: valid, c1 is the confidence and c2..c4 the R, G, B radiance. c1 = 0: invalid, c2 the shortest and c3
+// the longest exposure the surfel was seen at, c4 = 0 always overexposed, 1 always underexposed (eq. 4 and 5
+// fix this assignment; the prose of section 4.2 swaps c2 and c3).
+//
+// Encoding: every field is a 16-bit logarithmic code (LogCode16): 0 means 0, codes 1..65535 cover
+// [2^-32, 2^32] in equal steps of log, so the relative quantisation error is at most 0.034% over a range of
+// 1.8e19:1 (radiance in map scale, exposures in ms, confidences alike).
+#pragma once
+
+#include <cstdint>
+
+#include <Eigen/Core>
+
+namespace hdrslam {
+
+struct LogCode16 {
+  static constexpr double kMinLog2 = -32.0;
+  static constexpr double kMaxLog2 = 32.0;
+  static constexpr int kMaxCode = 65535;
+  static constexpr double kStep = (kMaxLog2 - kMinLog2) / (kMaxCode - 1);  // log2 units per code
+  // v <= 0 (or NaN) -> 0; positive values are clamped into [2^kMinLog2, 2^kMaxLog2] and rounded in log.
+  static std::uint16_t Encode(double value);
+  static double Decode(std::uint16_t code);  // 0 -> 0
+  // The largest relative error of Decode(Encode(v)) for v inside the range: 2^(kStep / 2) - 1.
+  static double MaxRelativeError();
+};
+
+// How a pixel's colour was observed (section 4.1): valid iff all three channels lie in the CRF's valid range,
+// otherwise over if any channel is above it, else under.
+enum class ColourState : std::uint8_t { kValid = 0, kUnder = 1, kOver = 2 };
+
+struct HdrColour {
+  std::uint16_t c1 = 0, c2 = 0, c3 = 0, c4 = 0;
+
+  bool valid() const { return c1 != 0; }
+  double confidence() const { return LogCode16::Decode(c1); }  // 0 when invalid
+  Eigen::Vector3f radiance() const;        // valid colours; zero otherwise
+  double shortest_exposure_ms() const;     // invalid colours; 0 otherwise
+  double longest_exposure_ms() const;      // invalid colours; 0 otherwise
+  bool overexposed() const { return !valid() && c4 == 0 && c2 != 0; }
+  bool underexposed() const { return !valid() && c4 == 1; }
+  // Never observed: invalid with no exposure recorded.
+  bool unobserved() const { return c1 == 0 && c2 == 0 && c3 == 0; }
+
+  static HdrColour Valid(const Eigen::Vector3f& radiance, double confidence);
+  static HdrColour Saturated(ColourState state, double exposure_ms);  // state kUnder or kOver
+};
+static_assert(sizeof(HdrColour) == 8, "the HDR colour is 64 bits, as in the paper");
+
+struct ColourObservation {
+  ColourState state = ColourState::kValid;
+  Eigen::Vector3f radiance{0.0f, 0.0f, 0.0f};  // linear, map scale (valid observations)
+  double weight = 1.0;                         // > 0: radiometric confidence x geometric weight
+  double exposure_ms = 0.0;                    // the frame's exposure (invalid observations)
+};
+
+// The four cases of section 4.4. Both invalid: eq. (4), c2 <- min(c2, t), c3 <- max(c3, t); an observation with
+// the other flag than c4 restarts the bounds at t with the new flag. Surfel invalid, input valid: overwrite.
+// Surfel valid, input invalid: keep. Both valid: per-channel average weighted by the confidences, c1 += weight.
+void FuseColour(const ColourObservation& observation, HdrColour* colour);
+
+// Eq. (5): 0 for a valid colour, +shortest exposure (ms) if always overexposed, -longest if always
+// underexposed; 0 for a colour never observed.
+double Saturation(const HdrColour& colour);
+
+}  // namespace hdrslam
