@@ -1,0 +1,74 @@
+#include "hdrslam/slam/exposure_control.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <spdlog/fmt/fmt.h>
+
+#include "hdrslam/util/error.h"
+
+namespace hdrslam {
+
+bool MapExposureOptions::Check() const {
+  HDRSLAM_CHECK(std::isfinite(sigma) && sigma > 0.0, "MapExposureOptions.sigma = {} must be > 0", sigma);
+  HDRSLAM_CHECK(std::isfinite(step) && step > 1.0, "MapExposureOptions.step = {} must be > 1", step);
+  HDRSLAM_CHECK(keep_fraction >= 0.0 && keep_fraction < 1.0, "MapExposureOptions.keep_fraction = {} must lie in [0, 1)",
+                keep_fraction);
+  HDRSLAM_CHECK(std::isfinite(min_exposure_ms) && min_exposure_ms > 0.0,
+                "MapExposureOptions.min_exposure_ms = {} must be > 0", min_exposure_ms);
+  HDRSLAM_CHECK(std::isfinite(max_exposure_ms) && max_exposure_ms >= min_exposure_ms,
+                "MapExposureOptions.max_exposure_ms = {} must be >= min_exposure_ms ({})", max_exposure_ms,
+                min_exposure_ms);
+  return true;
+}
+
+const char* ToString(ExposureDecision decision) {
+  switch (decision) {
+    case ExposureDecision::kDecrease: return "decrease";
+    case ExposureDecision::kKeep: return "keep";
+    case ExposureDecision::kIncrease: return "increase";
+  }
+  return "?";
+}
+
+std::string MapExposureResult::BriefReport() const {
+  return fmt::format("{} -> {:.4g} ms ({} saturated pixels, vote {:.3g} of {:.3g})", ToString(decision),
+                     next_exposure_ms, saturated_pixels, signed_sum, weight_sum);
+}
+
+double MapExposureWeight(double saturation, double exposure_ms, double gamma, double sigma) {
+  const double d = 1.0 + std::abs(std::log2(std::abs(saturation) / exposure_ms));  // stops asked for, + 1
+  return std::exp(1.0 / d) * std::exp(-gamma * gamma / (2.0 * sigma * sigma));
+}
+
+MapExposureResult ChooseNextExposure(const cv::Mat& saturation, double current_exposure_ms,
+                                     const MapExposureOptions& options) {
+  options.Check();
+  HDRSLAM_CHECK(!saturation.empty() && saturation.type() == CV_32F, "exposure control: S must be CV_32F");
+  HDRSLAM_CHECK(std::isfinite(current_exposure_ms) && current_exposure_ms > 0.0,
+                "exposure control: current exposure {} ms must be > 0", current_exposure_ms);
+  const double cx = 0.5 * (saturation.cols - 1), cy = 0.5 * (saturation.rows - 1);
+  const double half_diagonal = 0.5 * std::hypot(saturation.cols, saturation.rows);
+  MapExposureResult result;
+  for (int y = 0; y < saturation.rows; ++y) {
+    const float* row = saturation.ptr<float>(y);
+    for (int x = 0; x < saturation.cols; ++x) {
+      const double s = row[x];
+      if (s == 0.0 || !std::isfinite(s)) continue;
+      const double gamma = std::hypot(x - cx, y - cy) / half_diagonal;
+      const double w = MapExposureWeight(s, current_exposure_ms, gamma, options.sigma);
+      result.signed_sum += s > 0.0 ? -w : w;  // overexposed: shorter; underexposed: longer
+      result.weight_sum += w;
+      ++result.saturated_pixels;
+    }
+  }
+  double next = current_exposure_ms;
+  if (std::abs(result.signed_sum) > options.keep_fraction * result.weight_sum && result.saturated_pixels > 0) {
+    result.decision = result.signed_sum > 0.0 ? ExposureDecision::kIncrease : ExposureDecision::kDecrease;
+    next = result.signed_sum > 0.0 ? current_exposure_ms * options.step : current_exposure_ms / options.step;
+  }
+  result.next_exposure_ms = std::clamp(next, options.min_exposure_ms, options.max_exposure_ms);
+  return result;
+}
+
+}  // namespace hdrslam
