@@ -1,0 +1,47 @@
+// Fusion of a tracked frame into the surfel map (section 4.4, after Keller et al. 2013): projective association
+// through the super-sampled index map, Keller's update of position, normal, radius, confidence and timestamps,
+// new surfels for unexplained pixels, removal of unstable and free-space-violating surfels, and the paper's
+// four-case colour rule (hdr_colour.h) weighted by radiometric confidence x geometric weight.
+#pragma once
+
+#include <string>
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include "hdrslam/slam/frame.h"
+#include "hdrslam/slam/surfel_map.h"
+
+namespace hdrslam {
+
+// hdr: the paper (rectified radiance, colour state, four-case rule). ldr: ElasticFusion's colour, the paper's
+// baseline: raw 8-bit RGB averaged into c2..c4 of every surfel as if it were radiance, never saturated.
+enum class ColourMode { kHdr, kLdr };
+const char* ToString(ColourMode mode);
+ColourMode ColourModeFromString(const std::string& name);  // throws hdrslam::Error
+
+struct FusionOptions {
+  ColourMode colour = ColourMode::kHdr;
+  int index_supersample = 4;           // Keller's 4x4 index map
+  float max_depth_difference_m = 0.03f;  // association gate along the ray, at 1 m (scales with depth^2)
+  float max_normal_angle_deg = 20.0f;  // association gate
+  float confidence_sigma = 0.6f;       // Keller's radial weight exp(-gamma^2 / 2 sigma^2)
+  float stable_weight = 10.0f;         // c_stable
+  int unstable_max_age_frames = 30;    // unstable surfels older than this (since last update) are removed
+  float max_radius_m = 0.05f;          // new surfels' radius cap (grazing views)
+  int num_threads = 0;
+  bool Check() const;
+};
+
+struct FusionStats {
+  int merged = 0;   // pixels fused into an existing surfel
+  int added = 0;    // new surfels
+  int removed = 0;  // unstable or free-space violations
+  std::string BriefReport() const;
+};
+
+// Fuses `frame` seen from `world_from_camera` as frame number `frame_index`.
+FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_camera, int frame_index,
+                      const FusionOptions& options, SurfelMap* map);
+
+}  // namespace hdrslam
