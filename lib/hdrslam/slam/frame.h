@@ -5,6 +5,7 @@
 
 #include <array>
 #include <optional>
+#include <string>
 
 #include <opencv2/core.hpp>
 
@@ -65,6 +66,9 @@ struct PreprocessOptions {
   // read_noise^2 + shot_noise * U(I) / U(valid_max) * 255 (in squared levels), propagated through U.
   float read_noise_levels = 1.0f;
   float shot_noise_levels = 0.5f;
+  // false: the LDR baseline (ElasticFusion's colour): no eq. (2), `radiance` holds the raw 8-bit levels as
+  // floats, every pixel is valid with confidence 1, and the intensity is the log2 luminance of the levels.
+  bool rectify = true;
   int num_threads = 0;                   // 0 = all cores
   bool Check() const;
 };
@@ -84,9 +88,11 @@ class Preprocessor {
   CameraInfo camera_;
   Intrinsics intrinsics_;
   InverseResponse crf_;
-  cv::Mat vignetting_;         // CV_32FC3 in undistorted geometry; empty = none
-  cv::Mat undistort_x_, undistort_y_;  // CV_32F remap tables; empty without distortion
+  VignettingMap vignetting_;           // in undistorted geometry; empty = none
+  cv::Mat undistort_x_, undistort_y_;  // CV_32F remap tables (undistorted pixel -> raw pixel); empty without distortion
   PreprocessOptions options_;
+  std::array<std::array<float, 256>, 3> weight_lut_{};  // inverse variance of U per channel and level
+  float weight_reference_ = 1.0f;
 };
 
 }  // namespace hdrslam

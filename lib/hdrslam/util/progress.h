@@ -12,7 +12,8 @@ namespace hdrslam {
 
 class Progress {
  public:
-  Progress(std::string label, std::size_t total);
+  // `rate_unit` non-empty: the bar also shows the rate, e.g. "12.5 frames/s".
+  Progress(std::string label, std::size_t total, std::string rate_unit = "");
   ~Progress();
   Progress(const Progress&) = delete;
   Progress& operator=(const Progress&) = delete;
@@ -25,6 +26,7 @@ class Progress {
   void Draw(bool final);
 
   std::string label_;
+  std::string rate_unit_;
   std::size_t total_;
   std::size_t done_ = 0;
   int last_quarter_ = 0;

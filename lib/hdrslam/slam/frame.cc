@@ -1,0 +1,331 @@
+#include "hdrslam/slam/frame.h"
+
+#include <cmath>
+#include <limits>
+
+#include <opencv2/imgproc.hpp>
+
+#include "hdrslam/geometry/pinhole.h"
+#include "hdrslam/slam/hdr_colour.h"
+#include "hdrslam/slam/rectify.h"
+#include "hdrslam/util/error.h"
+#include "hdrslam/util/parallel.h"
+
+namespace hdrslam {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// Luminance weights of linear sRGB / Rec. 709 primaries.
+inline float Luminance(const cv::Vec3f& rgb) { return 0.2126f * rgb[0] + 0.7152f * rgb[1] + 0.0722f * rgb[2]; }
+
+// Depth in metres from the sensor's 16-bit units, with the valid range applied.
+void ConvertDepth(const cv::Mat& raw, double depth_scale, const PreprocessOptions& options, cv::Mat* depth_m) {
+  depth_m->create(raw.size(), CV_32F);
+  const float scale = static_cast<float>(1.0 / depth_scale);
+  for (int y = 0; y < raw.rows; ++y) {
+    const std::uint16_t* in = raw.ptr<std::uint16_t>(y);
+    float* out = depth_m->ptr<float>(y);
+    for (int x = 0; x < raw.cols; ++x) {
+      const float d = static_cast<float>(in[x]) * scale;
+      out[x] = (d >= options.min_depth_m && d <= options.max_depth_m) ? d : 0.0f;
+    }
+  }
+}
+
+// Edge-preserving smoothing of depth for vertex and normal maps; pixels without depth neither contribute nor
+// receive a value.
+void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options, cv::Mat* filtered) {
+  filtered->create(depth.size(), CV_32F);
+  const int r = options.bilateral_diameter / 2;
+  const float inv_2sp = 1.0f / (2.0f * options.bilateral_sigma_pixels * options.bilateral_sigma_pixels);
+  const float inv_2sd = 1.0f / (2.0f * options.bilateral_sigma_depth_m * options.bilateral_sigma_depth_m);
+  std::vector<float> spatial((2 * r + 1) * (2 * r + 1));
+  for (int dy = -r; dy <= r; ++dy)
+    for (int dx = -r; dx <= r; ++dx) spatial[(dy + r) * (2 * r + 1) + dx + r] = std::exp(-(dx * dx + dy * dy) * inv_2sp);
+  ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
+    float* out = filtered->ptr<float>(y);
+    const float* centre_row = depth.ptr<float>(y);
+    for (int x = 0; x < depth.cols; ++x) {
+      const float d0 = centre_row[x];
+      if (d0 <= 0.0f) {
+        out[x] = 0.0f;
+        continue;
+      }
+      float sum = 0.0f, weight_sum = 0.0f;
+      for (int dy = -r; dy <= r; ++dy) {
+        const int yy = y + dy;
+        if (yy < 0 || yy >= depth.rows) continue;
+        const float* in = depth.ptr<float>(yy);
+        const float* w_spatial = &spatial[(dy + r) * (2 * r + 1) + r];
+        for (int dx = -r; dx <= r; ++dx) {
+          const int xx = x + dx;
+          if (xx < 0 || xx >= depth.cols) continue;
+          const float d = in[xx];
+          if (d <= 0.0f) continue;
+          const float w = w_spatial[dx] * std::exp(-(d - d0) * (d - d0) * inv_2sd);
+          sum += w * d;
+          weight_sum += w;
+        }
+      }
+      out[x] = sum / weight_sum;
+    }
+  }, options.num_threads);
+}
+
+// Vertex and normal maps of one level; normals from central differences, only where the four neighbours have
+// depth and no depth step exceeds max_depth_jump (relative), oriented toward the camera.
+void ComputeVertexNormal(const Intrinsics& k, float max_jump, int threads, FrameLevel* level) {
+  const cv::Mat& depth = level->depth;
+  level->vertex.create(depth.size(), CV_32FC3);
+  level->normal.create(depth.size(), CV_32FC3);
+  ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
+    const float* d = depth.ptr<float>(y);
+    cv::Vec3f* v = level->vertex.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < depth.cols; ++x) {
+      const Eigen::Vector3f p = k.Backproject(static_cast<float>(x), static_cast<float>(y), d[x]);
+      v[x] = d[x] > 0.0f ? cv::Vec3f(p.x(), p.y(), p.z()) : cv::Vec3f(0, 0, 0);
+    }
+  }, threads);
+  ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
+    cv::Vec3f* n = level->normal.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < depth.cols; ++x) n[x] = cv::Vec3f(0, 0, 0);
+    if (y == 0 || y == depth.rows - 1) return;
+    const cv::Vec3f* up = level->vertex.ptr<cv::Vec3f>(y - 1);
+    const cv::Vec3f* mid = level->vertex.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* down = level->vertex.ptr<cv::Vec3f>(y + 1);
+    for (int x = 1; x < depth.cols - 1; ++x) {
+      const float z = mid[x][2];
+      if (z <= 0.0f) continue;
+      const float zl = mid[x - 1][2], zr = mid[x + 1][2], zu = up[x][2], zd = down[x][2];
+      if (zl <= 0.0f || zr <= 0.0f || zu <= 0.0f || zd <= 0.0f) continue;
+      const float limit = max_jump * z;
+      if (std::abs(zl - z) > limit || std::abs(zr - z) > limit || std::abs(zu - z) > limit || std::abs(zd - z) > limit)
+        continue;
+      const cv::Vec3f dx = mid[x + 1] - mid[x - 1];
+      const cv::Vec3f dy = down[x] - up[x];
+      cv::Vec3f normal = dy.cross(dx);
+      const float norm = static_cast<float>(cv::norm(normal));
+      if (!(norm > 0.0f)) continue;
+      normal /= norm;
+      if (normal.dot(mid[x]) > 0.0f) normal = -normal;
+      n[x] = normal;
+    }
+  }, threads);
+}
+
+// Half-resolution depth: the mean of the 2x2 block's depths that agree with its first valid depth (relative
+// max_jump), so that depth edges are not blurred into phantom surfaces.
+void DownsampleDepth(const cv::Mat& depth, float max_jump, cv::Mat* half) {
+  half->create(depth.rows / 2, depth.cols / 2, CV_32F);
+  for (int y = 0; y < half->rows; ++y) {
+    const float* r0 = depth.ptr<float>(2 * y);
+    const float* r1 = depth.ptr<float>(2 * y + 1);
+    float* out = half->ptr<float>(y);
+    for (int x = 0; x < half->cols; ++x) {
+      const float block[4] = {r0[2 * x], r0[2 * x + 1], r1[2 * x], r1[2 * x + 1]};
+      float first = 0.0f, sum = 0.0f;
+      int count = 0;
+      for (float d : block) {
+        if (d <= 0.0f) continue;
+        if (first == 0.0f) first = d;
+        if (std::abs(d - first) > max_jump * first) continue;
+        sum += d;
+        ++count;
+      }
+      out[x] = count > 0 ? sum / count : 0.0f;
+    }
+  }
+}
+
+// Half-resolution log intensity: the mean of the block's valid (non-NaN) values, NaN if none.
+void DownsampleIntensity(const cv::Mat& intensity, cv::Mat* half) {
+  half->create(intensity.rows / 2, intensity.cols / 2, CV_32F);
+  for (int y = 0; y < half->rows; ++y) {
+    const float* r0 = intensity.ptr<float>(2 * y);
+    const float* r1 = intensity.ptr<float>(2 * y + 1);
+    float* out = half->ptr<float>(y);
+    for (int x = 0; x < half->cols; ++x) {
+      const float block[4] = {r0[2 * x], r0[2 * x + 1], r1[2 * x], r1[2 * x + 1]};
+      float sum = 0.0f;
+      int count = 0;
+      for (float v : block)
+        if (!std::isnan(v)) {
+          sum += v;
+          ++count;
+        }
+      out[x] = count > 0 ? sum / count : kNaN;
+    }
+  }
+}
+
+// Per channel and level: the inverse variance of U(I) (Kirk and Andersen 2006): sensor noise
+// sigma^2(I) = read^2 + shot * U(I)/U(max) * 255 levels^2, propagated through the slope of U.
+std::array<std::array<float, 256>, 3> InverseVarianceLut(const InverseResponse& crf, const PreprocessOptions& options) {
+  std::array<std::array<float, 256>, 3> lut{};
+  for (int c = 0; c < 3; ++c) {
+    const double top = std::max(crf(c, crf.valid_max()), 1e-12);
+    for (int level = 0; level < 256; ++level) {
+      if (!crf.IsValidLevel(level)) continue;
+      const int lo = std::max(level - 1, 0), hi = std::min(level + 1, 255);
+      const double slope = std::max((crf(c, hi) - crf(c, lo)) / (hi - lo), 1e-6 * top);
+      const double sigma2 = options.read_noise_levels * options.read_noise_levels +
+                            options.shot_noise_levels * crf(c, level) / top * 255.0;
+      lut[c][level] = static_cast<float>(1.0 / (slope * slope * sigma2));
+    }
+  }
+  return lut;
+}
+
+}  // namespace
+
+bool PreprocessOptions::Check() const {
+  HDRSLAM_CHECK(min_depth_m > 0 && max_depth_m > min_depth_m,
+                "preprocess options: need 0 < min_depth_m < max_depth_m (got {}, {})", min_depth_m, max_depth_m);
+  HDRSLAM_CHECK(bilateral_diameter >= 1 && bilateral_diameter <= 15,
+                "preprocess options: bilateral_diameter must be in [1, 15] (got {})", bilateral_diameter);
+  HDRSLAM_CHECK(bilateral_sigma_depth_m > 0 && bilateral_sigma_pixels > 0,
+                "preprocess options: bilateral sigmas must be > 0");
+  HDRSLAM_CHECK(max_depth_jump > 0, "preprocess options: max_depth_jump must be > 0 (got {})", max_depth_jump);
+  HDRSLAM_CHECK(read_noise_levels >= 0 && shot_noise_levels >= 0 && read_noise_levels + shot_noise_levels > 0,
+                "preprocess options: read_noise_levels and shot_noise_levels must be >= 0, not both 0");
+  return true;
+}
+
+Preprocessor::Preprocessor(const CameraInfo& camera, const InverseResponse& crf, const VignettingMap& vignetting,
+                           const PreprocessOptions& options)
+    : camera_(camera), crf_(crf), options_(options) {
+  camera_.Check();
+  options_.Check();
+  HDRSLAM_CHECK(vignetting.empty() || (vignetting.width() == camera.width && vignetting.height() == camera.height),
+                "the vignetting map is {}x{} but the camera is {}x{}", vignetting.width(), vignetting.height(),
+                camera.width, camera.height);
+  HDRSLAM_CHECK(camera.width % 4 == 0 && camera.height % 4 == 0,
+                "the image size {}x{} must be divisible by 4 (a {}-level pyramid)", camera.width, camera.height,
+                kPyramidLevels);
+  intrinsics_ = {camera.width, camera.height, static_cast<float>(camera.fx), static_cast<float>(camera.fy),
+                 static_cast<float>(camera.cx), static_cast<float>(camera.cy)};
+  const PinholeCamera pinhole(camera.fx, camera.fy, camera.cx, camera.cy, camera.distortion);
+  if (pinhole.has_distortion()) {
+    // For each undistorted pixel, the raw pixel it comes from.
+    undistort_x_.create(camera.height, camera.width, CV_32F);
+    undistort_y_.create(camera.height, camera.width, CV_32F);
+    for (int y = 0; y < camera.height; ++y)
+      for (int x = 0; x < camera.width; ++x) {
+        const Eigen::Vector2d raw = pinhole.Project(Eigen::Vector3d((x - camera.cx) / camera.fx,
+                                                                    (y - camera.cy) / camera.fy, 1.0));
+        undistort_x_.at<float>(y, x) = static_cast<float>(raw.x());
+        undistort_y_.at<float>(y, x) = static_cast<float>(raw.y());
+      }
+  }
+  if (!vignetting.empty()) {
+    // Vignetting is a property of raw pixels: carried into undistorted geometry once.
+    cv::Mat factors = vignetting.factors();
+    if (!undistort_x_.empty())
+      cv::remap(factors, factors, undistort_x_, undistort_y_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    vignetting_ = VignettingMap(factors);
+  }
+  weight_lut_ = InverseVarianceLut(crf_, options_);
+  // The reference weight: a mid-grey green level at 1 ms, gain 1, no vignetting, is confidence 1.
+  const int mid = (crf_.valid_min() + crf_.valid_max()) / 2;
+  weight_reference_ = weight_lut_[1][mid];
+}
+
+Frame Preprocessor::Process(const RgbdInput& input) const {
+  HDRSLAM_CHECK(!input.rgb.empty() && input.rgb.type() == CV_8UC3,
+                "frame {}: the colour image must be 8-bit RGB", input.index);
+  HDRSLAM_CHECK(input.rgb.cols == camera_.width && input.rgb.rows == camera_.height,
+                "frame {}: the colour image is {}x{} but the camera is {}x{}", input.index, input.rgb.cols,
+                input.rgb.rows, camera_.width, camera_.height);
+  HDRSLAM_CHECK(!input.depth.empty() && input.depth.type() == CV_16U,
+                "frame {}: the depth image must be 16-bit", input.index);
+  HDRSLAM_CHECK(input.depth.size() == input.rgb.size(), "frame {}: the depth image is {}x{} but the colour image is {}x{}",
+                input.index, input.depth.cols, input.depth.rows, input.rgb.cols, input.rgb.rows);
+  HDRSLAM_CHECK(input.depth_scale > 0, "frame {}: depth scale must be > 0", input.index);
+  HDRSLAM_CHECK(!input.exposure_ms || (std::isfinite(*input.exposure_ms) && *input.exposure_ms > 0),
+                "frame {}: exposure must be > 0 ms", input.index);
+
+  Frame frame;
+  frame.index = input.index;
+  frame.timestamp = input.timestamp;
+  frame.exposure_known = input.exposure_ms.has_value();
+  frame.exposure_ms = input.exposure_ms.value_or(1.0);
+  frame.gain = input.gain;
+
+  // Undistortion by nearest neighbour keeps raw 8-bit levels (the colour state is decided on them) and depth
+  // values unmixed across edges.
+  cv::Mat raw_depth = input.depth;
+  if (undistort_x_.empty()) {
+    frame.rgb = input.rgb.clone();
+  } else {
+    cv::remap(input.rgb, frame.rgb, undistort_x_, undistort_y_, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+    cv::remap(input.depth, raw_depth, undistort_x_, undistort_y_, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+  }
+
+  // Eq. (2) and the colour state; the LDR baseline keeps the raw levels, all valid.
+  if (options_.rectify) {
+    RectifiedFrame rectified = RectifyFrame(frame.rgb, frame.exposure_ms, frame.gain, crf_, vignetting_);
+    frame.radiance = std::move(rectified.radiance);
+    frame.state = std::move(rectified.state);
+  } else {
+    frame.rgb.convertTo(frame.radiance, CV_32FC3);
+    frame.state = cv::Mat(frame.rgb.size(), CV_8U, cv::Scalar(static_cast<int>(ColourState::kValid)));
+  }
+
+  // Radiometric confidence: the inverse variance of L = U(I) / (t gain V), relative to weight_reference_.
+  frame.colour_weight.create(frame.rgb.size(), CV_32F);
+  const float exposure_gain = static_cast<float>(frame.exposure_ms * frame.gain);
+  FrameLevel& level0 = frame.levels[0];
+  level0.intensity.create(frame.rgb.size(), CV_32F);
+  ParallelFor(0, static_cast<std::size_t>(frame.rgb.rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
+    const cv::Vec3b* rgb = frame.rgb.ptr<cv::Vec3b>(y);
+    const std::uint8_t* state = frame.state.ptr<std::uint8_t>(y);
+    const cv::Vec3f* radiance = frame.radiance.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* v = vignetting_.empty() ? nullptr : vignetting_.factors().ptr<cv::Vec3f>(y);
+    float* weight = frame.colour_weight.ptr<float>(y);
+    float* intensity = level0.intensity.ptr<float>(y);
+    for (int x = 0; x < frame.rgb.cols; ++x) {
+      if (state[x] != static_cast<std::uint8_t>(ColourState::kValid)) {
+        weight[x] = 0.0f;
+        intensity[x] = kNaN;
+        continue;
+      }
+      if (!options_.rectify) {
+        weight[x] = 1.0f;
+        const float luminance = Luminance(radiance[x]);
+        intensity[x] = luminance > 0.0f ? std::log2(luminance) : kNaN;
+        continue;
+      }
+      float w = std::numeric_limits<float>::max();
+      for (int c = 0; c < 3; ++c) {
+        const float scale = exposure_gain * (v ? v[x][c] : 1.0f);
+        w = std::min(w, weight_lut_[c][rgb[x][c]] * scale * scale);
+      }
+      weight[x] = w / weight_reference_;
+      const float luminance = Luminance(radiance[x]);
+      intensity[x] = luminance > 0.0f ? std::log2(luminance) : kNaN;
+    }
+  }, options_.num_threads);
+
+  // Depth, filtered, and the geometric pyramid.
+  cv::Mat depth_m;
+  ConvertDepth(raw_depth, input.depth_scale, options_, &depth_m);
+  level0.intrinsics = intrinsics_;
+  BilateralFilterDepth(depth_m, options_, &level0.depth);
+  ComputeVertexNormal(level0.intrinsics, options_.max_depth_jump, options_.num_threads, &level0);
+  for (int l = 1; l < kPyramidLevels; ++l) {
+    FrameLevel& fine = frame.levels[l - 1];
+    FrameLevel& coarse = frame.levels[l];
+    coarse.intrinsics = fine.intrinsics.Downsampled();
+    DownsampleDepth(fine.depth, options_.max_depth_jump, &coarse.depth);
+    DownsampleIntensity(fine.intensity, &coarse.intensity);
+    ComputeVertexNormal(coarse.intrinsics, options_.max_depth_jump, options_.num_threads, &coarse);
+  }
+  return frame;
+}
+
+}  // namespace hdrslam
