@@ -1,0 +1,306 @@
+// Surfel PLY: fixed 64-byte little-endian records behind a header that is written, and checked on reading,
+// line by line; the colour fields decode the 64-bit HDR colour (hdr_colour.h) into plain units.
+#include "hdrslam/slam/surfel_ply.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/error.h"
+
+#if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "surfel_ply.cc writes records by memcpy and assumes a little-endian host"
+#endif
+
+namespace hdrslam {
+namespace {
+
+// One vertex: x..weight 32 bytes, confidence 4, radiance 12, red green blue color_state 4, exposures 8,
+// last_seen 4.
+constexpr std::size_t kRecordBytes = 64;
+
+// Rec. 709 luminance of linear RGB.
+double Luminance(double r, double g, double b) { return 0.2126 * r + 0.7152 * g + 0.0722 * b; }
+
+// The sRGB transfer function of linear [0, 1] (values outside are clipped) as 8-bit codes, tabulated at 2^16
+// steps of the linear value (the table's quantum moves a code by < 0.06 at the steepest, linear part).
+class SrgbTable {
+ public:
+  SrgbTable() : table_(kSize) {
+    for (int i = 0; i < kSize; ++i) {
+      const double c = static_cast<double>(i) / (kSize - 1);
+      const double encoded = c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+      table_[i] = static_cast<std::uint8_t>(std::lround(255.0 * encoded));
+    }
+  }
+  std::uint8_t operator()(double linear) const {
+    const double c = std::clamp(linear, 0.0, 1.0);  // NaN -> 0 below
+    const int index = static_cast<int>(c * (kSize - 1) + 0.5);
+    return table_[static_cast<std::size_t>(std::clamp(index, 0, kSize - 1))];
+  }
+
+ private:
+  static constexpr int kSize = 1 << 16;
+  std::vector<std::uint8_t> table_;
+};
+
+// Preview colours of invalid surfels: what the camera saw.
+constexpr std::uint8_t kOverPreview = 255, kUnderPreview = 0;
+
+}  // namespace
+
+void SurfelPlyData::Resize(std::size_t n) {
+  for (auto* v : {&x, &y, &z, &nx, &ny, &nz, &radius, &weight, &color_confidence, &radiance_r, &radiance_g,
+                  &radiance_b, &exposure_min_ms, &exposure_max_ms})
+    v->resize(n);
+  for (auto* v : {&red, &green, &blue, &color_state}) v->resize(n);
+  last_seen.resize(n);
+}
+
+bool SurfelPlyOptions::Check() const {
+  HDRSLAM_CHECK(std::isfinite(min_weight) && min_weight >= 0.0f,
+                "SurfelPlyOptions.min_weight must be finite and >= 0, got {}", min_weight);
+  HDRSLAM_CHECK(preview_percentile > 0.0 && preview_percentile <= 100.0,
+                "SurfelPlyOptions.preview_percentile must be in (0, 100], got {}", preview_percentile);
+  return true;
+}
+
+std::string SurfelPlyWriteResult::BriefReport() const {
+  return fmt::format("{} surfels: {} valid colour ({:.1f}%), {} underexposed, {} overexposed; preview scale {:.4g}",
+                     written, valid, 100.0 * valid_fraction(), underexposed, overexposed, preview_scale);
+}
+
+std::vector<std::string> SurfelPlyPropertyLines(std::size_t vertex_count) {
+  std::vector<std::string> lines = {fmt::format("element vertex {}", vertex_count)};
+  for (const char* name : {"x", "y", "z", "nx", "ny", "nz", "radius", "weight", "color_confidence", "radiance_r",
+                           "radiance_g", "radiance_b"})
+    lines.push_back(fmt::format("property float {}", name));
+  for (const char* name : {"red", "green", "blue", "color_state"}) lines.push_back(fmt::format("property uchar {}", name));
+  lines.push_back("property float exposure_min_ms");
+  lines.push_back("property float exposure_max_ms");
+  lines.push_back("property uint32 last_seen");
+  return lines;
+}
+
+SurfelPlyData ToSurfelPlyData(const SurfelMap& map, const SurfelPlyOptions& options, SurfelPlyWriteResult* result) {
+  options.Check();
+  const std::size_t n = map.size();
+  HDRSLAM_CHECK(map.y.size() == n && map.z.size() == n && map.nx.size() == n && map.ny.size() == n &&
+                    map.nz.size() == n && map.radius.size() == n && map.weight.size() == n &&
+                    map.colour.size() == n && map.last_seen.size() == n,
+                "ToSurfelPlyData: the surfel map's arrays differ in size");
+  std::vector<std::size_t> selected;
+  selected.reserve(n);
+  for (std::size_t i = 0; i < n; ++i)
+    if (options.all || map.weight[i] >= options.min_weight) selected.push_back(i);
+
+  SurfelPlyWriteResult stats;
+  SurfelPlyData data;
+  data.Resize(selected.size());
+  std::vector<double> luminance;
+  luminance.reserve(selected.size());
+  for (std::size_t k = 0; k < selected.size(); ++k) {
+    const std::size_t i = selected[k];
+    data.x[k] = map.x[i];
+    data.y[k] = map.y[i];
+    data.z[k] = map.z[i];
+    data.nx[k] = map.nx[i];
+    data.ny[k] = map.ny[i];
+    data.nz[k] = map.nz[i];
+    data.radius[k] = map.radius[i];
+    data.weight[k] = map.weight[i];
+    data.last_seen[k] = map.last_seen[i];
+    const HdrColour& c = map.colour[i];
+    if (c.valid()) {
+      const Eigen::Vector3f l = c.radiance();
+      data.color_confidence[k] = static_cast<float>(c.confidence());
+      data.radiance_r[k] = l.x();
+      data.radiance_g[k] = l.y();
+      data.radiance_b[k] = l.z();
+      data.color_state[k] = static_cast<std::uint8_t>(SurfelPlyColourState::kValid);
+      luminance.push_back(Luminance(l.x(), l.y(), l.z()));
+      ++stats.valid;
+    } else {
+      // c4 = 0 with an exposure recorded: always overexposed; c4 = 1 underexposed; a colour never observed
+      // (all codes 0, which fusion does not produce) is written as underexposed: no light was measured.
+      const bool over = c.overexposed();
+      data.color_state[k] =
+          static_cast<std::uint8_t>(over ? SurfelPlyColourState::kOverexposed : SurfelPlyColourState::kUnderexposed);
+      data.exposure_min_ms[k] = static_cast<float>(c.shortest_exposure_ms());
+      data.exposure_max_ms[k] = static_cast<float>(c.longest_exposure_ms());
+      const std::uint8_t preview = over ? kOverPreview : kUnderPreview;
+      data.red[k] = data.green[k] = data.blue[k] = preview;
+      ++(over ? stats.overexposed : stats.underexposed);
+    }
+  }
+
+  // Global tonemap: the chosen percentile of valid luminance maps to 1.
+  if (!luminance.empty()) {
+    const std::size_t rank = std::min(
+        luminance.size() - 1,
+        static_cast<std::size_t>(std::ceil(options.preview_percentile / 100.0 * luminance.size())) - 1);
+    std::nth_element(luminance.begin(), luminance.begin() + rank, luminance.end());
+    if (luminance[rank] > 0.0 && std::isfinite(luminance[rank])) stats.preview_scale = 1.0 / luminance[rank];
+  }
+  static const SrgbTable srgb;
+  for (std::size_t k = 0; k < selected.size(); ++k) {
+    if (data.color_state[k] != static_cast<std::uint8_t>(SurfelPlyColourState::kValid)) continue;
+    data.red[k] = srgb(data.radiance_r[k] * stats.preview_scale);
+    data.green[k] = srgb(data.radiance_g[k] * stats.preview_scale);
+    data.blue[k] = srgb(data.radiance_b[k] * stats.preview_scale);
+  }
+  stats.written = selected.size();
+  data.comments = {"hdrslam surfel model (docs/formats.md \"Surfel PLY\")",
+                   fmt::format("preview_scale {:.9g} (sRGB of clip(radiance x scale); the {:g}th percentile of "
+                               "valid luminance maps to 1)",
+                               stats.preview_scale, options.preview_percentile)};
+  if (result) *result = stats;
+  return data;
+}
+
+void WriteSurfelPly(const std::filesystem::path& path, const SurfelPlyData& data) {
+  const std::size_t n = data.size();
+  for (const auto* v : {&data.y, &data.z, &data.nx, &data.ny, &data.nz, &data.radius, &data.weight,
+                        &data.color_confidence, &data.radiance_r, &data.radiance_g, &data.radiance_b,
+                        &data.exposure_min_ms, &data.exposure_max_ms})
+    HDRSLAM_CHECK(v->size() == n, "{}: WriteSurfelPly: the arrays differ in size", path.string());
+  for (const auto* v : {&data.red, &data.green, &data.blue, &data.color_state})
+    HDRSLAM_CHECK(v->size() == n, "{}: WriteSurfelPly: the arrays differ in size", path.string());
+  HDRSLAM_CHECK(data.last_seen.size() == n, "{}: WriteSurfelPly: the arrays differ in size", path.string());
+
+  std::string header = "ply\nformat binary_little_endian 1.0\n";
+  for (const std::string& comment : data.comments) {
+    HDRSLAM_CHECK(comment.find('\n') == std::string::npos, "WriteSurfelPly: a comment contains a line break");
+    header += "comment " + comment + "\n";
+  }
+  for (const std::string& line : SurfelPlyPropertyLines(n)) header += line + "\n";
+  header += "end_header\n";
+
+  std::string bytes(header.size() + n * kRecordBytes, '\0');
+  std::memcpy(bytes.data(), header.data(), header.size());
+  char* out = bytes.data() + header.size();
+  for (std::size_t i = 0; i < n; ++i, out += kRecordBytes) {
+    const float floats_a[12] = {data.x[i],      data.y[i],          data.z[i],          data.nx[i],
+                                data.ny[i],     data.nz[i],         data.radius[i],     data.weight[i],
+                                data.color_confidence[i], data.radiance_r[i], data.radiance_g[i], data.radiance_b[i]};
+    const std::uint8_t bytes_b[4] = {data.red[i], data.green[i], data.blue[i], data.color_state[i]};
+    const float floats_c[2] = {data.exposure_min_ms[i], data.exposure_max_ms[i]};
+    std::memcpy(out, floats_a, 48);
+    std::memcpy(out + 48, bytes_b, 4);
+    std::memcpy(out + 52, floats_c, 8);
+    std::memcpy(out + 60, &data.last_seen[i], 4);
+  }
+  WriteFileAtomic(path, [&](const std::filesystem::path& temp) {
+    std::ofstream file(temp, std::ios::binary | std::ios::trunc);
+    file.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    file.close();
+    if (!file) ThrowFileError(path, "write error (disk full?)");
+  });
+}
+
+SurfelPlyWriteResult WriteSurfelPly(const std::filesystem::path& path, const SurfelMap& map,
+                                    const SurfelPlyOptions& options) {
+  SurfelPlyWriteResult result;
+  const SurfelPlyData data = ToSurfelPlyData(map, options, &result);
+  WriteSurfelPly(path, data);
+  return result;
+}
+
+SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
+  std::ifstream file(path, std::ios::binary | std::ios::ate);
+  if (!file) ThrowFileError(path, "cannot open surfel PLY");
+  std::string bytes(static_cast<std::size_t>(file.tellg()), '\0');
+  file.seekg(0);
+  if (!file.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) ThrowFileError(path, "read error");
+
+  // Header: lines up to end_header; comments and obj_info are free, everything else must match exactly.
+  SurfelPlyData data;
+  std::vector<std::string> lines;  // the non-comment lines after `format`
+  std::size_t pos = 0;
+  int line_number = 0;
+  bool ended = false;
+  while (!ended) {
+    const std::size_t end = bytes.find('\n', pos);
+    if (end == std::string::npos || line_number > 10000)
+      ThrowFileError(path, "not a PLY file: no end_header line");
+    std::string line = bytes.substr(pos, end - pos);
+    pos = end + 1;
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line_number == 1) {
+      if (line != "ply") ThrowFileError(path, 1, "not a PLY file (the first line is not 'ply')");
+    } else if (line_number == 2) {
+      if (line != "format binary_little_endian 1.0")
+        ThrowFileError(path, 2, "expected 'format binary_little_endian 1.0', got '" + line + "'");
+    } else if (line.rfind("comment", 0) == 0) {
+      data.comments.push_back(line.size() > 8 ? line.substr(8) : std::string());
+    } else if (line.rfind("obj_info", 0) == 0) {
+      continue;
+    } else if (line == "end_header") {
+      ended = true;
+    } else {
+      const std::size_t index = lines.size();
+      lines.push_back(line);
+      if (index == 0) {  // element vertex N
+        std::istringstream in(line);
+        std::string element, name;
+        long long count = -1;
+        std::string rest;
+        if (!(in >> element >> name >> count) || element != "element" || name != "vertex" || count < 0 || (in >> rest))
+          ThrowFileError(path, line_number, "expected 'element vertex N', got '" + line + "'");
+        data.Resize(static_cast<std::size_t>(count));
+        continue;
+      }
+      const std::vector<std::string> expected = SurfelPlyPropertyLines(data.size());
+      if (index >= expected.size())
+        ThrowFileError(path, line_number, "unexpected header line '" + line + "' (a surfel PLY has one element)");
+      if (line != expected[index])
+        ThrowFileError(path, line_number, "expected '" + expected[index] + "', got '" + line + "' (the surfel PLY's "
+                                          "properties are fixed, docs/formats.md \"Surfel PLY\")");
+    }
+  }
+  if (lines.size() != SurfelPlyPropertyLines(0).size())
+    ThrowFileError(path, line_number, fmt::format("the header ends after {} of the {} element/property lines",
+                                                  lines.size(), SurfelPlyPropertyLines(0).size()));
+
+  const std::size_t n = data.size();
+  const std::size_t available = bytes.size() - pos;
+  if (available != n * kRecordBytes)
+    ThrowFileError(path, fmt::format("{}: {} vertices need {} bytes of data, the file has {}",
+                                     available < n * kRecordBytes ? "truncated" : "trailing data", n,
+                                     n * kRecordBytes, available));
+  const char* in = bytes.data() + pos;
+  for (std::size_t i = 0; i < n; ++i, in += kRecordBytes) {
+    float a[12], c[2];
+    std::uint8_t b[4];
+    std::memcpy(a, in, 48);
+    std::memcpy(b, in + 48, 4);
+    std::memcpy(c, in + 52, 8);
+    std::memcpy(&data.last_seen[i], in + 60, 4);
+    data.x[i] = a[0];
+    data.y[i] = a[1];
+    data.z[i] = a[2];
+    data.nx[i] = a[3];
+    data.ny[i] = a[4];
+    data.nz[i] = a[5];
+    data.radius[i] = a[6];
+    data.weight[i] = a[7];
+    data.color_confidence[i] = a[8];
+    data.radiance_r[i] = a[9];
+    data.radiance_g[i] = a[10];
+    data.radiance_b[i] = a[11];
+    data.red[i] = b[0];
+    data.green[i] = b[1];
+    data.blue[i] = b[2];
+    data.color_state[i] = b[3];
+    if (b[3] > 2) ThrowFileError(path, fmt::format("vertex {}: color_state {} is not 0, 1 or 2", i, b[3]));
+    data.exposure_min_ms[i] = c[0];
+    data.exposure_max_ms[i] = c[1];
+  }
+  return data;
+}
+
+}  // namespace hdrslam
