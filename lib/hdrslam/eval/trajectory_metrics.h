@@ -1,0 +1,57 @@
+// Trajectory accuracy by the TUM RGB-D benchmark's definitions (Sturm et al. 2012): absolute trajectory error
+// after a rigid (Horn) alignment, and relative pose error per frame delta. The bar is ATE RMSE <= 1 cm.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "hdrslam/io/trajectory.h"
+
+namespace hdrslam {
+
+struct TrajectoryMetricsOptions {
+  double max_time_difference_s = 0.02;  // association window (TUM's associate.py default)
+  double time_offset_s = 0.0;           // added to the estimate's timestamps before associating
+  int rpe_delta_frames = 1;             // RPE between associated poses i and i + delta
+  bool Check() const;                   // throws hdrslam::Error naming the field
+};
+
+struct ErrorStatistics {
+  std::size_t count = 0;
+  double rmse = 0.0, mean = 0.0, median = 0.0, max = 0.0;
+  static ErrorStatistics Of(std::vector<double> errors);  // all zero for no errors
+};
+
+struct TrajectoryMetrics {
+  std::size_t num_estimated = 0, num_truth = 0;
+  std::size_t num_associated = 0;  // pose pairs matched by timestamp
+  // p_truth ~ truth_from_estimate * p_estimate: the rigid transform (no scale) minimising the ATE.
+  Eigen::Isometry3d truth_from_estimate = Eigen::Isometry3d::Identity();
+  ErrorStatistics ate_m;        // |p_truth - truth_from_estimate * p_estimate| per associated pose, metres
+  ErrorStatistics rpe_m;        // translational relative pose error, metres per rpe_delta_frames
+  ErrorStatistics rpe_deg;      // rotational relative pose error, degrees per rpe_delta_frames
+  std::vector<double> ate_errors_m;  // per associated pose, in estimate order
+  bool ok() const { return num_associated >= 3; }  // fewer pairs cannot fix a rigid alignment
+  std::string BriefReport() const;
+};
+
+// Associates estimate and truth by timestamp: every pair within the window, closest first, each pose used at
+// most once (as TUM's associate.py); the result is sorted by estimate time. Returns index pairs.
+std::vector<std::pair<std::size_t, std::size_t>> AssociateByTimestamp(const std::vector<StampedPose>& estimate,
+                                                                      const std::vector<StampedPose>& truth,
+                                                                      double max_time_difference_s,
+                                                                      double time_offset_s = 0.0);
+
+// The rigid transform (rotation + translation, no scale) minimising sum |dst_i - T src_i|^2: Horn's closed
+// form via the SVD of the cross-covariance (Umeyama 1991, with the reflection fix). Needs >= 3 points.
+Eigen::Isometry3d AlignRigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst);
+
+// ATE and RPE of `estimate` against `truth` (both camera-to-world). Fewer than 3 associated poses is not an
+// error: ok() is false and the statistics are those of what was associated.
+TrajectoryMetrics EvaluateTrajectory(const std::vector<StampedPose>& estimate, const std::vector<StampedPose>& truth,
+                                     const TrajectoryMetricsOptions& options = {});
+
+}  // namespace hdrslam
