@@ -42,14 +42,6 @@ struct NormalEquations {
   int photometric_inliers = 0;
   int depth_pixels = 0;
 
-  void Add(const float* jacobian, float residual, float weight) {
-    int k = 0;
-    for (int i = 0; i < 6; ++i) {
-      const double wj = static_cast<double>(weight) * jacobian[i];
-      for (int j = i; j < 6; ++j) ata[k++] += wj * jacobian[j];
-      atb[i] += wj * residual;
-    }
-  }
   void operator+=(const NormalEquations& other) {
     for (int k = 0; k < 21; ++k) ata[k] += other.ata[k];
     for (int i = 0; i < 6; ++i) atb[i] += other.atb[i];
@@ -151,7 +143,24 @@ struct Pass {
   float sigma = 1.0f;        // robust scale of the photometric residual (stops): sets the Huber threshold
 };
 
+// acc += w [J r]^T [J r], upper triangle of the 7x7 (28 entries: 21 of A, 6 of b, r^2 unused), unrolled.
+inline void AddWeighted(const float (&jr)[7], float weight, float (&acc)[28]) {
+  int entry = 0;
+#pragma GCC unroll 7
+  for (int i = 0; i < 7; ++i) {
+    const float wi = weight * jr[i];
+#pragma GCC unroll 7
+    for (int j = i; j < 7; ++j) acc[entry++] += wi * jr[j];
+  }
+}
+
+// A row's sums in single precision (at most a few hundred terms); the row total goes to double before rows are
+// added.
 void AccumulateRow(const Pass& pass, int y, NormalEquations* sums) {
+  float acc[28] = {};
+  float jr[7];
+  float icp_squared_m2 = 0.0f, photometric_squared = 0.0f;
+  int icp_inliers = 0, photometric_inliers = 0, depth_pixels = 0;
   const FrameLevel& frame = *pass.frame;
   const PredictedLevel& prediction = *pass.prediction;
   const Intrinsics& k = prediction.intrinsics;
@@ -161,11 +170,10 @@ void AccumulateRow(const Pass& pass, int y, NormalEquations* sums) {
   const Eigen::Matrix3f& r = pass.rotation;
   const Eigen::Vector3f& t = pass.translation;
   const float huber = static_cast<float>(kHuberK) * pass.sigma;
-  float jacobian[6];
   for (int x = 0; x < frame.vertex.cols; ++x) {
     const Eigen::Vector3f p(vertex[x][0], vertex[x][1], vertex[x][2]);
     if (!(p.z() > 0.0f)) continue;
-    ++sums->depth_pixels;
+    ++depth_pixels;
     const Eigen::Vector3f q = r * p + t;
     if (!(q.z() > 0.0f)) continue;
     const float inv_z = 1.0f / q.z();
@@ -186,11 +194,11 @@ void AccumulateRow(const Pass& pass, int y, NormalEquations* sums) {
     if (n.dot(frame_normal) >= pass.min_normal_cos) {  // unknown normals (0) never pass: min_normal_cos > 0
       const float residual = n.dot(d);
       const Eigen::Vector3f qxn = q.cross(n);
-      jacobian[0] = n.x(), jacobian[1] = n.y(), jacobian[2] = n.z();
-      jacobian[3] = qxn.x(), jacobian[4] = qxn.y(), jacobian[5] = qxn.z();
-      sums->Add(jacobian, residual, pass.icp_weight2);
-      sums->icp_squared_m2 += static_cast<double>(residual) * residual;
-      ++sums->icp_inliers;
+      jr[0] = n.x(), jr[1] = n.y(), jr[2] = n.z(), jr[3] = qxn.x(), jr[4] = qxn.y(), jr[5] = qxn.z();
+      jr[6] = residual;
+      AddWeighted(jr, pass.icp_weight2, acc);
+      icp_squared_m2 += residual * residual;
+      ++icp_inliers;
     }
 
     // Photometric: r = I_pred(pi(q)) - I_frame, bilinear at the warped position; J = grad I . dpi/dq . [I, -[q]x].
@@ -209,14 +217,28 @@ void AccumulateRow(const Pass& pass, int y, NormalEquations* sums) {
     const float gu = s[1] * k.fx * inv_z, gv = s[2] * k.fy * inv_z;
     const Eigen::Vector3f g(gu, gv, -(gu * q.x() + gv * q.y()) * inv_z);
     const Eigen::Vector3f qxg = q.cross(g);
-    jacobian[0] = g.x(), jacobian[1] = g.y(), jacobian[2] = g.z();
-    jacobian[3] = qxg.x(), jacobian[4] = qxg.y(), jacobian[5] = qxg.z();
     // Stops, Huber-weighted beyond kHuberK sigma.
     const float robust = abs_residual <= huber ? 1.0f : huber / abs_residual;
-    sums->Add(jacobian, residual, robust);
-    sums->photometric_squared += static_cast<double>(residual) * residual;
-    ++sums->photometric_inliers;
+    jr[0] = g.x(), jr[1] = g.y(), jr[2] = g.z(), jr[3] = qxg.x(), jr[4] = qxg.y(), jr[5] = qxg.z();
+    jr[6] = residual;
+    AddWeighted(jr, robust, acc);
+    photometric_squared += residual * residual;
+    ++photometric_inliers;
   }
+  int entry = 0, a_entry = 0;
+  for (int i = 0; i < 7; ++i)
+    for (int j = i; j < 7; ++j, ++entry) {
+      if (j == 6) {
+        if (i < 6) sums->atb[i] = acc[entry];
+      } else {
+        sums->ata[a_entry++] = acc[entry];
+      }
+    }
+  sums->icp_squared_m2 = icp_squared_m2;
+  sums->photometric_squared = photometric_squared;
+  sums->icp_inliers = icp_inliers;
+  sums->photometric_inliers = photometric_inliers;
+  sums->depth_pixels = depth_pixels;
 }
 
 // One pass over a level: per-row sums in parallel, reduced in row order (the same result for any thread count).
