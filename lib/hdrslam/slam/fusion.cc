@@ -1,0 +1,374 @@
+// Fusion of a tracked frame into the surfel map (section 4.4, after Keller et al. 2013), in passes that never let
+// two threads write the same pixel or surfel, so the map is identical whatever the thread count:
+//   1. the super-sampled index map (surfel_projection.h);
+//   2. association, per row: every pixel with a vertex and normal searches its own 4x4 block of cells for the
+//      surfels that pass the depth and normal gates and keeps the highest weight, then the nearest to its ray.
+//      Blocks do not overlap and a surfel lies in one cell, so at most one pixel merges into a surfel per frame;
+//   3. free-space violations, per surfel of the index map (read-only, before any update);
+//   4. Keller's update of the matched surfels and the four-case colour rule, per row;
+//   5. new surfels for the pixels nothing explains, appended in pixel order;
+//   6. removal of unstable surfels that were not updated for unstable_max_age_frames, and of the violations.
+#include "hdrslam/slam/fusion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include <spdlog/fmt/fmt.h>
+
+#include "hdrslam/slam/surfel_projection.h"
+#include "hdrslam/util/error.h"
+#include "hdrslam/util/parallel.h"
+
+namespace hdrslam {
+namespace {
+
+constexpr std::int32_t kNoData = -3;     // no vertex or no normal
+constexpr std::int32_t kExplained = -2;  // no match in its block, but a surfel of a neighbouring block passes
+constexpr std::int32_t kNew = -1;        // nothing explains it: a new surfel
+constexpr float kMinSlant = 0.1f;        // Keller's radius divides by the slant; clamped here (and capped by max_radius_m)
+
+struct FusionScratch {
+  internal::IndexMapScratch index;
+  cv::Mat cells;                     // super-sampled index map of entry ids
+  std::vector<std::int32_t> match;   // per pixel: entry id, or kNoData / kExplained / kNew
+  std::vector<float> alpha_x, alpha_y;  // Keller's radial weight, separable: alpha(u, v) = alpha_x[u] alpha_y[v]
+  std::vector<int> merged_per_row, new_per_row;
+  std::vector<std::uint8_t> keep;
+};
+
+bool ValidMat(const cv::Mat& m, int type, const Intrinsics& k) {
+  return m.type() == type && m.cols == k.width && m.rows == k.height;
+}
+
+// Keller's radius of a measurement, sqrt(2) z / (f n_z): the disc that covers the pixel's footprint at that depth
+// and slant. Keller's n_z is the slant on the optical axis; off the axis the footprint stretches with the cosine
+// between the normal and the pixel's ray, which is used here (a level camera sees the floor with n_z = 0 in every
+// pixel, but at the cosine of the ray's angle below the horizon).
+float MeasurementRadius(const cv::Vec3f& vertex, const cv::Vec3f& normal, float focal, float max_radius) {
+  const float cosine = std::abs(vertex.dot(normal)) / std::sqrt(vertex.dot(vertex));
+  return std::min(std::sqrt(2.0f) * vertex[2] / (focal * std::max(cosine, kMinSlant)), max_radius);
+}
+
+}  // namespace
+
+const char* ToString(ColourMode mode) {
+  switch (mode) {
+    case ColourMode::kHdr: return "hdr";
+    case ColourMode::kLdr: return "ldr";
+  }
+  return "?";
+}
+
+ColourMode ColourModeFromString(const std::string& name) {
+  if (name == "hdr") return ColourMode::kHdr;
+  if (name == "ldr") return ColourMode::kLdr;
+  throw Error(fmt::format("unknown colour mode '{}' (expected one of: hdr, ldr)", name));
+}
+
+bool FusionOptions::Check() const {
+  HDRSLAM_CHECK(index_supersample >= 1 && index_supersample <= 8,
+                "FusionOptions.index_supersample = {} must lie in [1, 8]", index_supersample);
+  HDRSLAM_CHECK(std::isfinite(max_depth_difference_m) && max_depth_difference_m > 0.0f,
+                "FusionOptions.max_depth_difference_m = {} must be > 0", max_depth_difference_m);
+  HDRSLAM_CHECK(max_normal_angle_deg > 0.0f && max_normal_angle_deg <= 180.0f,
+                "FusionOptions.max_normal_angle_deg = {} must lie in (0, 180]", max_normal_angle_deg);
+  HDRSLAM_CHECK(std::isfinite(confidence_sigma) && confidence_sigma > 0.0f,
+                "FusionOptions.confidence_sigma = {} must be > 0", confidence_sigma);
+  HDRSLAM_CHECK(std::isfinite(stable_weight) && stable_weight >= 0.0f, "FusionOptions.stable_weight = {} must be >= 0",
+                stable_weight);
+  HDRSLAM_CHECK(unstable_max_age_frames >= 0, "FusionOptions.unstable_max_age_frames = {} must be >= 0",
+                unstable_max_age_frames);
+  HDRSLAM_CHECK(std::isfinite(max_radius_m) && max_radius_m > 0.0f, "FusionOptions.max_radius_m = {} must be > 0",
+                max_radius_m);
+  HDRSLAM_CHECK(num_threads >= 0, "FusionOptions.num_threads = {} must be >= 0 (0 = all cores)", num_threads);
+  return true;
+}
+
+std::string FusionStats::BriefReport() const {
+  return fmt::format("{} merged, {} added, {} removed", merged, added, removed);
+}
+
+FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_camera, int frame_index,
+                      const FusionOptions& options, SurfelMap* map) {
+  options.Check();
+  HDRSLAM_CHECK(map != nullptr, "FuseFrame: no map");
+  HDRSLAM_CHECK(frame_index >= 0, "FuseFrame: frame_index = {} must be >= 0", frame_index);
+  const Intrinsics& k = frame.intrinsics();
+  const int width = k.width, height = k.height;
+  HDRSLAM_CHECK(width > 0 && height > 0 && k.fx > 0 && k.fy > 0, "FuseFrame: frame {} has invalid intrinsics",
+                frame.index);
+  HDRSLAM_CHECK(ValidMat(frame.levels[0].vertex, CV_32FC3, k) && ValidMat(frame.levels[0].normal, CV_32FC3, k),
+                "FuseFrame: frame {} needs level-0 vertex and normal maps (CV_32FC3, {}x{})", frame.index, width,
+                height);
+  const bool hdr = options.colour == ColourMode::kHdr;
+  if (hdr)
+    HDRSLAM_CHECK(ValidMat(frame.radiance, CV_32FC3, k) && ValidMat(frame.state, CV_8U, k) &&
+                      ValidMat(frame.colour_weight, CV_32F, k),
+                  "FuseFrame: colour hdr needs the frame's radiance (CV_32FC3), state (CV_8U) and colour_weight "
+                  "(CV_32F) at {}x{} (frame {})",
+                  width, height, frame.index);
+  else
+    HDRSLAM_CHECK(ValidMat(frame.rgb, CV_8UC3, k), "FuseFrame: colour ldr needs the frame's rgb (CV_8UC3, {}x{}), frame {}",
+                  width, height, frame.index);
+
+  // Per calling thread; named through a reference so that the worker lambdas use the caller's copy.
+  thread_local FusionScratch scratch_of_thread;
+  FusionScratch& scratch = scratch_of_thread;
+  const int threads = options.num_threads;
+  const int ss = options.index_supersample;
+  const std::uint32_t now = static_cast<std::uint32_t>(frame_index);
+
+  // 1. Index map of every surfel in front of the camera.
+  internal::RenderIndexEntries(*map, world_from_camera, k, ss, std::numeric_limits<float>::max(), threads,
+                               &scratch.index, &scratch.cells);
+  const auto& entries = scratch.index.list.entries;
+  const cv::Mat& cells = scratch.cells;
+
+  // Keller's radial weight alpha = exp(-gamma^2 / 2 sigma^2), gamma = distance from the image centre / half
+  // diagonal; separable in u and v.
+  const float centre_u = 0.5f * (width - 1), centre_v = 0.5f * (height - 1);
+  const float half_diagonal2 = 0.25f * (static_cast<float>(width) * width + static_cast<float>(height) * height);
+  const float inv_two_sigma2 = 1.0f / (2.0f * options.confidence_sigma * options.confidence_sigma);
+  scratch.alpha_x.resize(width);
+  scratch.alpha_y.resize(height);
+  for (int u = 0; u < width; ++u)
+    scratch.alpha_x[u] = std::exp(-(u - centre_u) * (u - centre_u) / half_diagonal2 * inv_two_sigma2);
+  for (int v = 0; v < height; ++v)
+    scratch.alpha_y[v] = std::exp(-(v - centre_v) * (v - centre_v) / half_diagonal2 * inv_two_sigma2);
+
+  const float cos_gate = std::cos(options.max_normal_angle_deg * static_cast<float>(M_PI) / 180.0f);
+  const float depth_gate = options.max_depth_difference_m;  // at 1 m; x depth^2
+  scratch.match.resize(static_cast<std::size_t>(width) * height);
+  const cv::Mat& vertex_map = frame.levels[0].vertex;
+  const cv::Mat& normal_map = frame.levels[0].normal;
+
+  // Whether entry `id` passes the gates for a measurement (vertex p, normal n, gate g).
+  auto passes = [&](std::int32_t id, const cv::Vec3f& p, const cv::Vec3f& n, float gate) {
+    const internal::IndexEntry& e = entries[id];
+    return std::abs(e.z - p[2]) < gate && e.nx * n[0] + e.ny * n[1] + e.nz * n[2] > cos_gate;
+  };
+
+  // 2. Association.
+  ParallelFor(
+      0, static_cast<std::size_t>(height),
+      [&](std::size_t row) {
+        const int v = static_cast<int>(row);
+        const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
+        const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
+        std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+        for (int u = 0; u < width; ++u) {
+          const cv::Vec3f p = vertex_row[u], n = normal_row[u];
+          if (!(p[2] > 0.0f) || !(n.dot(n) > 0.5f)) {
+            match_row[u] = kNoData;
+            continue;
+          }
+          const float gate = depth_gate * p[2] * p[2];
+          const float inv_p2 = 1.0f / p.dot(p);
+          std::int32_t best = -1;
+          float best_weight = 0.0f, best_ray2 = 0.0f;
+          for (int dv = 0; dv < ss; ++dv) {
+            const std::int32_t* cell_row = cells.ptr<std::int32_t>(v * ss + dv) + u * ss;
+            for (int du = 0; du < ss; ++du) {
+              const std::int32_t id = cell_row[du];
+              if (id < 0 || !passes(id, p, n, gate)) continue;
+              const internal::IndexEntry& e = entries[id];
+              // Squared distance of the surfel from the pixel's viewing ray: |e x p|^2 / |p|^2.
+              const float cx = e.y * p[2] - e.z * p[1], cy = e.z * p[0] - e.x * p[2], cz = e.x * p[1] - e.y * p[0];
+              const float ray2 = (cx * cx + cy * cy + cz * cz) * inv_p2;
+              if (best < 0 || e.weight > best_weight || (e.weight == best_weight && ray2 < best_ray2)) {
+                best = id;
+                best_weight = e.weight;
+                best_ray2 = ray2;
+              }
+            }
+          }
+          if (best >= 0) {
+            match_row[u] = best;
+            continue;
+          }
+          // No match in its own block: a surfel of a neighbouring block that passes the gates explains the pixel
+          // (the view moved by a fraction of a pixel); only if none does is a new surfel added, so that the map
+          // does not grow a duplicate layer whenever the camera moves.
+          std::int32_t verdict = kNew;
+          const int r0 = std::max(0, (v - 1) * ss), r1 = std::min(cells.rows, (v + 2) * ss);
+          const int c0 = std::max(0, (u - 1) * ss), c1 = std::min(cells.cols, (u + 2) * ss);
+          for (int r = r0; r < r1 && verdict == kNew; ++r) {
+            const std::int32_t* cell_row = cells.ptr<std::int32_t>(r);
+            for (int c = c0; c < c1; ++c)
+              if (cell_row[c] >= 0 && passes(cell_row[c], p, n, gate)) {
+                verdict = kExplained;
+                break;
+              }
+          }
+          match_row[u] = verdict;
+        }
+      },
+      threads);
+
+  // 3. Free-space violations (Keller's removal of outliers in front of the surface), kept conservative: a stable
+  // surfel is removed only if the measured surface lies behind it by more than the gate at its pixel and at all
+  // eight neighbours (so silhouettes, holes and grazing surfaces never remove anything).
+  const std::size_t old_size = map->size();
+  scratch.keep.assign(old_size, 1);
+  const float stable_weight = options.stable_weight;
+  const auto& list = scratch.index.list;
+  ParallelFor(
+      0, list.begin.size(),
+      [&](std::size_t c) {
+        for (std::size_t id = list.begin[c], end = list.begin[c] + list.count[c]; id < end; ++id) {
+          const internal::IndexEntry& e = list.entries[id];
+          if (!(e.weight >= stable_weight)) continue;
+          const int u = e.col / ss, v = internal::FirstRow(list.rows[id]) / ss;
+          if (u < 1 || v < 1 || u >= width - 1 || v >= height - 1) continue;
+          bool violated = true;
+          for (int dv = -1; dv <= 1 && violated; ++dv) {
+            const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v + dv);
+            for (int du = -1; du <= 1; ++du) {
+              const float depth = vertex_row[u + du][2];
+              if (!(depth > 0.0f && depth - e.z > depth_gate * depth * depth)) {
+                violated = false;
+                break;
+              }
+            }
+          }
+          if (violated) scratch.keep[e.surfel] = 0;
+        }
+      },
+      threads);
+
+  // 4. Keller's update of the matched surfels: weighted averages of position and normal (weights: the surfel's
+  // confidence and alpha), radius = min(current, measurement's), confidence += alpha, last update = now; and the
+  // colour by the four-case rule (HDR) or ElasticFusion's average of raw levels (LDR).
+  const Eigen::Matrix3f world_r = world_from_camera.linear().cast<float>();
+  const Eigen::Vector3f world_t = world_from_camera.translation().cast<float>();
+  const float focal = 0.5f * (k.fx + k.fy);
+  const float max_radius = options.max_radius_m;
+  const float exposure_ms = static_cast<float>(frame.exposure_ms);
+  auto observe = [&](int u, int v, float alpha, ColourObservation* observation) {
+    if (hdr) {
+      observation->state = static_cast<ColourState>(frame.state.ptr<std::uint8_t>(v)[u]);
+      const cv::Vec3f l = frame.radiance.ptr<cv::Vec3f>(v)[u];
+      observation->radiance = {l[0], l[1], l[2]};
+      observation->weight = static_cast<double>(frame.colour_weight.ptr<float>(v)[u]) * alpha;
+      observation->exposure_ms = exposure_ms;
+      // A valid colour without radiometric confidence carries no information.
+      return observation->state != ColourState::kValid || observation->weight > 0.0;
+    }
+    const cv::Vec3b rgb = frame.rgb.ptr<cv::Vec3b>(v)[u];
+    observation->state = ColourState::kValid;
+    observation->radiance = {static_cast<float>(rgb[0]), static_cast<float>(rgb[1]), static_cast<float>(rgb[2])};
+    observation->weight = alpha;
+    observation->exposure_ms = exposure_ms;
+    return true;
+  };
+  scratch.merged_per_row.assign(height, 0);
+  scratch.new_per_row.assign(height, 0);
+  ParallelFor(
+      0, static_cast<std::size_t>(height),
+      [&](std::size_t row) {
+        const int v = static_cast<int>(row);
+        const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
+        const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
+        const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+        int merged = 0, added = 0;
+        for (int u = 0; u < width; ++u) {
+          const std::int32_t id = match_row[u];
+          if (id == kNew) ++added;
+          if (id < 0) continue;
+          const std::size_t s = static_cast<std::size_t>(entries[id].surfel);
+          const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
+          const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex_row[u][0], vertex_row[u][1], vertex_row[u][2]) + world_t;
+          const Eigen::Vector3f n = world_r * Eigen::Vector3f(normal_row[u][0], normal_row[u][1], normal_row[u][2]);
+          const float w = map->weight[s], total = w + alpha;
+          const float a = w / total, b = alpha / total;
+          map->x[s] = a * map->x[s] + b * p.x();
+          map->y[s] = a * map->y[s] + b * p.y();
+          map->z[s] = a * map->z[s] + b * p.z();
+          const Eigen::Vector3f normal =
+              (a * Eigen::Vector3f(map->nx[s], map->ny[s], map->nz[s]) + b * n.normalized()).normalized();
+          map->nx[s] = normal.x();
+          map->ny[s] = normal.y();
+          map->nz[s] = normal.z();
+          map->radius[s] =
+              std::min(map->radius[s], MeasurementRadius(vertex_row[u], normal_row[u], focal, max_radius));
+          map->weight[s] = total;
+          map->last_seen[s] = now;
+          ColourObservation observation;
+          if (observe(u, v, alpha, &observation)) FuseColour(observation, &map->colour[s]);
+          ++merged;
+        }
+        scratch.merged_per_row[v] = merged;
+        scratch.new_per_row[v] = added;
+      },
+      threads);
+
+  FusionStats stats;
+  stats.merged = std::accumulate(scratch.merged_per_row.begin(), scratch.merged_per_row.end(), 0);
+
+  // 5. New surfels, in pixel order: each row writes its own slice of the grown arrays.
+  std::vector<int>& offsets = scratch.new_per_row;  // counts -> first index per row
+  int running = 0;
+  for (int v = 0; v < height; ++v) {
+    const int count = offsets[v];
+    offsets[v] = running;
+    running += count;
+  }
+  stats.added = running;
+  const std::size_t grown = old_size + static_cast<std::size_t>(running);
+  for (auto* a : {&map->x, &map->y, &map->z, &map->nx, &map->ny, &map->nz, &map->radius, &map->weight}) a->resize(grown);
+  map->colour.resize(grown);
+  map->created.resize(grown);
+  map->last_seen.resize(grown);
+  ParallelFor(
+      0, static_cast<std::size_t>(height),
+      [&](std::size_t row) {
+        const int v = static_cast<int>(row);
+        const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
+        const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
+        const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+        std::size_t s = old_size + static_cast<std::size_t>(offsets[v]);
+        for (int u = 0; u < width; ++u) {
+          if (match_row[u] != kNew) continue;
+          const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
+          const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex_row[u][0], vertex_row[u][1], vertex_row[u][2]) + world_t;
+          const Eigen::Vector3f n =
+              (world_r * Eigen::Vector3f(normal_row[u][0], normal_row[u][1], normal_row[u][2])).normalized();
+          map->x[s] = p.x();
+          map->y[s] = p.y();
+          map->z[s] = p.z();
+          map->nx[s] = n.x();
+          map->ny[s] = n.y();
+          map->nz[s] = n.z();
+          map->radius[s] = MeasurementRadius(vertex_row[u], normal_row[u], focal, max_radius);
+          map->weight[s] = alpha;
+          map->created[s] = map->last_seen[s] = now;
+          // The first observation initialises the colour (FuseColour on a never-observed colour: a valid one
+          // overwrites, an invalid one starts the exposure bounds at t).
+          HdrColour colour;
+          ColourObservation observation;
+          if (observe(u, v, alpha, &observation)) FuseColour(observation, &colour);
+          map->colour[s] = colour;
+          ++s;
+        }
+      },
+      threads);
+
+  // 6. Removal: unstable surfels not updated for more than unstable_max_age_frames, and the violations of 3.
+  scratch.keep.resize(grown, 1);
+  const long long oldest = static_cast<long long>(frame_index) - options.unstable_max_age_frames;
+  const std::size_t chunks = 64;
+  ParallelFor(
+      0, chunks,
+      [&](std::size_t c) {
+        for (std::size_t i = old_size * c / chunks, end = old_size * (c + 1) / chunks; i < end; ++i)
+          if (map->weight[i] < stable_weight && static_cast<long long>(map->last_seen[i]) < oldest) scratch.keep[i] = 0;
+      },
+      threads);
+  const std::size_t kept = static_cast<std::size_t>(std::count(scratch.keep.begin(), scratch.keep.end(), 1));
+  stats.removed = static_cast<int>(grown - kept);
+  if (stats.removed > 0) map->Compact(scratch.keep);
+  return stats;
+}
+
+}  // namespace hdrslam
