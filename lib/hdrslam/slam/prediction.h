@@ -38,12 +38,22 @@ struct PredictionOptions {
   float stable_weight = 10.0f;
   int recent_frames = 5;
   float max_depth_m = 10.0f;
+  // Discs whose depths at a pixel differ by at most this fraction of the depth are taken as the same surface:
+  // of those, the disc whose centre is nearest to the pixel's surface point wins, so overlapping discs of one
+  // surface tile it like a Voronoi diagram of the surfels and every pixel shows the colour of the surfel it sees,
+  // not of whichever neighbour happens to lie a hair in front. 0: the nearest disc always wins.
+  float same_surface_depth_fraction = 0.01f;
   int num_threads = 0;  // 0 = all cores
   bool Check() const;
 };
 
 // Splats the map at `world_from_camera` (z-buffered discs; the nearest disc wins a pixel) and fills `prediction`,
 // reusing its buffers. `current_frame` is the index of the frame being processed (for the recency rule).
+// Each surfel is a disc of its radius in its plane: a pixel takes the depth where its ray meets that plane, so a
+// fused plane is predicted as a plane, not as steps. Surfels whose normal faces away from the camera are not
+// drawn (the back of a surface seen from behind). surfels_in_view counts the drawn surfels: passing the
+// stable/recent rule, in front of the camera within max_depth_m, facing it, and with a disc that overlaps the
+// image.
 void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics,
                  int current_frame, const PredictionOptions& options, ModelPrediction* prediction);
 

@@ -1,0 +1,281 @@
+// View prediction (section 4.5) on the CPU: the surfels that pass the stable/recent rule are culled and projected
+// in parallel chunks, then splatted as z-buffered discs in image bands (one thread per band, so no pixel is
+// written by two threads), and the winning surfel of every pixel fills the depth, vertex, normal, radiance,
+// intensity and saturation (eq. 5) maps. Also the super-sampled index map of fusion, RenderIndexMap.
+#include "hdrslam/slam/prediction.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "hdrslam/slam/surfel_projection.h"
+#include "hdrslam/util/error.h"
+
+namespace hdrslam {
+namespace {
+
+constexpr float kNearM = 0.01f;    // surfels closer to the camera centre than this are not drawn
+constexpr float kMinCos = 0.05f;   // rays meeting a disc at more than ~87 degrees from its normal miss it
+
+// A culled surfel, camera frame, as the conic its disc projects to. In normalised image coordinates (xn, yn),
+// offsets (s, t) from the projected centre (xc, yc): the ray d = (xn, yn, 1) meets the disc's plane n . X = n . p
+// inside the disc iff |(n . p) d - (n . d) p|^2 <= r^2 (n . d)^2, a quadratic form
+//   q(s, t) = A s^2 + B s t + C t^2 + D s + E t + F <= 0
+// (the vector vanishes at the centre, so there is no cancellation in single precision), and the inverse depth
+// along the ray is linear: 1 / z = (n . d) / (n . p) = inv_z + ds s + dt t. No division or square root per pixel.
+struct Splat {
+  float xc, yc;              // projected centre, normalised image coordinates
+  float a, b, c, d, e, f;    // q(s, t)
+  float inv_z, ds, dt;       // inverse depth at (s, t)
+  float min_inv_z;           // rays closer than ~87 degrees to the disc's plane (n . d > -kMinCos) miss it
+  float nx, ny, nz;          // unit normal, facing the camera
+  std::int32_t surfel;
+  std::int16_t col0, col1;   // pixel columns of its bounding box, inclusive
+};
+
+struct PredictionScratch {
+  internal::ChunkedEntries<Splat> list;
+  std::vector<float> ray_x, ray_y;  // (u - cx) / fx per column, (v - cy) / fy per row
+  cv::Mat centre_distance2;         // CV_32F per pixel: s^2 + t^2 of the winning disc
+};
+
+// The range [lo, hi] of X / Z over the box [c - e, c + e] x [z_near, z_far] (z_near > 0): with e and the z range
+// the disc's axis-aligned half extents, it contains the disc's projection (the fallback for degenerate conics).
+void ProjectedRange(float c, float e, float z_near, float z_far, float* lo, float* hi) {
+  const float a = c - e, b = c + e;
+  *lo = a < 0.0f ? a / z_near : a / z_far;
+  *hi = b > 0.0f ? b / z_near : b / z_far;
+}
+
+// The interval of x where p x^2 + q x + r >= 0 for p < 0 < r (the extent of an ellipse along one axis).
+void RootInterval(double p, double q, double r, double* lo, double* hi) {
+  const double root = std::sqrt(std::max(0.0, q * q - 4.0 * p * r));
+  const double x1 = (-q + root) / (2.0 * p), x2 = (-q - root) / (2.0 * p);
+  *lo = std::min(x1, x2);
+  *hi = std::max(x1, x2);
+}
+
+}  // namespace
+
+bool PredictionOptions::Check() const {
+  HDRSLAM_CHECK(std::isfinite(stable_weight) && stable_weight >= 0.0f,
+                "PredictionOptions.stable_weight = {} must be >= 0", stable_weight);
+  HDRSLAM_CHECK(recent_frames >= 0, "PredictionOptions.recent_frames = {} must be >= 0", recent_frames);
+  HDRSLAM_CHECK(std::isfinite(max_depth_m) && max_depth_m > kNearM, "PredictionOptions.max_depth_m = {} must be > {}",
+                max_depth_m, kNearM);
+  HDRSLAM_CHECK(same_surface_depth_fraction >= 0.0f && same_surface_depth_fraction < 0.5f,
+                "PredictionOptions.same_surface_depth_fraction = {} must lie in [0, 0.5)",
+                same_surface_depth_fraction);
+  HDRSLAM_CHECK(num_threads >= 0, "PredictionOptions.num_threads = {} must be >= 0 (0 = all cores)", num_threads);
+  return true;
+}
+
+void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics,
+                 int current_frame, const PredictionOptions& options, ModelPrediction* prediction) {
+  options.Check();
+  HDRSLAM_CHECK(prediction != nullptr, "PredictView: no prediction to fill");
+  const int width = intrinsics.width, height = intrinsics.height;
+  HDRSLAM_CHECK(width > 0 && height > 0 && width < 32768 && height < 32768 && intrinsics.fx > 0 && intrinsics.fy > 0,
+                "PredictView: invalid intrinsics {}x{} f=({}, {})", width, height, intrinsics.fx, intrinsics.fy);
+
+  // Per calling thread; named through a reference so that the worker lambdas use the caller's copy.
+  thread_local PredictionScratch scratch_of_thread;
+  PredictionScratch& scratch = scratch_of_thread;
+  scratch.ray_x.resize(width);
+  scratch.ray_y.resize(height);
+  for (int u = 0; u < width; ++u) scratch.ray_x[u] = (u - intrinsics.cx) / intrinsics.fx;
+  for (int v = 0; v < height; ++v) scratch.ray_y[v] = (v - intrinsics.cy) / intrinsics.fy;
+
+  const Eigen::Isometry3f camera_from_world = world_from_camera.inverse().cast<float>();
+  const Eigen::Matrix3f r = camera_from_world.linear();
+  const Eigen::Vector3f t = camera_from_world.translation();
+  const float fx = intrinsics.fx, fy = intrinsics.fy, cx = intrinsics.cx, cy = intrinsics.cy;
+  const float max_depth = options.max_depth_m;
+  const float stable_weight = options.stable_weight;
+  const long long oldest_recent = static_cast<long long>(current_frame) - options.recent_frames;
+
+  // 1. Cull and project: the stable/recent rule, depth range, facing the camera, bounding box in the image.
+  internal::CollectEntries(map.size(), options.num_threads, &scratch.list,
+                           [&](std::size_t i, Splat* s, std::uint32_t* rows) {
+    if (!(map.weight[i] >= stable_weight || static_cast<long long>(map.last_seen[i]) >= oldest_recent)) return false;
+    const float radius = map.radius[i];
+    if (!(radius > 0.0f)) return false;
+    const float z = r(2, 0) * map.x[i] + r(2, 1) * map.y[i] + r(2, 2) * map.z[i] + t.z();
+    if (!(z > kNearM && z <= max_depth)) return false;
+    const float x = r(0, 0) * map.x[i] + r(0, 1) * map.y[i] + r(0, 2) * map.z[i] + t.x();
+    const float y = r(1, 0) * map.x[i] + r(1, 1) * map.y[i] + r(1, 2) * map.z[i] + t.y();
+    const float nx = r(0, 0) * map.nx[i] + r(0, 1) * map.ny[i] + r(0, 2) * map.nz[i];
+    const float ny = r(1, 0) * map.nx[i] + r(1, 1) * map.ny[i] + r(1, 2) * map.nz[i];
+    const float nz = r(2, 0) * map.nx[i] + r(2, 1) * map.ny[i] + r(2, 2) * map.nz[i];
+    const float plane = nx * x + ny * y + nz * z;
+    if (!(plane < 0.0f)) return false;  // the normal faces away: the back of a surface
+    const float r2 = radius * radius;
+    const float inv_z = 1.0f / z, xc = x * inv_z, yc = y * inv_z, w = plane * inv_z;  // w = n . d at the centre
+    // The gradient of (n . p) d - (n . d) p along s and along t.
+    const float e1x = plane - nx * x, e1y = -nx * y, e1z = -nx * z;
+    const float e2x = -ny * x, e2y = plane - ny * y, e2z = -ny * z;
+    const float a = e1x * e1x + e1y * e1y + e1z * e1z - r2 * nx * nx;
+    const float b = 2.0f * (e1x * e2x + e1y * e2y + e1z * e2z - r2 * nx * ny);
+    const float c = e2x * e2x + e2y * e2y + e2z * e2z - r2 * ny * ny;
+    const float d = -2.0f * r2 * nx * w, e = -2.0f * r2 * ny * w, f = -r2 * w * w;
+    const double discriminant = static_cast<double>(b) * b - 4.0 * static_cast<double>(a) * c;
+    float x_lo, x_hi, y_lo, y_hi;
+    if (a > 0.0f && discriminant < 0.0) {  // an ellipse: its exact extents
+      double lo, hi;
+      RootInterval(discriminant, 2.0 * b * e - 4.0 * static_cast<double>(c) * d, static_cast<double>(e) * e - 4.0 * c * f,
+                   &lo, &hi);
+      x_lo = static_cast<float>(xc + lo), x_hi = static_cast<float>(xc + hi);
+      RootInterval(discriminant, 2.0 * b * d - 4.0 * static_cast<double>(a) * e, static_cast<double>(d) * d - 4.0 * a * f,
+                   &lo, &hi);
+      y_lo = static_cast<float>(yc + lo), y_hi = static_cast<float>(yc + hi);
+    } else {  // the disc reaches the camera's plane: its box, axis half extents r sqrt(1 - n_i^2)
+      const float ex = radius * std::sqrt(std::max(0.0f, 1.0f - nx * nx));
+      const float ey = radius * std::sqrt(std::max(0.0f, 1.0f - ny * ny));
+      const float ez = radius * std::sqrt(std::max(0.0f, 1.0f - nz * nz));
+      const float z_near = std::max(z - ez, 0.5f * z), z_far = z + ez;
+      ProjectedRange(x, ex, z_near, z_far, &x_lo, &x_hi);
+      ProjectedRange(y, ey, z_near, z_far, &y_lo, &y_hi);
+    }
+    // Pixel centres are at integer coordinates; clip to the image (as floats first: huge discs near the camera).
+    const float u_lo = std::max(0.0f, fx * x_lo + cx), u_hi = std::min(width - 1.0f, fx * x_hi + cx);
+    const float v_lo = std::max(0.0f, fy * y_lo + cy), v_hi = std::min(height - 1.0f, fy * y_hi + cy);
+    if (!(u_lo <= u_hi && v_lo <= v_hi)) return false;
+    const int u0 = internal::CeilToInt(u_lo), u1 = internal::FloorToInt(u_hi);
+    const int v0 = internal::CeilToInt(v_lo), v1 = internal::FloorToInt(v_hi);
+    if (u0 > u1 || v0 > v1) return false;
+    const float inv_plane = 1.0f / plane;
+    *s = Splat{xc, yc, a, b, c, d, e, f, inv_z, nx * inv_plane, ny * inv_plane, -kMinCos * inv_plane, nx, ny, nz,
+               static_cast<std::int32_t>(i), static_cast<std::int16_t>(u0), static_cast<std::int16_t>(u1)};
+    *rows = internal::PackRows(v0, v1);
+    return true;
+  });
+  const internal::ChunkedEntries<Splat>& list = scratch.list;
+  prediction->surfels_in_view = static_cast<int>(list.total());
+
+  cv::Mat& depth = prediction->depth;
+  cv::Mat& winner = prediction->surfel;  // entry ids while splatting, surfel indices afterwards
+  depth.create(height, width, CV_32F);
+  winner.create(height, width, CV_32S);
+  scratch.centre_distance2.create(height, width, CV_32F);
+
+  // 2. Splat in bands of rows, z-buffering inverse depth (0 = empty). A pixel takes a disc when its ray meets
+  // it (q <= 0) nearer than the current one by more than the same-surface tolerance, or within the tolerance
+  // with its projected centre nearer to the pixel (the Voronoi tiling of one surface by its surfels). Each band
+  // sees the entries in surfel order, so the result is deterministic.
+  const float nearer_factor = 1.0f / (1.0f - options.same_surface_depth_fraction);
+  const float same_factor = 1.0f / (1.0f + options.same_surface_depth_fraction);
+  internal::ForEachRowBand(height, options.num_threads, [&](int first_row, int end_row) {
+    for (int v = first_row; v < end_row; ++v) {
+      std::fill(depth.ptr<float>(v), depth.ptr<float>(v) + width, 0.0f);
+      std::fill(winner.ptr<std::int32_t>(v), winner.ptr<std::int32_t>(v) + width, -1);
+    }
+    list.ForEach([&](std::size_t id) {
+      const std::uint32_t rows = list.rows[id];
+      const int v0 = std::max(internal::FirstRow(rows), first_row);
+      const int v1 = std::min(internal::LastRow(rows), end_row - 1);
+      if (v0 > v1) return;
+      const Splat& sp = list.entries[id];
+      const std::int32_t entry = static_cast<std::int32_t>(id);
+      for (int v = v0; v <= v1; ++v) {
+        const float t = scratch.ray_y[v] - sp.yc;
+        const float row_linear = sp.b * t + sp.d;                 // q = (a s + row_linear) s + row_constant
+        const float row_constant = (sp.c * t + sp.e) * t + sp.f;
+        const float row_inv_z = sp.inv_z + sp.dt * t;
+        const float t2 = t * t;
+        float* inv_z_row = depth.ptr<float>(v);
+        float* distance_row = scratch.centre_distance2.ptr<float>(v);
+        std::int32_t* winner_row = winner.ptr<std::int32_t>(v);
+        for (int u = sp.col0; u <= sp.col1; ++u) {
+          const float s = scratch.ray_x[u] - sp.xc;
+          const float q = (sp.a * s + row_linear) * s + row_constant;
+          const float inv_z = row_inv_z + sp.ds * s;
+          const float distance2 = s * s + t2;
+          const float current = inv_z_row[u];
+          const bool inside = q <= 0.0f && inv_z > sp.min_inv_z;
+          const bool nearer = inv_z > current * nearer_factor ||
+                              (inv_z >= current * same_factor && distance2 < distance_row[u]);
+          if (inside && nearer) {
+            inv_z_row[u] = inv_z;
+            distance_row[u] = distance2;
+            winner_row[u] = entry;
+          }
+        }
+      }
+    });
+  });
+
+  // 3. Per pixel, the winner's geometry (camera frame) and colour.
+  PredictedLevel& level0 = prediction->levels[0];
+  level0.vertex.create(height, width, CV_32FC3);
+  level0.normal.create(height, width, CV_32FC3);
+  level0.intensity.create(height, width, CV_32F);
+  prediction->radiance.create(height, width, CV_32FC3);
+  prediction->saturation.create(height, width, CV_32F);
+  const float* decode = internal::LogCodeTable();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  ParallelFor(
+      0, static_cast<std::size_t>(height),
+      [&](std::size_t row) {
+        const int v = static_cast<int>(row);
+        const float yn = scratch.ray_y[v];
+        float* depth_row = depth.ptr<float>(v);
+        std::int32_t* winner_row = winner.ptr<std::int32_t>(v);
+        auto* vertex_row = level0.vertex.ptr<cv::Vec3f>(v);
+        auto* normal_row = level0.normal.ptr<cv::Vec3f>(v);
+        float* intensity_row = level0.intensity.ptr<float>(v);
+        auto* radiance_row = prediction->radiance.ptr<cv::Vec3f>(v);
+        float* saturation_row = prediction->saturation.ptr<float>(v);
+        for (int u = 0; u < width; ++u) {
+          const std::int32_t id = winner_row[u];
+          if (id < 0) {
+            vertex_row[u] = normal_row[u] = radiance_row[u] = cv::Vec3f(0, 0, 0);
+            intensity_row[u] = nan;
+            saturation_row[u] = 0.0f;
+            continue;
+          }
+          const Splat& s = list.entries[id];
+          const float d = 1.0f / depth_row[u];  // inverse depth while splatting
+          depth_row[u] = d;
+          vertex_row[u] = cv::Vec3f(d * scratch.ray_x[u], d * yn, d);
+          normal_row[u] = cv::Vec3f(s.nx, s.ny, s.nz);
+          winner_row[u] = s.surfel;
+          const HdrColour& colour = map.colour[s.surfel];
+          if (colour.valid()) {
+            const float red = decode[colour.c2], green = decode[colour.c3], blue = decode[colour.c4];
+            radiance_row[u] = cv::Vec3f(red, green, blue);
+            const float luminance = 0.2126f * red + 0.7152f * green + 0.0722f * blue;
+            intensity_row[u] = luminance > 0.0f ? std::log2(luminance) : nan;
+            saturation_row[u] = 0.0f;
+          } else {
+            radiance_row[u] = cv::Vec3f(0, 0, 0);
+            intensity_row[u] = nan;
+            saturation_row[u] = static_cast<float>(Saturation(colour));  // eq. (5)
+          }
+        }
+      },
+      options.num_threads);
+
+  prediction->world_from_camera = world_from_camera;
+  prediction->levels[0].intrinsics = intrinsics;
+  for (int l = 1; l < kPyramidLevels; ++l)
+    prediction->levels[l].intrinsics = prediction->levels[l - 1].intrinsics.Downsampled();
+  BuildPredictionPyramid(prediction);
+}
+
+void RenderIndexMap(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics,
+                    int supersample, float max_depth_m, cv::Mat* index_map) {
+  HDRSLAM_CHECK(index_map != nullptr, "RenderIndexMap: no index map to fill");
+  HDRSLAM_CHECK(max_depth_m > 0.0f, "RenderIndexMap: max_depth_m = {} must be > 0", max_depth_m);
+  thread_local internal::IndexMapScratch scratch_of_thread;
+  internal::IndexMapScratch& scratch = scratch_of_thread;
+  internal::RenderIndexEntries(map, world_from_camera, intrinsics, supersample, max_depth_m, 0, &scratch, index_map);
+  // Entry ids -> surfel indices.
+  const auto& entries = scratch.list.entries;
+  ParallelFor(0, static_cast<std::size_t>(index_map->rows), [&](std::size_t v) {
+    std::int32_t* row = index_map->ptr<std::int32_t>(static_cast<int>(v));
+    for (int u = 0; u < index_map->cols; ++u)
+      if (row[u] >= 0) row[u] = entries[row[u]].surfel;
+  });
+}
+
+}  // namespace hdrslam
