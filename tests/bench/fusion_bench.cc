@@ -1,0 +1,120 @@
+// Fusion and view-prediction benchmark (issue 4): the office at 640x480 (CameraInfo defaults), frames rendered
+// along a short hand-held-like arc with 1 mm depth noise and fused at their true poses; per frame the time of
+// FuseFrame and of PredictView (the next frame's prediction), medians over the frames after the first, and the
+// map's size and bytes per surfel. Rendering is excluded from the timings. Besides wall time it reports the CPU
+// time of the process per call (all threads), which a busy machine inflates far less than wall time.
+// Then it repeats the last frame's FuseFrame (on copies of the map before it) and PredictView R times and prints
+// the minimum and median, the minimum being the figure for a machine nobody else is using.
+// Usage: fusion_bench [--frames N] [--threads T] [--width W] [--repeat R]
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <vector>
+
+#include "../slam/surfel_test_frames.h"
+#include "hdrslam/sim/camera_path.h"
+#include "hdrslam/slam/fusion.h"
+#include "hdrslam/slam/prediction.h"
+#include "hdrslam/util/parallel.h"
+#include "hdrslam/util/timer.h"
+
+namespace {
+using namespace hdrslam;
+
+double CpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return 1e3 * t.tv_sec + 1e-6 * t.tv_nsec;
+}
+
+double Median(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  return values.empty() ? 0.0 : values[values.size() / 2];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int frames = 30, threads = 0, width = 640, repeat = 15;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--threads")) threads = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--width")) width = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--repeat")) repeat = std::atoi(argv[i + 1]);
+    else {
+      std::fprintf(stderr, "usage: fusion_bench [--frames N] [--threads T] [--width W] [--repeat R]\n");
+      return 2;
+    }
+  }
+  const Scene scene(BuiltinScene("office"), testing::CoarseSceneOptions());
+  const CameraInfo camera = testing::SmallCamera(width, width * 3 / 4);
+  const ViewRenderer renderer(camera);
+  const CameraPathHint& hint = scene.description().path;
+  FusionOptions fusion_options;
+  fusion_options.num_threads = threads;
+  PredictionOptions prediction_options;
+  prediction_options.num_threads = threads;
+  SurfelMap map;
+  ModelPrediction prediction;
+  std::vector<double> fuse_ms, predict_ms, fuse_cpu_ms, predict_cpu_ms;
+  RenderedView view;
+  SurfelMap map_before_last;
+  Frame last_frame;
+  Eigen::Isometry3d last_pose = Eigen::Isometry3d::Identity();
+  for (int f = 0; f < frames; ++f) {
+    const double a = 0.6 * f / std::max(1, frames - 1);  // about 35 degrees of pan over the run
+    const Eigen::Vector3d position = hint.start + Eigen::Vector3d(0.3 * a, 0.1 * a, 0.02 * std::sin(5 * a));
+    const Eigen::Vector3d target = hint.look_at + Eigen::Vector3d(1.5 * std::sin(a), 0.0, 0.1 * a);
+    const Eigen::Isometry3d pose = LookAt(position, target, hint.up);
+    renderer.Render(scene, pose, &view);
+    const Frame frame = testing::FrameFromView(view, camera, {0.001, 0.01, static_cast<std::uint64_t>(f + 1)}, 10.0, f);
+    if (f == frames - 1) {
+      map_before_last = map;
+      last_frame = frame;
+      last_pose = pose;
+    }
+    Timer timer;
+    double cpu = CpuMs();
+    const FusionStats stats = FuseFrame(frame, pose, f, fusion_options, &map);
+    const double fuse = 1e3 * timer.ElapsedSeconds(), fuse_cpu = CpuMs() - cpu;
+    timer.Restart();
+    cpu = CpuMs();
+    PredictView(map, pose, frame.intrinsics(), f + 1, prediction_options, &prediction);
+    const double predict = 1e3 * timer.ElapsedSeconds(), predict_cpu = CpuMs() - cpu;
+    if (f > 0) {
+      fuse_ms.push_back(fuse);
+      predict_ms.push_back(predict);
+      fuse_cpu_ms.push_back(fuse_cpu);
+      predict_cpu_ms.push_back(predict_cpu);
+    }
+    std::printf("frame %2d: fuse %6.2f ms (%s), predict %6.2f ms (%d in view), map %zu surfels\n", f, fuse,
+                stats.BriefReport().c_str(), predict, prediction.surfels_in_view, map.size());
+  }
+  std::vector<double> fuse_repeat, predict_repeat;
+  for (int r = 0; r < repeat; ++r) {
+    SurfelMap copy;
+    copy.Reserve(2 * map_before_last.size());  // as a map grown frame by frame: room to add without reallocating
+    copy = map_before_last;
+    Timer timer;
+    FuseFrame(last_frame, last_pose, frames - 1, fusion_options, &copy);
+    fuse_repeat.push_back(1e3 * timer.ElapsedSeconds());
+    timer.Restart();
+    PredictView(copy, last_pose, last_frame.intrinsics(), frames, prediction_options, &prediction);
+    predict_repeat.push_back(1e3 * timer.ElapsedSeconds());
+  }
+  if (repeat > 0)
+    std::printf("last frame repeated %d times: FuseFrame min %.2f ms, median %.2f ms; PredictView min %.2f ms, median "
+                "%.2f ms (%d surfels in view)\n",
+                repeat, *std::min_element(fuse_repeat.begin(), fuse_repeat.end()), Median(fuse_repeat),
+                *std::min_element(predict_repeat.begin(), predict_repeat.end()), Median(predict_repeat),
+                prediction.surfels_in_view);
+  std::printf("%dx%d, %d threads: FuseFrame median %.2f ms (CPU %.2f ms), PredictView median %.2f ms (CPU %.2f ms); "
+              "map %zu surfels, %zu bytes (%zu per surfel)\n",
+              camera.width, camera.height, ResolveThreadCount(threads), Median(fuse_ms), Median(fuse_cpu_ms),
+              Median(predict_ms), Median(predict_cpu_ms), map.size(), map.bytes(),
+              map.size() ? map.bytes() / map.size() : 0);
+  return 0;
+}
