@@ -211,6 +211,17 @@ TEST(PredictView, IsIdenticalWhateverTheThreadCountAndReusesItsBuffers) {
   }
 }
 
+TEST(PredictView, AnEmptyMapPredictsAnEmptyView) {
+  const CameraInfo camera = SmallCamera(40, 30);
+  ModelPrediction prediction;
+  PredictView(SurfelMap(), Eigen::Isometry3d::Identity(), IntrinsicsOf(camera), 0, {}, &prediction);
+  EXPECT_EQ(prediction.surfels_in_view, 0);
+  EXPECT_EQ(cv::countNonZero(prediction.depth), 0);
+  EXPECT_EQ(cv::countNonZero(prediction.surfel >= 0), 0);
+  EXPECT_EQ(cv::countNonZero(prediction.saturation), 0);
+  EXPECT_EQ(cv::countNonZero(prediction.levels[0].intensity == prediction.levels[0].intensity), 0);  // all NaN
+}
+
 TEST(RenderIndexMap, ProjectsEverySurfelToItsSuperSampledCellNearestFirst) {
   const CameraInfo camera = SmallCamera(40, 30);
   const Intrinsics k = IntrinsicsOf(camera);

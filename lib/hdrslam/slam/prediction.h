@@ -39,9 +39,9 @@ struct PredictionOptions {
   int recent_frames = 5;
   float max_depth_m = 10.0f;
   // Discs whose depths at a pixel differ by at most this fraction of the depth are taken as the same surface:
-  // of those, the disc whose centre is nearest to the pixel's surface point wins, so overlapping discs of one
-  // surface tile it like a Voronoi diagram of the surfels and every pixel shows the colour of the surfel it sees,
-  // not of whichever neighbour happens to lie a hair in front. 0: the nearest disc always wins.
+  // of those, the disc whose projected centre is nearest to the pixel wins, so overlapping discs of one surface
+  // tile it like a Voronoi diagram of the surfels and every pixel shows the colour of the surfel it sees, not of
+  // whichever neighbour happens to lie a hair in front. 0: the nearest disc always wins.
   float same_surface_depth_fraction = 0.01f;
   int num_threads = 0;  // 0 = all cores
   bool Check() const;
