@@ -14,6 +14,7 @@
 #include "hdrslam/sim/render.h"
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/sim/virtual_camera.h"
+#include "hdrslam/slam/frame.h"
 #include "hdrslam/slam/rectify.h"
 #include "support/test_support.h"
 
@@ -133,7 +134,7 @@ class OfficeTracking : public ::testing::Test {
   static void SetUpTestSuite() {
     SceneOptions options;
     options.cache_texel_m = 0.03;
-    scene_ = std::make_unique<Scene>(BuiltinScene("office"), options);
+    scene_ = std::make_shared<const Scene>(BuiltinScene("office"), options);
   }
   static void TearDownTestSuite() { scene_.reset(); }
 
@@ -145,12 +146,12 @@ class OfficeTracking : public ::testing::Test {
     return renderer_.Render(*scene_, world_from_camera);
   }
 
-  static std::unique_ptr<Scene> scene_;
+  static std::shared_ptr<const Scene> scene_;
   const CameraInfo camera_ = SmallCamera();
   const Intrinsics intrinsics_ = IntrinsicsOf(camera_);
   const ViewRenderer renderer_{camera_};
 };
-std::unique_ptr<Scene> OfficeTracking::scene_;
+std::shared_ptr<const Scene> OfficeTracking::scene_;
 
 TEST_F(OfficeTracking, RecoversSmallMotionsFromExactInput) {
   const Eigen::Isometry3d world_from_a = HintPose();
@@ -265,6 +266,52 @@ TEST_F(OfficeTracking, AlignsFramesAtAFourTimesLongerExposure) {
   // yet the residuals are at the level of sensor noise and most pixels are photometric inliers.
   EXPECT_LT(result.photometric_rmse, 0.1);
   EXPECT_GT(result.photometric_inliers, result.icp_inliers / 2);
+}
+
+// The whole sensor model and the pipeline's own preprocessing: noisy 8-bit colour through a CRF, Kinect-like
+// depth (axial noise, quantisation, holes), bilateral filtering and normals from the filtered depth. The
+// prediction is frame A's own maps (frame-to-frame, as after the map's first frame), frame B is exposed 4x
+// longer.
+TEST_F(OfficeTracking, TracksPreprocessedSensorFramesAtAFourTimesLongerExposure) {
+  const SensorResponse response = SensorResponse::FromModel(BuiltinResponseModel("srgb"));
+  const Eigen::Isometry3d world_from_a = HintPose();
+  const Eigen::Isometry3d world_from_b = world_from_a * Motion({0.02, 0.01, -0.015}, {1, 2, 0}, 1.5);
+  const auto capture = [&](const Eigen::Isometry3d& world_from_camera, double exposure_ms) {
+    VirtualCameraOptions options;
+    options.camera = camera_;
+    options.seed = 3;
+    const VirtualCamera virtual_camera(scene_, Trajectory(std::vector<StampedPose>{{0.0, world_from_camera}}), response, VignettingMap(),
+                                       options);
+    const VirtualShot shot = virtual_camera.Capture(0.0, exposure_ms);
+    RgbdInput input;
+    input.rgb = shot.rgb;
+    input.depth = shot.depth;
+    input.depth_scale = camera_.depth_scale;
+    input.exposure_ms = shot.exposure_ms;
+    return input;
+  };
+  const Preprocessor preprocessor(camera_, response.ToInverseResponse(), VignettingMap());
+  const Frame frame_a = preprocessor.Process(capture(world_from_a, 10.0));
+  const Frame frame_b = preprocessor.Process(capture(world_from_b, 40.0));
+  ModelPrediction prediction;
+  prediction.world_from_camera = world_from_a;
+  prediction.levels[0].intrinsics = frame_a.levels[0].intrinsics;
+  prediction.levels[0].vertex = frame_a.levels[0].vertex;
+  prediction.levels[0].normal = frame_a.levels[0].normal;
+  prediction.levels[0].intensity = frame_a.levels[0].intensity;
+  BuildPredictionPyramid(&prediction);
+
+  const TrackingResult result = TrackFrame(frame_b, prediction, world_from_a, {});
+  const PoseError error = ErrorOf(result.world_from_camera, world_from_b);
+  SCOPED_TRACE(result.BriefReport());
+  EXPECT_TRUE(result.ok) << result.failure;
+  // Both frames carry depth noise now, and normals from noisy depth fail the 20 degree gate at a distance (under
+  // half the pixels are ICP inliers): a few mm. (ICP alone drifts by ~9 cm on this pair along a direction the
+  // noisy geometry hardly constrains; the photometric term pins it.)
+  EXPECT_LT(error.translation_m, 4e-3);
+  EXPECT_LT(error.rotation_deg, 0.2);
+  EXPECT_LT(result.photometric_rmse, 0.2);  // 2 stops apart in raw levels
+  EXPECT_GT(result.photometric_inliers, result.icp_inliers);
 }
 
 TEST_F(OfficeTracking, SaturatedRegionsOfThePredictionDoNotHurt) {
