@@ -71,4 +71,20 @@ MapExposureResult ChooseNextExposure(const cv::Mat& saturation, double current_e
   return result;
 }
 
+MapExposureController::MapExposureController(double initial_request_ms, const MapExposureOptions& options)
+    : options_(options), request_ms_(std::clamp(initial_request_ms, options.min_exposure_ms, options.max_exposure_ms)) {
+  options_.Check();
+  HDRSLAM_CHECK(std::isfinite(initial_request_ms) && initial_request_ms > 0.0,
+                "exposure control: the initial exposure {} ms must be > 0", initial_request_ms);
+}
+
+MapExposureResult MapExposureController::Update(const cv::Mat& saturation, double used_exposure_ms) {
+  MapExposureResult result = ChooseNextExposure(saturation, used_exposure_ms, options_);
+  if (result.decision == ExposureDecision::kIncrease) request_ms_ *= options_.step;
+  if (result.decision == ExposureDecision::kDecrease) request_ms_ /= options_.step;
+  request_ms_ = std::clamp(request_ms_, options_.min_exposure_ms, options_.max_exposure_ms);
+  result.next_exposure_ms = request_ms_;
+  return result;
+}
+
 }  // namespace hdrslam

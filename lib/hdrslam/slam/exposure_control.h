@@ -40,4 +40,21 @@ double MapExposureWeight(double saturation, double exposure_ms, double gamma, do
 MapExposureResult ChooseNextExposure(const cv::Mat& saturation, double current_exposure_ms,
                                      const MapExposureOptions& options = {});
 
+// The map-aware controller (section 5) as a camera drives it: it keeps its own request and steps it by
+// options.step on each decision of eq. (6), while the decision itself is taken at the exposure the camera
+// actually used. A camera with coarse settings (a bracketed camera's nearest bracket, a real camera's quantised
+// shutter) is thus still moved by small steps: the request walks until the camera's setting changes.
+class MapExposureController {
+ public:
+  MapExposureController(double initial_request_ms, const MapExposureOptions& options);
+  double request_ms() const { return request_ms_; }
+  // Eq. (6) on the prediction at the latest frame, seen with `used_exposure_ms`; updates and returns the request
+  // (result.next_exposure_ms).
+  MapExposureResult Update(const cv::Mat& saturation, double used_exposure_ms);
+
+ private:
+  MapExposureOptions options_;
+  double request_ms_;
+};
+
 }  // namespace hdrslam

@@ -1,0 +1,39 @@
+// Exposure of a frame recorded without exposure.txt (a camera's auto exposure), after HDRFusion (Li et al.
+// 2016): once geometry-only tracking has placed the frame, the ratio of the model's predicted radiance to the
+// frame's radiance rectified at unit exposure, over confidently observed pixels, is the frame's exposure.
+#pragma once
+
+#include <string>
+
+#include <Eigen/Geometry>
+
+#include "hdrslam/slam/frame.h"
+#include "hdrslam/slam/prediction.h"
+
+namespace hdrslam {
+
+struct ExposureEstimationOptions {
+  int min_pixels = 200;                 // fewer usable pixel pairs: no estimate
+  float max_depth_difference_m = 0.02f;  // the frame's point and the prediction's must be this close
+  double min_exposure_ms = 1e-3, max_exposure_ms = 1e4;  // plausible range of the estimate
+  bool Check() const;
+};
+
+struct ExposureEstimate {
+  bool ok = false;
+  double exposure_ms = 0.0;  // in the map's units: the first frame's exposure is 1 ms by definition
+  int pixels = 0;            // pixel pairs used
+  double spread = 0.0;       // median absolute deviation of log2 ratios (stops)
+  std::string BriefReport() const;
+};
+
+// `frame` rectified at exposure 1 (Frame::exposure_known false), `world_from_camera` its tracked pose. The
+// estimate is the confidence-weighted median of predicted / observed radiance (green channel and luminance
+// agree for grey-ish scenes; luminance is used).
+ExposureEstimate EstimateExposure(const Frame& frame, const Eigen::Isometry3d& world_from_camera,
+                                  const ModelPrediction& prediction, const ExposureEstimationOptions& options);
+
+// Rescales a unit-exposure frame to `exposure_ms`: radiance / t, confidence * t^2, log intensities - log2 t.
+void ApplyExposure(double exposure_ms, Frame* frame);
+
+}  // namespace hdrslam

@@ -1,0 +1,120 @@
+#include "hdrslam/slam/pipeline.h"
+
+#include <fmt/format.h>
+
+#include "hdrslam/util/error.h"
+#include "hdrslam/util/timer.h"
+
+namespace hdrslam {
+namespace {
+
+double ElapsedMs(Timer* timer) {
+  const double ms = timer->ElapsedSeconds() * 1e3;
+  timer->Restart();
+  return ms;
+}
+
+// The LDR baseline fuses raw levels: preprocessing must not rectify them.
+SlamOptions WithColourMode(SlamOptions options) {
+  if (options.fusion.colour == ColourMode::kLdr) options.preprocess.rectify = false;
+  return options;
+}
+
+}  // namespace
+
+bool SlamOptions::Check() const {
+  preprocess.Check();
+  tracking.Check();
+  fusion.Check();
+  prediction.Check();
+  exposure_control.Check();
+  exposure_estimation.Check();
+  HDRSLAM_CHECK(initial_exposure_ms > 0, "slam options: initial_exposure_ms must be > 0 (got {})",
+                initial_exposure_ms);
+  return true;
+}
+
+std::string FrameReport::BriefReport() const {
+  std::string exposure = exposure_estimated ? exposure_estimate.BriefReport() : fmt::format("{:.4g} ms", exposure_ms);
+  return fmt::format("frame {}: {}; {}; {}; {} surfels; next {}", index, exposure, tracking.BriefReport(),
+                     fused ? fusion.BriefReport() : std::string("not fused"), surfels, control.BriefReport());
+}
+
+DenseSlam::DenseSlam(const CameraInfo& camera, const InverseResponse& crf, const VignettingMap& vignetting,
+                     const SlamOptions& options)
+    : options_(WithColourMode(options)),
+      preprocessor_(camera, crf, vignetting, options_.preprocess),
+      controller_(options_.initial_exposure_ms, options_.exposure_control) {
+  options_.Check();
+}
+
+void DenseSlam::SetFirstPose(const Eigen::Isometry3d& world_from_camera) {
+  HDRSLAM_CHECK(frames_fused_ == 0, "the first pose can only be set before the first frame is fused");
+  world_from_camera_ = world_from_camera;
+}
+
+FrameReport DenseSlam::ProcessFrame(const RgbdInput& input) {
+  Timer stage, total;
+  FrameReport report;
+  report.index = input.index;
+  report.timestamp = input.timestamp;
+
+  // Preprocessing (section 4.1): undistortion, eq. (2), colour states, the pyramid.
+  Frame frame = preprocessor_.Process(input);
+  report.timings.preprocess = ElapsedMs(&stage);
+
+  // Tracking (section 4.3) against the prediction at the last accepted pose; the first frame with geometry
+  // defines the world (and, without recorded exposures, the unit of exposure).
+  const bool first = frames_fused_ == 0;
+  if (first) {
+    report.tracking.ok = true;
+    report.tracking.world_from_camera = world_from_camera_;
+  } else {
+    TrackingOptions tracking = options_.tracking;
+    tracking.use_photometric = tracking.use_photometric && frame.exposure_known;  // no radiance scale yet
+    report.tracking = TrackFrame(frame, prediction_, world_from_camera_, tracking);
+  }
+  // Without recorded exposures, the exposure is estimated against the model (HDRFusion); the LDR baseline does
+  // not rectify, so it has no use for one.
+  if (!frame.exposure_known && options_.preprocess.rectify && report.tracking.ok) {
+    report.exposure_estimated = true;
+    if (!first) {
+      report.exposure_estimate =
+          EstimateExposure(frame, report.tracking.world_from_camera, prediction_, options_.exposure_estimation);
+      if (report.exposure_estimate.ok) {
+        ApplyExposure(report.exposure_estimate.exposure_ms, &frame);
+        last_estimated_exposure_ms_ = report.exposure_estimate.exposure_ms;
+      } else {
+        ApplyExposure(last_estimated_exposure_ms_, &frame);  // the previous frame's, so the map keeps growing
+      }
+    } else {
+      report.exposure_estimate = {true, 1.0, 0, 0.0};  // the unit of the map's exposure scale
+    }
+  }
+  report.exposure_ms = frame.exposure_ms;
+  report.gain = frame.gain;
+  report.timings.track = ElapsedMs(&stage);
+
+  // Fusion (section 4.4): a frame whose pose was rejected is never fused.
+  if (report.tracking.ok) {
+    report.fusion = FuseFrame(frame, report.tracking.world_from_camera, frame.index, options_.fusion, &map_);
+    report.fused = true;
+    world_from_camera_ = report.tracking.world_from_camera;
+    if (!map_.empty()) ++frames_fused_;
+  }
+  report.surfels = map_.size();
+  report.timings.fuse = ElapsedMs(&stage);
+
+  // View prediction (section 4.5) at the latest accepted pose: the next frame's tracking target and S of eq. (5).
+  PredictView(map_, world_from_camera_, preprocessor_.intrinsics(), frame.index, options_.prediction, &prediction_);
+  report.timings.predict = ElapsedMs(&stage);
+
+  // Exposure control (section 5, eq. 6), decided at the exposure this frame was actually taken with.
+  report.control = controller_.Update(prediction_.saturation, frame.exposure_ms);
+  report.timings.control = ElapsedMs(&stage);
+  report.timings.total = total.ElapsedSeconds() * 1e3;
+  ++frames_processed_;
+  return report;
+}
+
+}  // namespace hdrslam

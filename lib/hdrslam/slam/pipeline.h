@@ -1,0 +1,91 @@
+// The HDR dense SLAM system of the paper (Fig. 3): every frame is preprocessed (eq. 2, colour state, pyramid),
+// tracked against the model's prediction, fused (Keller's rules and the four-case colour rule, eq. 4), the model
+// is predicted at the new pose (depth, radiance, saturation, eq. 5), and the map-aware controller chooses the
+// next exposure from the prediction (eq. 6).
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include <Eigen/Geometry>
+
+#include "hdrslam/io/camera.h"
+#include "hdrslam/radiometry/response.h"
+#include "hdrslam/radiometry/vignetting.h"
+#include "hdrslam/slam/exposure_control.h"
+#include "hdrslam/slam/exposure_estimation.h"
+#include "hdrslam/slam/frame.h"
+#include "hdrslam/slam/fusion.h"
+#include "hdrslam/slam/prediction.h"
+#include "hdrslam/slam/surfel_map.h"
+#include "hdrslam/slam/tracking.h"
+
+namespace hdrslam {
+
+struct SlamOptions {
+  PreprocessOptions preprocess;
+  TrackingOptions tracking;
+  FusionOptions fusion;
+  PredictionOptions prediction;
+  MapExposureOptions exposure_control;        // the map-aware controller (section 5)
+  ExposureEstimationOptions exposure_estimation;  // frames without a known exposure
+  double initial_exposure_ms = 10.0;          // the controller's first request
+  bool Check() const;  // checks every nested options struct
+};
+
+struct StageTimings {  // milliseconds
+  double preprocess = 0, track = 0, fuse = 0, predict = 0, control = 0, total = 0;
+};
+
+// What happened to one frame (one entry of report.json).
+struct FrameReport {
+  int index = 0;
+  double timestamp = 0.0;
+  double exposure_ms = 0.0;        // used for rectification: recorded, or estimated when not recorded
+  bool exposure_estimated = false;
+  ExposureEstimate exposure_estimate;  // when estimated
+  double gain = 1.0;
+  TrackingResult tracking;         // ok = false: the frame was not fused
+  bool fused = false;
+  FusionStats fusion;
+  std::size_t surfels = 0;         // map size after the frame
+  MapExposureResult control;       // the controller's decision for the next frame
+  StageTimings timings;
+  std::string BriefReport() const;
+};
+
+class DenseSlam {
+ public:
+  // Throws hdrslam::Error for invalid options or a CRF/vignetting map that does not fit the camera.
+  DenseSlam(const CameraInfo& camera, const InverseResponse& crf, const VignettingMap& vignetting,
+            const SlamOptions& options = {});
+
+  // The world frame is the first camera's unless set before the first frame (e.g. its ground-truth pose).
+  void SetFirstPose(const Eigen::Isometry3d& world_from_camera);
+
+  // Fig. 3: preprocess -> track -> fuse -> predict -> control. Throws hdrslam::Error for a frame that does not fit
+  // the camera (size, type); a frame that cannot be tracked is reported (tracking.ok = false) and not fused.
+  FrameReport ProcessFrame(const RgbdInput& input);
+
+  const SurfelMap& map() const { return map_; }
+  const ModelPrediction& prediction() const { return prediction_; }  // at the latest tracked pose
+  const Eigen::Isometry3d& world_from_camera() const { return world_from_camera_; }  // latest accepted pose
+  // The map-aware controller's request for the next frame (eq. 6 applied to the prediction).
+  double next_exposure_ms() const { return controller_.request_ms(); }
+  const Intrinsics& intrinsics() const { return preprocessor_.intrinsics(); }
+  const SlamOptions& options() const { return options_; }
+  int frames_processed() const { return frames_processed_; }
+
+ private:
+  SlamOptions options_;
+  Preprocessor preprocessor_;
+  SurfelMap map_;
+  ModelPrediction prediction_;
+  MapExposureController controller_;
+  Eigen::Isometry3d world_from_camera_ = Eigen::Isometry3d::Identity();
+  double last_estimated_exposure_ms_ = 1.0;  // fallback for a frame whose exposure cannot be estimated
+  int frames_processed_ = 0;
+  int frames_fused_ = 0;
+};
+
+}  // namespace hdrslam
