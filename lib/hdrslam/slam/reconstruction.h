@@ -1,0 +1,56 @@
+// A whole reconstruction run, as hdrslam-reconstruct does it: every frame of a stream through DenseSlam, then
+// OUTDIR with model.ply (surfels), trajectory.txt (TUM, camera-to-world) and report.json, written into
+// OUTDIR.partial/ and renamed into place when complete, so OUTDIR is never half-written.
+#pragma once
+
+#include <atomic>
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "hdrslam/slam/pipeline.h"
+#include "hdrslam/slam/rgbd_stream.h"
+
+namespace hdrslam {
+
+enum class WorldFrame { kFirstCamera, kGroundTruth };
+const char* ToString(WorldFrame world);
+WorldFrame WorldFrameFromString(const std::string& name);  // "first" | "groundtruth"
+
+struct ReconstructionOptions {
+  SlamOptions slam;
+  WorldFrame world = WorldFrame::kFirstCamera;
+  bool all_surfels = false;         // model.ply: every surfel, not only those whose weight reaches stable_weight
+  bool write_predictions = false;   // OUTDIR/predictions/: per-frame predicted saturation (EXR) and radiance (EXR)
+  bool overwrite = false;           // replace an existing OUTDIR
+  bool preload = false;             // read every frame before the first is processed (benchmarks)
+  int max_frames = 0;               // 0 = all
+  bool Check() const;
+};
+
+struct ReconstructionSummary {
+  int frames = 0;           // processed
+  int frames_fused = 0;
+  int frames_rejected = 0;  // tracking failed: not fused
+  int frames_skipped = 0;   // unusable input (reported with a warning)
+  bool interrupted = false;
+  double seconds = 0.0;     // processing only (no reading when preloaded)
+  double frames_per_second = 0.0;
+  std::size_t surfels = 0, surfels_written = 0;
+  double bytes_per_surfel = 0.0;
+  double peak_memory_mib = 0.0;
+  double valid_colour_fraction = 0.0;  // of the surfels written
+  StageTimings mean_ms;
+  std::string BriefReport() const;
+};
+
+// Runs `stream` and writes `output_directory`. `crf` / `vignetting` are the sequence's calibration (the caller
+// resolves camera.yaml and command-line overrides). `stop` (may be null) ends the run early but cleanly: the
+// outputs then hold the frames done. Throws hdrslam::Error for bad input (naming the file) and for an existing
+// OUTDIR without `overwrite`, in which case nothing is written.
+ReconstructionSummary Reconstruct(const RgbdStream& stream, const InverseResponse& crf, const VignettingMap& vignetting,
+                                  const ReconstructionOptions& options, const std::filesystem::path& output_directory,
+                                  const std::atomic<bool>* stop = nullptr);
+
+}  // namespace hdrslam
