@@ -4,8 +4,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "hdrslam/capture/map_controller.h"
 #include "hdrslam/io/camera.h"
-
+#include "hdrslam/slam/rgbd_stream.h"
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/util/error.h"
 
@@ -51,8 +52,10 @@ void AddControllerOptions(CLI::App& app, CaptureCli& cli) {
   const std::string group = "Exposure control";
   app.add_option("--controller", cli.controller,
                  "fixed: --exposure/--gain for every frame; schedule: --schedule cycled frame by frame; auto: a "
-                 "camera's built-in auto exposure (steers the frame's mean or median level to --target, damped)")
-      ->capture_default_str()->check(CLI::IsMember({"fixed", "schedule", "auto"}))->group(group);
+                 "camera's built-in auto exposure (steers the frame's mean or median level to --target, damped); map: "
+                 "the paper's controller (eq. 6), the SLAM pipeline run live on the frames, each next exposure chosen "
+                 "from the model's predicted saturation")
+      ->capture_default_str()->check(CLI::IsMember({"fixed", "schedule", "auto", "map"}))->group(group);
   app.add_option("--schedule", cli.schedule.exposures_ms, "schedule: exposures cycled frame by frame, ms")
       ->capture_default_str()->group(group);
   app.add_option("--exposure", cli.fixed.exposure_ms, "fixed: exposure time, ms")->capture_default_str()->group(group);
@@ -66,8 +69,14 @@ void AddControllerOptions(CLI::App& app, CaptureCli& cli) {
   app.add_option("--auto-max-exposure", cli.automatic.max_exposure_ms,
                  "auto: longest exposure it chooses before raising the gain, ms (motion blur)")
       ->capture_default_str()->group(group);
-  app.add_option("--initial-exposure", cli.automatic.initial_exposure_ms, "auto: exposure of the first frame, ms")
+  app.add_option("--initial-exposure", cli.automatic.initial_exposure_ms, "auto, map: exposure of the first frame, ms")
       ->capture_default_str()->group(group);
+  app.add_option("--map-crf", cli.map_crf,
+                 "map: CRF file the pipeline rectifies with (default: the synthetic camera's own response, else the "
+                 "source's camera.yaml, else sRGB)")->check(CLI::ExistingFile)->group(group);
+  app.add_option("--map-vignetting", cli.map_vignetting, "map: vignetting map the pipeline rectifies with (default as "
+                                                         "--map-crf)")->check(CLI::ExistingFile)->group(group);
+  AddMapControlOptions(app, cli.map);
 }
 
 SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli) {
@@ -83,7 +92,29 @@ SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli) {
   return options;
 }
 
-std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli) {
+std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const FrameSource& source,
+                                                   const std::string& source_spec,
+                                                   const SyntheticSourceOptions& synthetic) {
+  if (cli.controller == "map") {
+    MapControllerOptions options;
+    SlamCli map = cli.map;
+    options.slam = FinishSlamOptions(map);
+    options.slam.initial_exposure_ms = cli.automatic.initial_exposure_ms;
+    options.gain = cli.fixed.gain;
+    const bool is_synthetic = source_spec.rfind("synthetic", 0) == 0;
+    const CameraInfo& camera = source.info().camera;
+    if (is_synthetic && !cli.map_crf) {
+      options.crf = LoadSensorResponse(synthetic.response).ToInverseResponse();
+    } else {
+      options.crf = LoadStreamCalibration(camera, cli.map_crf, std::nullopt).crf;
+    }
+    if (is_synthetic && !cli.map_vignetting) {
+      options.vignetting = LoadSensorVignetting(synthetic.vignetting, camera.width, camera.height);
+    } else if (cli.map_vignetting || camera.vignetting) {
+      options.vignetting = LoadStreamCalibration(camera, std::nullopt, cli.map_vignetting).vignetting;
+    }
+    return MakeMapController(options);
+  }
   if (cli.controller == "fixed") return MakeFixedController(cli.fixed);
   if (cli.controller == "schedule") {
     ScheduleControllerOptions options = cli.schedule;

@@ -10,6 +10,7 @@
 
 #include "hdrslam/capture/controller.h"
 #include "hdrslam/capture/sources.h"
+#include "slam_cli.h"
 
 namespace hdrslam {
 
@@ -23,6 +24,8 @@ struct CaptureCli {
   ScheduleControllerOptions schedule;
   AutoControllerOptions automatic;
   std::string metering = "mean";
+  SlamCli map;  // --controller map: the SLAM pipeline run live
+  std::optional<std::filesystem::path> map_crf, map_vignetting;
 };
 
 // "Synthetic source" flags: --response, --vignetting, --camera, --trajectory, --path, --duration, --fps, --seed,
@@ -32,7 +35,11 @@ void AddSyntheticOptions(CLI::App& app, CaptureCli& cli);
 void AddControllerOptions(CLI::App& app, CaptureCli& cli);
 // The synthetic options with the camera file, path kind and noise switch applied (validated).
 SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli);
-std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli);
+// `synthetic` (the options the source was opened with) gives the map controller the virtual camera's own CRF and
+// vignetting when no --map-crf / --map-vignetting is given and the source is synthetic.
+std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const FrameSource& source,
+                                                   const std::string& source_spec,
+                                                   const SyntheticSourceOptions& synthetic);
 // The lighting-cache spacing a recording's ground truth was rendered with (truth.json beside a scene file), or
 // `fallback` for scenes that are not a recording's truth.
 double RecordedTexel(const std::string& scene, double fallback);

@@ -16,8 +16,8 @@ int main(int argc, char** argv) {
   using namespace hdrslam;
   namespace fs = std::filesystem;
   CLI::App app{"Record an RGB-D sequence directory (docs/formats.md) from SOURCE, each frame's exposure chosen by "
-               "the controller:\n  hdrslam-capture --source SOURCE --controller fixed|schedule|auto -o SEQDIR\n"
-               "(the map-aware controller of the paper arrives with hdrslam-reconstruct)\nSOURCE: "
+               "the controller:\n  hdrslam-capture --source SOURCE --controller fixed|schedule|auto|map -o SEQDIR\n"
+               "(map: the paper's controller, the SLAM pipeline run live)\nSOURCE: "
                "synthetic[:SCENE] (a built-in scene: office, cavity, flat-wall, or a scene YAML; with ground truth), "
                "bracketed:DIR, openni2[:URI], opencv:INDEX. 'stack' records calibration captures, 'simulate' writes "
                "the simulator's other outputs. Ctrl-C ends a recording after the current frame; what was written "
@@ -169,7 +169,7 @@ int main(int argc, char** argv) {
       result = RecordStack(*source, output, stack_options);
     } else {
       record.stop = InstallInterruptFlag();
-      result = RecordSequence(*source, *MakeController(cli), output, record);
+      result = RecordSequence(*source, *MakeController(cli, *source, source_spec, synthetic), output, record);
     }
     if (result.interrupted) spdlog::warn("interrupted: {} recorded {} frames, a valid sequence", output.string(),
                                          result.frames);

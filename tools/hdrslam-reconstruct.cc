@@ -1,0 +1,62 @@
+// hdrslam-reconstruct: an RGB-D sequence -> an HDR surfel model (model.ply), its trajectory and a report.
+#include <spdlog/spdlog.h>
+
+#include "hdrslam/capture/recorder.h"
+#include "hdrslam/slam/reconstruction.h"
+#include "slam_cli.h"
+#include "tool_common.h"
+
+int main(int argc, char** argv) {
+  using namespace hdrslam;
+  namespace fs = std::filesystem;
+  CLI::App app{"Reconstruct SEQDIR as a surfel model with high dynamic range colour (Alexandrov et al. 2017):\n"
+               "  hdrslam-reconstruct SEQDIR -o OUTDIR [--color hdr|ldr] [--world first|groundtruth]\n"
+               "SEQDIR: a sequence directory (docs/formats.md; TUM RGB-D sequences read as-is with --camera fr1|fr2|fr3) "
+               "or an ElasticFusion .klg log. Without exposure.txt the exposure of every frame is estimated against "
+               "the model. OUTDIR receives model.ply (surfels, docs/formats.md), trajectory.txt (TUM, camera-to-world) "
+               "and report.json; it is written as OUTDIR.partial/ and renamed when complete. Ctrl-C stops after the "
+               "current frame and still writes the outputs of the frames done."};
+  ToolContext context;
+  AddCommonOptions(app, context);
+  fs::path input, output;
+  std::string world = "first", camera;
+  ReconstructionOptions options;
+  SlamCli slam;
+  app.add_option("SEQDIR", input, "Sequence directory or .klg file")->required();
+  app.add_option("-o,--output", output, "Output directory (refused if it exists, unless --overwrite)")->required();
+  app.add_option("--world", world,
+                 "World frame: first (the first camera's) or groundtruth (the first frame at its groundtruth.txt pose, "
+                 "so the model lies in the ground truth's frame)")
+      ->capture_default_str()->check(CLI::IsMember({"first", "groundtruth"}));
+  app.add_option("--camera", camera, "Intrinsics when the input has no camera.yaml: fr1, fr2, fr3 (TUM) or a camera.yaml");
+  app.add_flag("--overwrite", options.overwrite, "Replace an existing OUTDIR (only once the new one is complete)");
+  app.add_flag("--all", options.all_surfels, "Write every surfel, not only the stable ones (weight >= --stable-weight)");
+  app.add_flag("--predictions", options.write_predictions,
+               "Also write OUTDIR/predictions/: per-frame predicted saturation (eq. 5) and radiance maps (EXR)");
+  app.add_flag("--preload", options.preload, "Read all frames before processing (timings without disk reads)");
+  app.add_option("--max-frames", options.max_frames, "Process at most this many frames (0 = all)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  AddSlamOptions(app, slam);
+
+  return RunTool(app, context, argc, argv, [&] {
+    options.slam = FinishSlamOptions(slam);
+    options.world = WorldFrameFromString(world);
+    StreamOptions stream_options;
+    if (camera == "fr1" || camera == "fr2" || camera == "fr3")
+      stream_options.camera_preset = camera;
+    else if (!camera.empty())
+      stream_options.camera_yaml = fs::path(camera);
+    if (fs::exists(output) && !options.overwrite)
+      ThrowFileError(output, "exists (use --overwrite to replace it)");
+    const auto stream = OpenRgbdStream(input, stream_options);
+    const StreamCalibration calibration = LoadStreamCalibration(stream->camera(), slam.crf, slam.vignetting);
+    spdlog::info("{}; CRF {}; vignetting {}", stream->description(), calibration.crf_source,
+                 calibration.vignetting_source);
+    const ReconstructionSummary summary = NamingInput(input, [&] {
+      return Reconstruct(*stream, calibration.crf, calibration.vignetting, options, output, InstallInterruptFlag());
+    });
+    spdlog::info("{}", summary.BriefReport());
+    spdlog::info("wrote {}", output.string());
+    return summary.frames_fused > 0 ? 0 : 1;
+  });
+}
