@@ -76,6 +76,17 @@ TEST(MapExposure, KeepsWhenTheVoteIsBalancedAndHonoursTheLimits) {
   MapExposureOptions options;
   options.max_exposure_ms = 33.0;
   EXPECT_DOUBLE_EQ(ChooseNextExposure(under, 30.0, options).next_exposure_ms, 33.0);  // 37.5 clamped
+  // A surfel overexposed even at the shortest allowed exposure (a lamp bulb) cannot be helped: it does not vote,
+  // so the rest of the view decides; likewise underexposed at the longest.
+  cv::Mat bulb = Empty();
+  bulb(cv::Rect(20, 14, 24, 20)).setTo(options.min_exposure_ms);
+  bulb(cv::Rect(0, 0, 4, 4)).setTo(-5.0f);  // a little underexposed corner
+  const MapExposureResult pinned = ChooseNextExposure(bulb, 1.0, options);
+  EXPECT_EQ(pinned.decision, ExposureDecision::kIncrease);
+  EXPECT_EQ(pinned.saturated_pixels, 16);
+  cv::Mat dark = Empty();
+  dark.setTo(-options.max_exposure_ms);
+  EXPECT_EQ(ChooseNextExposure(dark, 20.0, options).decision, ExposureDecision::kKeep);
   options.step = 1.0;
   EXPECT_NE(testing::ErrorOf([&] { ChooseNextExposure(under, 30.0, options); }).find("step"), std::string::npos);
 }

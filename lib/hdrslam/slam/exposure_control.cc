@@ -50,11 +50,17 @@ MapExposureResult ChooseNextExposure(const cv::Mat& saturation, double current_e
   const double cx = 0.5 * (saturation.cols - 1), cy = 0.5 * (saturation.rows - 1);
   const double half_diagonal = 0.5 * std::hypot(saturation.cols, saturation.rows);
   MapExposureResult result;
+  const double min_vote_ms = options.min_exposure_ms * (1.0 + 1e-6), max_vote_ms = options.max_exposure_ms * (1.0 - 1e-6);
   for (int y = 0; y < saturation.rows; ++y) {
     const float* row = saturation.ptr<float>(y);
     for (int x = 0; x < saturation.cols; ++x) {
       const double s = row[x];
       if (s == 0.0 || !std::isfinite(s)) continue;
+      // Hard limits: a surfel overexposed even at the shortest exposure the controller may ask for (or
+      // underexposed at the longest) cannot be helped by a step its way, so it does not vote; otherwise a lamp
+      // bulb would pin the exposure at the minimum for good.
+      if (s > 0.0 && s <= min_vote_ms) continue;
+      if (s < 0.0 && -s >= max_vote_ms) continue;
       const double gamma = std::hypot(x - cx, y - cy) / half_diagonal;
       const double w = MapExposureWeight(s, current_exposure_ms, gamma, options.sigma);
       result.signed_sum += s > 0.0 ? -w : w;  // overexposed: shorter; underexposed: longer

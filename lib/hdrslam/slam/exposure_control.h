@@ -2,7 +2,9 @@
 // votes to shorten (an always-overexposed surfel, s > 0) or lengthen (always underexposed, s < 0) the exposure,
 // weighted by omega(s) = exp(1 / d(s, t)) exp(-gamma^2 / (2 sigma^2)); the sign of the sum decides. The paper
 // leaves d open: d = 1 + |log2(|s| / t)| is the change asked for in stops (so exp(1/d) lies in (1, e]), gamma
-// the pixel's distance from the image centre over the half diagonal.
+// the pixel's distance from the image centre over the half diagonal. Surfels overexposed at the shortest allowed
+// exposure (s <= min_exposure_ms) or underexposed at the longest (|s| >= max_exposure_ms) do not vote: no step
+// within the hard limits can make them valid.
 #pragma once
 
 #include <string>
