@@ -74,9 +74,9 @@ void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options
   }, options.num_threads);
 }
 
-// Vertex and normal maps of one level; normals from central differences, only where the four neighbours have
-// depth and no depth step exceeds max_depth_jump (relative), oriented toward the camera.
-void ComputeVertexNormal(const Intrinsics& k, float max_jump, int threads, FrameLevel* level) {
+// Vertex and normal maps of one level; normals from central differences over `baseline` pixels, only where the
+// four neighbours have depth and no depth step exceeds max_depth_jump (relative), oriented toward the camera.
+void ComputeVertexNormal(const Intrinsics& k, float max_jump, int baseline, int threads, FrameLevel* level) {
   const cv::Mat& depth = level->depth;
   level->vertex.create(depth.size(), CV_32FC3);
   level->normal.create(depth.size(), CV_32FC3);
@@ -89,23 +89,24 @@ void ComputeVertexNormal(const Intrinsics& k, float max_jump, int threads, Frame
       v[x] = d[x] > 0.0f ? cv::Vec3f(p.x(), p.y(), p.z()) : cv::Vec3f(0, 0, 0);
     }
   }, threads);
+  const int b = baseline;
   ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
     const int y = static_cast<int>(row);
     cv::Vec3f* n = level->normal.ptr<cv::Vec3f>(y);
     for (int x = 0; x < depth.cols; ++x) n[x] = cv::Vec3f(0, 0, 0);
-    if (y == 0 || y == depth.rows - 1) return;
-    const cv::Vec3f* up = level->vertex.ptr<cv::Vec3f>(y - 1);
+    if (y < b || y >= depth.rows - b) return;
+    const cv::Vec3f* up = level->vertex.ptr<cv::Vec3f>(y - b);
     const cv::Vec3f* mid = level->vertex.ptr<cv::Vec3f>(y);
-    const cv::Vec3f* down = level->vertex.ptr<cv::Vec3f>(y + 1);
-    for (int x = 1; x < depth.cols - 1; ++x) {
+    const cv::Vec3f* down = level->vertex.ptr<cv::Vec3f>(y + b);
+    for (int x = b; x < depth.cols - b; ++x) {
       const float z = mid[x][2];
       if (z <= 0.0f) continue;
-      const float zl = mid[x - 1][2], zr = mid[x + 1][2], zu = up[x][2], zd = down[x][2];
+      const float zl = mid[x - b][2], zr = mid[x + b][2], zu = up[x][2], zd = down[x][2];
       if (zl <= 0.0f || zr <= 0.0f || zu <= 0.0f || zd <= 0.0f) continue;
-      const float limit = max_jump * z;
+      const float limit = max_jump * z * static_cast<float>(b);
       if (std::abs(zl - z) > limit || std::abs(zr - z) > limit || std::abs(zu - z) > limit || std::abs(zd - z) > limit)
         continue;
-      const cv::Vec3f dx = mid[x + 1] - mid[x - 1];
+      const cv::Vec3f dx = mid[x + b] - mid[x - b];
       const cv::Vec3f dy = down[x] - up[x];
       cv::Vec3f normal = dy.cross(dx);
       const float norm = static_cast<float>(cv::norm(normal));
@@ -190,6 +191,8 @@ bool PreprocessOptions::Check() const {
   HDRSLAM_CHECK(bilateral_sigma_depth_m > 0 && bilateral_sigma_pixels > 0,
                 "preprocess options: bilateral sigmas must be > 0");
   HDRSLAM_CHECK(max_depth_jump > 0, "preprocess options: max_depth_jump must be > 0 (got {})", max_depth_jump);
+  HDRSLAM_CHECK(normal_baseline_px >= 1 && normal_baseline_px <= 8,
+                "preprocess options: normal_baseline_px must be in [1, 8] (got {})", normal_baseline_px);
   HDRSLAM_CHECK(read_noise_levels >= 0 && shot_noise_levels >= 0 && read_noise_levels + shot_noise_levels > 0,
                 "preprocess options: read_noise_levels and shot_noise_levels must be >= 0, not both 0");
   return true;
@@ -316,14 +319,15 @@ Frame Preprocessor::Process(const RgbdInput& input) const {
   ConvertDepth(raw_depth, input.depth_scale, options_, &depth_m);
   level0.intrinsics = intrinsics_;
   BilateralFilterDepth(depth_m, options_, &level0.depth);
-  ComputeVertexNormal(level0.intrinsics, options_.max_depth_jump, options_.num_threads, &level0);
+  ComputeVertexNormal(level0.intrinsics, options_.max_depth_jump, options_.normal_baseline_px, options_.num_threads,
+                      &level0);
   for (int l = 1; l < kPyramidLevels; ++l) {
     FrameLevel& fine = frame.levels[l - 1];
     FrameLevel& coarse = frame.levels[l];
     coarse.intrinsics = fine.intrinsics.Downsampled();
     DownsampleDepth(fine.depth, options_.max_depth_jump, &coarse.depth);
     DownsampleIntensity(fine.intensity, &coarse.intensity);
-    ComputeVertexNormal(coarse.intrinsics, options_.max_depth_jump, options_.num_threads, &coarse);
+    ComputeVertexNormal(coarse.intrinsics, options_.max_depth_jump, 1, options_.num_threads, &coarse);
   }
   return frame;
 }
