@@ -35,6 +35,9 @@ void AddSlamOptions(CLI::App& app, SlamCli& cli) {
   app.add_option("--stable-weight", o.fusion.stable_weight,
                  "Confidence a surfel needs to be stable (predicted, exported; Keller's c_stable)")
       ->capture_default_str()->check(CLI::PositiveNumber)->group(fusion);
+  app.add_option("--depth-gate", o.fusion.max_depth_difference_m,
+                 "Association gate along the ray at 1 m depth, metres (scales with depth squared, as sensor noise)")
+      ->capture_default_str()->check(CLI::PositiveNumber)->group(fusion);
   app.add_option("--unstable-age", o.fusion.unstable_max_age_frames,
                  "Unstable surfels not seen for this many frames are removed")
       ->capture_default_str()->check(CLI::PositiveNumber)->group(fusion);

@@ -100,13 +100,17 @@ FrameReport DenseSlam::ProcessFrame(const RgbdInput& input) {
     report.fusion = FuseFrame(frame, report.tracking.world_from_camera, frame.index, options_.fusion, &map_);
     report.fused = true;
     world_from_camera_ = report.tracking.world_from_camera;
+    last_fused_frame_ = frame.index;
     if (!map_.empty()) ++frames_fused_;
   }
   report.surfels = map_.size();
   report.timings.fuse = ElapsedMs(&stage);
 
   // View prediction (section 4.5) at the latest accepted pose: the next frame's tracking target and S of eq. (5).
-  PredictView(map_, world_from_camera_, preprocessor_.intrinsics(), frame.index, options_.prediction, &prediction_);
+  // Recency counts from the last fused frame, so a stretch of rejected frames does not empty the prediction that
+  // relocalisation needs.
+  PredictView(map_, world_from_camera_, preprocessor_.intrinsics(), last_fused_frame_, options_.prediction,
+              &prediction_);
   report.timings.predict = ElapsedMs(&stage);
 
   // Exposure control (section 5, eq. 6), decided at the exposure this frame was actually taken with.

@@ -86,6 +86,7 @@ class DenseSlam {
   double last_estimated_exposure_ms_ = 1.0;  // fallback for a frame whose exposure cannot be estimated
   int frames_processed_ = 0;
   int frames_fused_ = 0;
+  int last_fused_frame_ = 0;  // frame index of the latest fused frame
 };
 
 }  // namespace hdrslam
