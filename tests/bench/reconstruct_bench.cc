@@ -1,0 +1,299 @@
+// Reconstruction benchmark (issue 4 section 4): the simulated office (calib_data/bench/reconstruct_bench.yaml)
+// reconstructed with the map-aware controller live, at a fixed exposure, with the camera's auto exposure, and
+// the LDR baseline on the fixed-exposure frames. Prints ATE RMSE, valid-colour completeness (on the truth) and
+// the median relative radiance error side by side, then throughput at 640x480 and 320x240 with ms per stage
+// (preloaded frames, medians of repeated runs), bytes per surfel and peak memory.
+// Usage: reconstruct_bench [CONFIG.yaml] [--frames N] [--runs R] [--skip-quality] [--skip-throughput]
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "hdrslam/capture/controller.h"
+#include "hdrslam/capture/sources.h"
+#include "hdrslam/eval/reconstruction_metrics.h"
+#include "hdrslam/eval/trajectory_metrics.h"
+#include "hdrslam/slam/pipeline.h"
+#include "hdrslam/util/logging.h"
+#include "hdrslam/util/timer.h"
+
+namespace {
+using namespace hdrslam;
+
+struct BenchConfig {
+  std::string scene = "office", response = "gamma-knee", vignetting = "builtin";
+  int width = 640, height = 480, frames = 300, seed = 7, runs = 3;
+  double fps = 30, texel_m = 0.01, min_exposure_ms = 0.1, max_exposure_ms = 33, fixed_exposure_ms = 8;
+};
+
+BenchConfig ReadConfig(const std::string& path) {
+  BenchConfig c;
+  cv::FileStorage fs(path, cv::FileStorage::READ);
+  if (!fs.isOpened()) {
+    std::fprintf(stderr, "%s: cannot read the benchmark configuration\n", path.c_str());
+    std::exit(1);
+  }
+  fs["scene"] >> c.scene;
+  fs["response"] >> c.response;
+  fs["vignetting"] >> c.vignetting;
+  c.width = static_cast<int>(fs["width"]);
+  c.height = static_cast<int>(fs["height"]);
+  c.frames = static_cast<int>(fs["frames"]);
+  c.seed = static_cast<int>(fs["path_seed"]);
+  c.runs = static_cast<int>(fs["throughput_runs"]);
+  c.fps = static_cast<double>(fs["fps"]);
+  c.texel_m = static_cast<double>(fs["texel_m"]);
+  c.min_exposure_ms = static_cast<double>(fs["min_exposure_ms"]);
+  c.max_exposure_ms = static_cast<double>(fs["max_exposure_ms"]);
+  c.fixed_exposure_ms = static_cast<double>(fs["fixed_exposure_ms"]);
+  return c;
+}
+
+CameraInfo Camera(int width, int height) {
+  CameraInfo camera;
+  const double s = width / 640.0;
+  camera.width = width;
+  camera.height = height;
+  camera.fx = camera.fy = 525.0 * s;
+  camera.cx = width / 2.0 - 0.5;
+  camera.cy = height / 2.0 - 0.5;
+  return camera;
+}
+
+std::unique_ptr<VirtualCamera> MakeCamera(const BenchConfig& c, const CameraInfo& camera) {
+  SyntheticSourceOptions options;
+  options.scene = c.scene;
+  options.response = c.response;
+  options.vignetting = c.vignetting;
+  options.camera.camera = camera;
+  options.camera.seed = static_cast<std::uint64_t>(c.seed);
+  options.camera.limits.min_exposure_ms = c.min_exposure_ms;
+  options.camera.limits.max_exposure_ms = c.max_exposure_ms;
+  options.path.kind = PathKind::kHandheld;
+  options.path.seed = static_cast<std::uint64_t>(c.seed);
+  options.path.duration_s = (c.frames + 1) / c.fps;
+  options.frame_rate_hz = c.fps;
+  options.scene_options.cache_texel_m = c.texel_m;
+  return MakeVirtualCamera(options);
+}
+
+RgbdInput ToInput(const VirtualShot& shot, int index, const CameraInfo& camera) {
+  RgbdInput input;
+  input.index = index;
+  input.timestamp = shot.timestamp;
+  input.rgb = shot.rgb;
+  input.depth = shot.depth;
+  input.depth_scale = camera.depth_scale;
+  input.exposure_ms = shot.exposure_ms;
+  input.gain = shot.gain;
+  return input;
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+struct RunResult {
+  std::string name;
+  std::vector<StampedPose> trajectory;
+  ModelSamples model;  // stable surfels (as model.ply writes them)
+  std::size_t surfels = 0;
+  int rejected = 0;
+  double seconds = 0.0;  // ProcessFrame only
+  std::vector<StageTimings> timings;
+  std::vector<double> exposures_ms;
+};
+
+void Collect(const DenseSlam& slam, RunResult* run) {
+  const SurfelMap& map = slam.map();
+  run->surfels = map.size();
+  for (std::size_t i = 0; i < map.size(); ++i) {
+    if (map.weight[i] < slam.options().fusion.stable_weight) continue;
+    run->model.positions.emplace_back(map.x[i], map.y[i], map.z[i]);
+    run->model.valid_colour.push_back(map.colour[i].valid() ? 1 : 0);
+    run->model.radiance.push_back(map.colour[i].radiance());
+  }
+}
+
+void Record(const FrameReport& report, double seconds, RunResult* run) {
+  run->seconds += seconds;
+  run->timings.push_back(report.timings);
+  run->exposures_ms.push_back(report.exposure_ms);
+  if (report.fused) run->trajectory.push_back({report.timestamp, report.tracking.world_from_camera});
+  else ++run->rejected;
+}
+
+// A live run: each frame is rendered at the exposure the controller asks for.
+RunResult RunLive(const std::string& name, const VirtualCamera& camera, const BenchConfig& c,
+                  ExposureController* controller, const SlamOptions& options, const Eigen::Isometry3d& first_pose) {
+  const CameraInfo& info = camera.options().camera;
+  DenseSlam slam(info, camera.response().ToInverseResponse(), camera.vignetting(), options);
+  slam.SetFirstPose(first_pose);
+  SourceInfo source;
+  source.camera = info;
+  source.has_depth = true;
+  source.min_exposure_ms = c.min_exposure_ms;
+  source.max_exposure_ms = c.max_exposure_ms;
+  double exposure = controller ? controller->Initial(source).exposure_ms : slam.next_exposure_ms();
+  RunResult run;
+  run.name = name;
+  for (int i = 0; i < c.frames; ++i) {
+    const VirtualShot shot = camera.Capture(i / c.fps, exposure);
+    const Timer timer;
+    const FrameReport report = slam.ProcessFrame(ToInput(shot, i, info));
+    Record(report, timer.ElapsedSeconds(), &run);
+    if (controller) {
+      CapturedFrame frame;
+      frame.timestamp = shot.timestamp;
+      frame.rgb = shot.rgb;
+      frame.depth = shot.depth;
+      frame.exposure_ms = shot.exposure_ms;
+      frame.gain = shot.gain;
+      exposure = controller->Next(frame, source).exposure_ms;
+    } else {
+      exposure = slam.next_exposure_ms();
+    }
+  }
+  Collect(slam, &run);
+  return run;
+}
+
+RunResult RunPreloaded(const std::string& name, const VirtualCamera& camera, const std::vector<RgbdInput>& frames,
+                       const SlamOptions& options, const Eigen::Isometry3d& first_pose) {
+  DenseSlam slam(camera.options().camera, camera.response().ToInverseResponse(), camera.vignetting(), options);
+  slam.SetFirstPose(first_pose);
+  RunResult run;
+  run.name = name;
+  for (const RgbdInput& input : frames) {
+    const Timer timer;
+    const FrameReport report = slam.ProcessFrame(input);
+    Record(report, timer.ElapsedSeconds(), &run);
+  }
+  Collect(slam, &run);
+  return run;
+}
+
+std::vector<RgbdInput> Preload(const VirtualCamera& camera, const BenchConfig& c, double exposure_ms) {
+  std::vector<RgbdInput> frames;
+  for (int i = 0; i < c.frames; ++i)
+    frames.push_back(ToInput(camera.Capture(i / c.fps, exposure_ms), i, camera.options().camera));
+  return frames;
+}
+
+StageTimings MedianTimings(const std::vector<StageTimings>& t) {
+  auto median = [&](double StageTimings::*field) {
+    std::vector<double> v;
+    for (const auto& s : t) v.push_back(s.*field);
+    return Median(v);
+  };
+  return {median(&StageTimings::preprocess), median(&StageTimings::track), median(&StageTimings::fuse),
+          median(&StageTimings::predict), median(&StageTimings::control), median(&StageTimings::total)};
+}
+
+double PeakMemoryMib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ConfigureLogging(-1);
+  std::string config_path = "calib_data/bench/reconstruct_bench.yaml";
+  int frames_override = 0, runs_override = 0;
+  bool quality = true, throughput = true;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames_override = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs_override = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--skip-quality")) quality = false;
+    else if (!std::strcmp(argv[i], "--skip-throughput")) throughput = false;
+    else config_path = argv[i];
+  }
+  BenchConfig c = ReadConfig(config_path);
+  if (frames_override > 0) c.frames = frames_override;
+  if (runs_override > 0) c.runs = runs_override;
+  std::printf("reconstruction benchmark: %s, %dx%d, %d frames at %.0f Hz, hand-held path (seed %d), response %s\n",
+              c.scene.c_str(), c.width, c.height, c.frames, c.fps, c.seed, c.response.c_str());
+
+  const CameraInfo full = Camera(c.width, c.height);
+  const auto camera = MakeCamera(c, full);
+  std::vector<StampedPose> truth;
+  std::vector<Eigen::Isometry3d> truth_poses;
+  for (int i = 0; i < c.frames; ++i) {
+    truth.push_back({i / c.fps, camera->path().At(i / c.fps)});
+    truth_poses.push_back(truth.back().world_from_camera);
+  }
+  SlamOptions options;
+  options.initial_exposure_ms = c.fixed_exposure_ms;
+  options.exposure_control.min_exposure_ms = c.min_exposure_ms;
+  options.exposure_control.max_exposure_ms = c.max_exposure_ms;
+
+  if (quality) {
+    const Timer sampling;
+    const SeenSurface seen = SampleSeenSurface(camera->scene(), full, truth_poses);
+    std::printf("true surface seen in >= 5 frames: %.2f m^2 in %zu voxels (sampled in %.0f s)\n\n",
+                seen.total_area_m2(), seen.centroid.size(), sampling.ElapsedSeconds());
+    std::vector<RunResult> runs;
+    runs.push_back(RunLive("hdr, map controller", *camera, c, nullptr, options, truth_poses[0]));
+    const std::vector<RgbdInput> fixed = Preload(*camera, c, c.fixed_exposure_ms);
+    runs.push_back(RunPreloaded("hdr, fixed exposure", *camera, fixed, options, truth_poses[0]));
+    AutoControllerOptions auto_options;
+    auto_options.initial_exposure_ms = c.fixed_exposure_ms;
+    auto_options.max_exposure_ms = c.max_exposure_ms;
+    const auto automatic = MakeAutoController(auto_options);
+    runs.push_back(RunLive("hdr, auto exposure", *camera, c, automatic.get(), options, truth_poses[0]));
+    SlamOptions ldr = options;
+    ldr.fusion.colour = ColourMode::kLdr;
+    runs.push_back(RunPreloaded("ldr baseline, fixed exposure", *camera, fixed, ldr, truth_poses[0]));
+
+    std::printf("%-30s %10s %9s %13s %14s %9s %10s %9s\n", "run", "ATE [cm]", "rejected", "completeness",
+                "radiance err", "p90 err", "surfels", "exposure");
+    for (const RunResult& run : runs) {
+      const TrajectoryMetrics ate = EvaluateTrajectory(run.trajectory, truth);
+      const CompletenessResult completeness = ValidColourCompleteness(seen, run.model);
+      const RadianceErrorResult error = RadianceError(camera->scene(), run.model);
+      std::printf("%-30s %10.3f %9d %12.2f%% %13.2f%% %8.2f%% %10zu %4.1f-%4.1f\n", run.name.c_str(),
+                  100.0 * ate.ate_m.rmse, run.rejected, 100.0 * completeness.completeness, 100.0 * error.median,
+                  100.0 * error.p90, run.surfels, *std::min_element(run.exposures_ms.begin(), run.exposures_ms.end()),
+                  *std::max_element(run.exposures_ms.begin(), run.exposures_ms.end()));
+    }
+    std::printf("(bars: ATE <= 1 cm; completeness >= 99%% with the map controller; radiance error <= 3%%. The LDR\n"
+                " baseline's 8-bit colour is treated as linear radiance, after the same per-channel scale fit.)\n\n");
+  }
+
+  if (throughput) {
+    std::printf("%-10s %8s %8s %8s %8s %8s %8s %8s %10s %8s\n", "size", "frames/s", "prep ms", "track ms",
+                "fuse ms", "pred ms", "ctrl ms", "total ms", "surfels", "B/surfel");
+    for (const double scale : {1.0, 0.5}) {
+      const CameraInfo info = Camera(static_cast<int>(c.width * scale), static_cast<int>(c.height * scale));
+      const auto cam = scale == 1.0 ? nullptr : MakeCamera(c, info);
+      const VirtualCamera& source = scale == 1.0 ? *camera : *cam;
+      const std::vector<RgbdInput> frames = Preload(source, c, c.fixed_exposure_ms);
+      std::vector<double> fps;
+      std::vector<StageTimings> timings;
+      std::size_t surfels = 0;
+      for (int r = 0; r < c.runs; ++r) {
+        const RunResult run = RunPreloaded("throughput", source, frames, options, truth_poses[0]);
+        fps.push_back(c.frames / run.seconds);
+        timings.insert(timings.end(), run.timings.begin(), run.timings.end());
+        surfels = run.surfels;
+      }
+      const StageTimings t = MedianTimings(timings);
+      std::printf("%4dx%-5d %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %10zu %8zu\n", info.width, info.height,
+                  Median(fps), t.preprocess, t.track, t.fuse, t.predict, t.control, t.total, surfels,
+                  SurfelMap::kBytesPerSurfel);
+    }
+    std::printf("(frames/s: median of %d runs over preloaded frames; ms: median per frame over all runs; bar >= 15\n"
+                " frames/s at 640x480, goal 30)\n",
+                c.runs);
+  }
+  std::printf("peak memory %.0f MiB\n", PeakMemoryMib());
+  return 0;
+}
