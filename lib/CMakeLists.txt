@@ -20,3 +20,9 @@ set_target_properties(hdrslam PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${
 install(TARGETS hdrslam EXPORT hdrslamTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY hdrslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+
+# --- tracking (speed-tracking): the row kernel of slam/tracking.cc is written with selects, not branches, so
+# that GCC vectorises it; -fno-trapping-math lets GCC if-convert them (it assumes no FP traps, which nothing here
+# relies on; it does not reassociate or change any result). The AVX2 instance is chosen per function.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/tracking.cc PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+# --- end tracking
