@@ -31,7 +31,8 @@ constexpr float kMinSlant = 0.1f;        // Keller's radius divides by the slant
 struct FusionScratch {
   internal::IndexMapScratch index;
   cv::Mat cells;                     // super-sampled index map of entry ids
-  std::vector<std::int32_t> match;   // per pixel: entry id, or kNoData / kExplained / kNew
+  bool cells_empty = false;          // cells is all -1 (reset after each use instead of cleared before it)
+  std::vector<std::int32_t> match;   // per pixel: the matched surfel's index, or kNoData / kExplained / kNew
   std::vector<float> alpha_x, alpha_y;  // Keller's radial weight, separable: alpha(u, v) = alpha_x[u] alpha_y[v]
   std::vector<int> merged_per_row, new_per_row;
   std::vector<std::uint8_t> keep;
@@ -121,7 +122,8 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
 
   // 1. Index map of every surfel in front of the camera.
   internal::RenderIndexEntries(*map, world_from_camera, k, ss, std::numeric_limits<float>::max(), threads,
-                               &scratch.index, &scratch.cells);
+                               &scratch.index, &scratch.cells, scratch.cells_empty);
+  scratch.cells_empty = false;
   const auto& entries = scratch.index.list.entries;
   const cv::Mat& cells = scratch.cells;
 
@@ -184,7 +186,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
             }
           }
           if (best >= 0) {
-            match_row[u] = best;
+            match_row[u] = entries[best].surfel;
             continue;
           }
           // No match in its own block: a surfel of a neighbouring block that passes the gates explains the pixel
@@ -205,6 +207,10 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
         }
       },
       threads);
+
+  // The index map is not read after association: reset the cells it wrote, so the next frame need not clear it.
+  internal::ClearIndexCells(scratch.index, threads, &scratch.cells);
+  scratch.cells_empty = true;
 
   // 3. Free-space violations (Keller's removal of outliers in front of the surface), kept conservative: a stable
   // surfel is removed only if the measured surface lies behind it by more than the gate at its pixel and at all
@@ -276,22 +282,31 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const std::int32_t id = match_row[u];
           if (id == kNew) ++added;
           if (id < 0) continue;
-          const std::size_t s = static_cast<std::size_t>(entries[id].surfel);
+          const std::size_t s = static_cast<std::size_t>(id);
           const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
-          const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex_row[u][0], vertex_row[u][1], vertex_row[u][2]) + world_t;
-          const Eigen::Vector3f n = world_r * Eigen::Vector3f(normal_row[u][0], normal_row[u][1], normal_row[u][2]);
+          const cv::Vec3f& pc = vertex_row[u];
+          const cv::Vec3f& nc = normal_row[u];
+          const float px = world_r(0, 0) * pc[0] + world_r(0, 1) * pc[1] + world_r(0, 2) * pc[2] + world_t.x();
+          const float py = world_r(1, 0) * pc[0] + world_r(1, 1) * pc[1] + world_r(1, 2) * pc[2] + world_t.y();
+          const float pz = world_r(2, 0) * pc[0] + world_r(2, 1) * pc[1] + world_r(2, 2) * pc[2] + world_t.z();
+          float nx = world_r(0, 0) * nc[0] + world_r(0, 1) * nc[1] + world_r(0, 2) * nc[2];
+          float ny = world_r(1, 0) * nc[0] + world_r(1, 1) * nc[1] + world_r(1, 2) * nc[2];
+          float nz = world_r(2, 0) * nc[0] + world_r(2, 1) * nc[1] + world_r(2, 2) * nc[2];
           const float w = map->weight[s], total = w + alpha;
-          const float a = w / total, b = alpha / total;
-          map->x[s] = a * map->x[s] + b * p.x();
-          map->y[s] = a * map->y[s] + b * p.y();
-          map->z[s] = a * map->z[s] + b * p.z();
-          const Eigen::Vector3f normal =
-              (a * Eigen::Vector3f(map->nx[s], map->ny[s], map->nz[s]) + b * n.normalized()).normalized();
-          map->nx[s] = normal.x();
-          map->ny[s] = normal.y();
-          map->nz[s] = normal.z();
-          map->radius[s] =
-              std::min(map->radius[s], MeasurementRadius(vertex_row[u], normal_row[u], focal, max_radius));
+          const float inv_total = 1.0f / total;
+          const float a = w * inv_total;
+          const float b = alpha * inv_total / std::sqrt(nx * nx + ny * ny + nz * nz);  // with n normalised
+          map->x[s] = a * map->x[s] + alpha * inv_total * px;
+          map->y[s] = a * map->y[s] + alpha * inv_total * py;
+          map->z[s] = a * map->z[s] + alpha * inv_total * pz;
+          nx = a * map->nx[s] + b * nx;
+          ny = a * map->ny[s] + b * ny;
+          nz = a * map->nz[s] + b * nz;
+          const float inv_norm = 1.0f / std::sqrt(nx * nx + ny * ny + nz * nz);
+          map->nx[s] = nx * inv_norm;
+          map->ny[s] = ny * inv_norm;
+          map->nz[s] = nz * inv_norm;
+          map->radius[s] = std::min(map->radius[s], MeasurementRadius(pc, nc, focal, max_radius));
           map->weight[s] = total;
           map->last_seen[s] = now;
           ColourObservation observation;

@@ -2,19 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace hdrslam {
 
-std::uint16_t LogCode16::Encode(double value) {
-  if (!(value > 0.0)) return 0;
-  const double position = (std::log2(value) - kMinLog2) / kStep;  // code - 1
-  const double clamped = std::clamp(std::round(position), 0.0, static_cast<double>(kMaxCode - 1));
-  return static_cast<std::uint16_t>(clamped + 1.0);
-}
-
-double LogCode16::Decode(std::uint16_t code) {
-  if (code == 0) return 0.0;
-  return std::exp2(kMinLog2 + (code - 1) * kStep);
+const double* LogCode16::BuildDecodeTable() {
+  static std::vector<double> values(kMaxCode + 1, 0.0);
+  for (int code = 1; code <= kMaxCode; ++code) values[code] = std::exp2(kMinLog2 + (code - 1) * kStep);
+  return values.data();
 }
 
 double LogCode16::MaxRelativeError() { return std::exp2(0.5 * kStep) - 1.0; }

@@ -8,6 +8,7 @@
 // 1.8e19:1 (radiance in map scale, exposures in ms, confidences alike).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 
 #include <Eigen/Core>
@@ -20,10 +21,27 @@ struct LogCode16 {
   static constexpr int kMaxCode = 65535;
   static constexpr double kStep = (kMaxLog2 - kMinLog2) / (kMaxCode - 1);  // log2 units per code
   // v <= 0 (or NaN) -> 0; positive values are clamped into [2^kMinLog2, 2^kMaxLog2] and rounded in log.
-  static std::uint16_t Encode(double value);
-  static double Decode(std::uint16_t code);  // 0 -> 0
+  // Inline, as fusion encodes and decodes four fields per merged pixel.
+  static std::uint16_t Encode(double value) {
+    if (!(value > 0.0)) return 0;
+    constexpr double kInvStep = 1.0 / kStep;
+    // (log2 v - min) / step rounded half up, clamped by comparisons and a truncating conversion (no libm round).
+    const double position = (std::log2(value) - kMinLog2) * kInvStep + 0.5;  // code - 1 + 0.5
+    if (!(position >= 1.0)) return 1;
+    if (!(position < kMaxCode - 1)) return kMaxCode;
+    return static_cast<std::uint16_t>(static_cast<int>(position) + 1);
+  }
+  static double Decode(std::uint16_t code) { return DecodeTable()[code]; }  // 0 -> 0
   // The largest relative error of Decode(Encode(v)) for v inside the range: 2^(kStep / 2) - 1.
   static double MaxRelativeError();
+
+ private:
+  // 2^(kMinLog2 + (code - 1) kStep) for every code (0 for code 0), computed once.
+  static const double* DecodeTable() {
+    static const double* const table = BuildDecodeTable();
+    return table;
+  }
+  static const double* BuildDecodeTable();
 };
 
 // How a pixel's colour was observed (section 4.1): valid iff all three channels lie in the CRF's valid range,

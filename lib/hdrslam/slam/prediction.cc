@@ -35,6 +35,7 @@ struct Splat {
 
 struct PredictionScratch {
   internal::ChunkedEntries<Splat> list;
+  internal::BandBins bins;          // the list's entries by row band
   std::vector<float> ray_x, ray_y;  // (u - cx) / fx per column, (v - cy) / fy per row
   cv::Mat centre_distance2;         // CV_32F per pixel: s^2 + t^2 of the winning disc
 };
@@ -164,16 +165,18 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
   // sees the entries in surfel order, so the result is deterministic.
   const float nearer_factor = 1.0f / (1.0f - options.same_surface_depth_fraction);
   const float same_factor = 1.0f / (1.0f + options.same_surface_depth_fraction);
-  internal::ForEachRowBand(height, options.num_threads, [&](int first_row, int end_row) {
+  internal::BinByBand(list, height, options.num_threads, &scratch.bins);
+  const internal::BandBins& bins = scratch.bins;
+  internal::ForEachBand(bins, options.num_threads, [&](int band, int first_row, int end_row) {
     for (int v = first_row; v < end_row; ++v) {
       std::fill(depth.ptr<float>(v), depth.ptr<float>(v) + width, 0.0f);
       std::fill(winner.ptr<std::int32_t>(v), winner.ptr<std::int32_t>(v) + width, -1);
     }
-    list.ForEach([&](std::size_t id) {
+    for (std::size_t k = bins.offset[band], k_end = bins.offset[band + 1]; k < k_end; ++k) {
+      const std::uint32_t id = bins.ids[k];
       const std::uint32_t rows = list.rows[id];
       const int v0 = std::max(internal::FirstRow(rows), first_row);
       const int v1 = std::min(internal::LastRow(rows), end_row - 1);
-      if (v0 > v1) return;
       const Splat& sp = list.entries[id];
       const std::int32_t entry = static_cast<std::int32_t>(id);
       for (int v = v0; v <= v1; ++v) {
@@ -190,18 +193,19 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
           const float q = (sp.a * s + row_linear) * s + row_constant;
           const float inv_z = row_inv_z + sp.ds * s;
           const float distance2 = s * s + t2;
-          const float current = inv_z_row[u];
-          const bool inside = q <= 0.0f && inv_z > sp.min_inv_z;
-          const bool nearer = inv_z > current * nearer_factor ||
-                              (inv_z >= current * same_factor && distance2 < distance_row[u]);
-          if (inside && nearer) {
-            inv_z_row[u] = inv_z;
-            distance_row[u] = distance2;
-            winner_row[u] = entry;
-          }
+          const float current = inv_z_row[u], current_distance2 = distance_row[u];
+          // Branch-free (bitwise & and |, selects): which disc wins a pixel is data-dependent noise to a branch
+          // predictor.
+          const bool inside = (q <= 0.0f) & (inv_z > sp.min_inv_z);
+          const bool nearer = (inv_z > current * nearer_factor) |
+                              ((inv_z >= current * same_factor) & (distance2 < current_distance2));
+          const bool take = inside & nearer;
+          inv_z_row[u] = take ? inv_z : current;
+          distance_row[u] = take ? distance2 : current_distance2;
+          winner_row[u] = take ? entry : winner_row[u];
         }
       }
-    });
+    }
   });
 
   // 3. Per pixel, the winner's geometry (camera frame) and colour.

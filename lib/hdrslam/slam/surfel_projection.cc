@@ -9,7 +9,7 @@ namespace hdrslam::internal {
 
 void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                         const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                        IndexMapScratch* scratch, cv::Mat* cells) {
+                        IndexMapScratch* scratch, cv::Mat* cells, bool cells_empty) {
   HDRSLAM_CHECK(supersample >= 1 && supersample <= 16, "index map: supersample must be in [1, 16], got {}",
                 supersample);
   HDRSLAM_CHECK(intrinsics.width > 0 && intrinsics.height > 0, "index map: intrinsics have no size");
@@ -43,22 +43,36 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
     return true;
   });
 
+  cells_empty = cells_empty && cells->rows == height && cells->cols == width && cells->type() == CV_32S;
   cells->create(height, width, CV_32S);
   const ChunkedEntries<IndexEntry>& list = scratch->list;
-  // Each band owns its rows: it clears them and z-buffers the entries that fall into them, in surfel order, so
-  // the strict comparison leaves ties to the lower surfel index.
-  ForEachRowBand(height, num_threads, [&](int first_row, int end_row) {
-    for (int v = first_row; v < end_row; ++v) {
-      std::int32_t* row = cells->ptr<std::int32_t>(v);
-      std::fill(row, row + width, -1);
-    }
-    list.ForEach([&](std::size_t id) {
-      const int v = FirstRow(list.rows[id]);
-      if (v < first_row || v >= end_row) return;
+  BinByBand(list, height, num_threads, &scratch->bins);
+  const BandBins& bins = scratch->bins;
+  // Each band owns its rows: it clears them and z-buffers its entries in surfel order, so the strict comparison
+  // leaves ties to the lower surfel index.
+  ForEachBand(bins, num_threads, [&](int band, int first_row, int end_row) {
+    if (!cells_empty)
+      for (int v = first_row; v < end_row; ++v) {
+        std::int32_t* row = cells->ptr<std::int32_t>(v);
+        std::fill(row, row + width, -1);
+      }
+    for (std::size_t k = bins.offset[band], end = bins.offset[band + 1]; k < end; ++k) {
+      const std::uint32_t id = bins.ids[k];
       const IndexEntry& e = list.entries[id];
-      std::int32_t& cell = cells->ptr<std::int32_t>(v)[e.col];
+      std::int32_t& cell = cells->ptr<std::int32_t>(FirstRow(list.rows[id]))[e.col];
       if (cell < 0 || e.z < list.entries[cell].z) cell = static_cast<std::int32_t>(id);
-    });
+    }
+  });
+}
+
+void ClearIndexCells(const IndexMapScratch& scratch, int num_threads, cv::Mat* cells) {
+  const ChunkedEntries<IndexEntry>& list = scratch.list;
+  const BandBins& bins = scratch.bins;
+  ForEachBand(bins, num_threads, [&](int band, int, int) {
+    for (std::size_t k = bins.offset[band], end = bins.offset[band + 1]; k < end; ++k) {
+      const std::uint32_t id = bins.ids[k];
+      cells->ptr<std::int32_t>(FirstRow(list.rows[id]))[list.entries[id].col] = -1;
+    }
   });
 }
 

@@ -1,8 +1,10 @@
 // Internal to slam/: the two per-frame projections of the surfel map that prediction and fusion share — culling
 // surfels into a compact list in parallel chunks (order preserved, so results never depend on the thread count),
-// and the super-sampled index map of fusion (Keller et al. 2013, section 4.1) over that list.
+// binning that list by image row band (so that each band's z-buffer visits only its own entries), and the
+// super-sampled index map of fusion (Keller et al. 2013, section 4.1) over that list.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -29,12 +31,6 @@ struct ChunkedEntries {
     std::size_t n = 0;
     for (std::size_t c : count) n += c;
     return n;
-  }
-  // f(entry id) for every entry, in surfel order.
-  template <typename F>
-  void ForEach(F&& f) const {
-    for (std::size_t c = 0; c < begin.size(); ++c)
-      for (std::size_t i = begin[c], end = begin[c] + count[c]; i < end; ++i) f(i);
   }
 };
 
@@ -82,23 +78,87 @@ void CollectEntries(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, 
       threads);
 }
 
-// Image rows split into bands, interleaved over the threads of ParallelFor (whose chunks are contiguous), so that
-// an empty top or bottom of the image does not leave a thread idle. body(first_row, last_row_exclusive).
-template <typename Body>
-void ForEachRowBand(int height, int num_threads, Body&& body) {
+// Image rows split into bands, and the entry ids of a ChunkedEntries binned by the bands their row spans overlap
+// (each band's ids in surfel order), so that a band's z-buffer visits only its own entries instead of scanning
+// the whole list. Band b covers rows [first_row[b], first_row[b + 1]).
+struct BandBins {
+  int bands = 0;
+  std::vector<int> first_row;          // bands + 1
+  std::vector<std::uint16_t> band_of_row;
+  std::vector<std::uint32_t> ids;      // band b: ids[offset[b] .. offset[b + 1])
+  std::vector<std::size_t> offset;     // bands + 1
+  std::vector<std::size_t> cursor;     // chunks x bands, scratch
+};
+
+// Number of bands for `height` rows on `num_threads` threads: 4 per thread, interleaved over the threads (see
+// ForEachBand), so that an empty top or bottom of the image does not leave a thread idle.
+inline int BandCount(int height, int num_threads) {
   const int threads = ResolveThreadCount(num_threads);
-  const int per_thread = threads == 1 ? 1 : 4;
-  const int bands = std::min(height, threads * per_thread);
+  return std::max(1, std::min(height, threads == 1 ? 1 : 4 * threads));
+}
+
+template <typename Entry>
+void BinByBand(const ChunkedEntries<Entry>& list, int height, int num_threads, BandBins* bins) {
+  const int bands = BandCount(height, num_threads);
+  if (bins->bands != bands || static_cast<int>(bins->band_of_row.size()) != height) {
+    bins->bands = bands;
+    bins->first_row.resize(bands + 1);
+    for (int b = 0; b <= bands; ++b) bins->first_row[b] = static_cast<int>(static_cast<long>(height) * b / bands);
+    bins->band_of_row.resize(height);
+    for (int b = 0; b < bands; ++b)
+      for (int v = bins->first_row[b]; v < bins->first_row[b + 1]; ++v) bins->band_of_row[v] = static_cast<std::uint16_t>(b);
+  }
+  const std::size_t chunks = list.begin.size();
+  bins->cursor.assign(chunks * bands, 0);
+  // Count per chunk and band, then lay the bands out band-major, chunk-minor (surfel order within a band).
+  ParallelFor(
+      0, chunks,
+      [&](std::size_t c) {
+        std::size_t* count = &bins->cursor[c * bands];
+        for (std::size_t i = list.begin[c], end = list.begin[c] + list.count[c]; i < end; ++i) {
+          const int b0 = bins->band_of_row[FirstRow(list.rows[i])], b1 = bins->band_of_row[LastRow(list.rows[i])];
+          for (int b = b0; b <= b1; ++b) ++count[b];
+        }
+      },
+      num_threads);
+  bins->offset.assign(bands + 1, 0);
+  std::size_t running = 0;
+  for (int b = 0; b < bands; ++b) {
+    bins->offset[b] = running;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      const std::size_t n = bins->cursor[c * bands + b];
+      bins->cursor[c * bands + b] = running;
+      running += n;
+    }
+  }
+  bins->offset[bands] = running;
+  if (bins->ids.size() < running) bins->ids.resize(running);
+  ParallelFor(
+      0, chunks,
+      [&](std::size_t c) {
+        std::size_t* cursor = &bins->cursor[c * bands];
+        for (std::size_t i = list.begin[c], end = list.begin[c] + list.count[c]; i < end; ++i) {
+          const int b0 = bins->band_of_row[FirstRow(list.rows[i])], b1 = bins->band_of_row[LastRow(list.rows[i])];
+          for (int b = b0; b <= b1; ++b) bins->ids[cursor[b]++] = static_cast<std::uint32_t>(i);
+        }
+      },
+      num_threads);
+}
+
+// body(band, first_row, end_row) for every band, bands interleaved over the threads of ParallelFor (whose
+// chunks are contiguous): thread t gets bands t, t + threads, ...
+template <typename Body>
+void ForEachBand(const BandBins& bins, int num_threads, Body&& body) {
+  const int threads = ResolveThreadCount(num_threads);
+  const int bands = bins.bands;
   if (bands <= 0) return;
   const int k = std::max(1, bands / threads);
   ParallelFor(
       0, static_cast<std::size_t>(bands),
       [&](std::size_t i) {
-        // Thread t of ParallelFor gets i in [t k, (t + 1) k): bands t, t + threads, ...
         const int band = bands % threads == 0 ? static_cast<int>(i % k) * threads + static_cast<int>(i / k)
                                               : static_cast<int>(i);
-        body(static_cast<int>(static_cast<long>(height) * band / bands),
-             static_cast<int>(static_cast<long>(height) * (band + 1) / bands));
+        body(band, bins.first_row[band], bins.first_row[band + 1]);
       },
       threads);
 }
@@ -114,14 +174,19 @@ struct IndexEntry {
 
 struct IndexMapScratch {
   ChunkedEntries<IndexEntry> list;
+  BandBins bins;  // of the list's cell rows
 };
 
 // Projects every surfel with 0 < z <= max_depth_m as one point into the `supersample` x finer image; the nearest
 // surfel wins a cell (ties: the lower surfel index). `cells` (CV_32S, reused) receives entry ids into
-// scratch->list.entries, -1 where empty.
+// scratch->list.entries, -1 where empty. cells_empty: the caller guarantees that `cells` already has the fine
+// size and is -1 everywhere (ClearIndexCells after its last use), so the 16x larger image is not cleared again.
 void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                         const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                        IndexMapScratch* scratch, cv::Mat* cells);
+                        IndexMapScratch* scratch, cv::Mat* cells, bool cells_empty = false);
+
+// Resets to -1 the cells that RenderIndexEntries wrote (those of scratch's entries), leaving `cells` all -1.
+void ClearIndexCells(const IndexMapScratch& scratch, int num_threads, cv::Mat* cells);
 
 // Decoded LogCode16 values for all 65536 codes (LogCode16::Decode, as float), for per-pixel colour decoding.
 const float* LogCodeTable();
