@@ -1,6 +1,10 @@
 #include "hdrslam/slam/frame.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <bit>
+#include <vector>
 #include <limits>
 
 #include <opencv2/imgproc.hpp>
@@ -33,6 +37,45 @@ void ConvertDepth(const cv::Mat& raw, double depth_scale, const PreprocessOption
   }
 }
 
+// exp(-x) for x >= 0 without a libm call and without branches, so that the loops over pixels vectorise:
+// x clamped at 87 (by its bits: non-negative floats order like their bits, and an integer select is not a
+// possibly trapping float comparison, which GCC refuses to if-convert), 2^t = 2^i 2^f with t = -x log2(e), i the
+// nearest integer, f in [-0.5, 0.5], 2^f by its Taylor series to degree 6 (relative error < 2e-7), 2^i through
+// the exponent bits.
+inline float ExpNegative(float x) {
+  constexpr std::int32_t kMaxBits = 0x42ae0000;  // 87.0f
+  const std::int32_t x_bits = std::bit_cast<std::int32_t>(x);
+  const float t = -1.44269504f * std::bit_cast<float>(x_bits < kMaxBits ? x_bits : kMaxBits);
+  const int i = static_cast<int>(t - 0.5f);  // truncation towards zero: the nearest integer for t <= 0
+  const float f = (t - static_cast<float>(i)) * 0.693147181f;
+  const float p =
+      1.0f + f * (1.0f + f * (0.5f + f * (1.0f / 6 + f * (1.0f / 24 + f * (1.0f / 120 + f * (1.0f / 720))))));
+  return p * std::bit_cast<float>((i + 127) << 23);
+}
+
+// One output row of the bilateral filter, columns [x0, x1) whose (2r + 1)^2 taps all lie inside the image:
+// rows[k] is the input row y - r + k. Per tap, a branch-free pass over the columns (a missing depth, 0, gets
+// weight 0; depths are never negative or NaN, so the test is on the bits), accumulated in sum and weight_sum;
+// GCC vectorises the column loop for the baseline target (4 floats, SSE2).
+void BilateralRowInterior(
+    const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* __restrict sum,
+    float* __restrict weight_sum, float* __restrict out) {
+  const float* __restrict centre = rows[r];
+  for (int x = x0; x < x1; ++x) sum[x] = weight_sum[x] = 0.0f;
+  for (int dy = 0; dy <= 2 * r; ++dy)
+    for (int dx = -r; dx <= r; ++dx) {
+      const float* __restrict in = rows[dy] + dx;
+      const float w_spatial = spatial[dy * (2 * r + 1) + dx + r];
+      for (int x = x0; x < x1; ++x) {
+        const float d = in[x], diff = d - centre[x];
+        const float w = (std::bit_cast<std::int32_t>(d) > 0 ? w_spatial : 0.0f) * ExpNegative(diff * diff * inv_2sd);
+        sum[x] += w * d;
+        weight_sum[x] += w;
+      }
+    }
+  for (int x = x0; x < x1; ++x) out[x] = centre[x] > 0.0f ? sum[x] / weight_sum[x] : 0.0f;
+}
+
 // Edge-preserving smoothing of depth for vertex and normal maps; pixels without depth neither contribute nor
 // receive a value.
 void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options, cv::Mat* filtered) {
@@ -43,34 +86,45 @@ void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options
   std::vector<float> spatial((2 * r + 1) * (2 * r + 1));
   for (int dy = -r; dy <= r; ++dy)
     for (int dx = -r; dx <= r; ++dx) spatial[(dy + r) * (2 * r + 1) + dx + r] = std::exp(-(dx * dx + dy * dy) * inv_2sp);
+  const int interior_x0 = std::min(r, depth.cols), interior_x1 = std::max(interior_x0, depth.cols - r);
   ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
     const int y = static_cast<int>(row);
     float* out = filtered->ptr<float>(y);
     const float* centre_row = depth.ptr<float>(y);
-    for (int x = 0; x < depth.cols; ++x) {
+    // Pixels whose window leaves the image: tap by tap.
+    auto border_pixel = [&](int x) {
       const float d0 = centre_row[x];
       if (d0 <= 0.0f) {
         out[x] = 0.0f;
-        continue;
+        return;
       }
       float sum = 0.0f, weight_sum = 0.0f;
-      for (int dy = -r; dy <= r; ++dy) {
-        const int yy = y + dy;
-        if (yy < 0 || yy >= depth.rows) continue;
+      for (int yy = std::max(0, y - r); yy <= std::min(depth.rows - 1, y + r); ++yy) {
         const float* in = depth.ptr<float>(yy);
-        const float* w_spatial = &spatial[(dy + r) * (2 * r + 1) + r];
-        for (int dx = -r; dx <= r; ++dx) {
-          const int xx = x + dx;
-          if (xx < 0 || xx >= depth.cols) continue;
+        for (int xx = std::max(0, x - r); xx <= std::min(depth.cols - 1, x + r); ++xx) {
           const float d = in[xx];
           if (d <= 0.0f) continue;
-          const float w = w_spatial[dx] * std::exp(-(d - d0) * (d - d0) * inv_2sd);
+          const float w = spatial[(yy - y + r) * (2 * r + 1) + xx - x + r] * ExpNegative((d - d0) * (d - d0) * inv_2sd);
           sum += w * d;
           weight_sum += w;
         }
       }
       out[x] = sum / weight_sum;
+    };
+    if (y < r || y >= depth.rows - r) {
+      for (int x = 0; x < depth.cols; ++x) border_pixel(x);
+      return;
     }
+    thread_local std::vector<const float*> rows;
+    thread_local std::vector<float> sums, weight_sums;
+    rows.resize(2 * r + 1);
+    sums.resize(depth.cols);
+    weight_sums.resize(depth.cols);
+    for (int k = 0; k <= 2 * r; ++k) rows[k] = depth.ptr<float>(y - r + k);
+    BilateralRowInterior(rows.data(), r, spatial.data(), inv_2sd, interior_x0, interior_x1, sums.data(),
+                         weight_sums.data(), out);
+    for (int x = 0; x < interior_x0; ++x) border_pixel(x);
+    for (int x = interior_x1; x < depth.cols; ++x) border_pixel(x);
   }, options.num_threads);
 }
 
