@@ -5,6 +5,7 @@
 // time of the process per call (all threads), which a busy machine inflates far less than wall time.
 // Then it repeats the last frame's FuseFrame (on copies of the map before it) and PredictView R times and prints
 // the minimum and median, the minimum being the figure for a machine nobody else is using.
+// It also times Preprocessor::Process (sRGB response, no vignetting, 16-bit depth) on each rendered view.
 // Usage: fusion_bench [--frames N] [--threads T] [--width W] [--repeat R]
 #include <algorithm>
 #include <cmath>
@@ -16,6 +17,7 @@
 
 #include "../slam/surfel_test_frames.h"
 #include "hdrslam/sim/camera_path.h"
+#include "hdrslam/slam/frame.h"
 #include "hdrslam/slam/fusion.h"
 #include "hdrslam/slam/prediction.h"
 #include "hdrslam/util/parallel.h"
@@ -28,6 +30,25 @@ double CpuMs() {
   timespec t{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
   return 1e3 * t.tv_sec + 1e-6 * t.tv_nsec;
+}
+
+// The 8-bit sRGB image and 16-bit depth a camera would deliver for `view` at `exposure_ms`.
+RgbdInput InputFromView(const RenderedView& view, const CameraInfo& camera, double exposure_ms, int index) {
+  RgbdInput input;
+  input.index = index;
+  input.exposure_ms = exposure_ms;
+  input.depth_scale = camera.depth_scale;
+  input.rgb.create(view.radiance.size(), CV_8UC3);
+  input.depth.create(view.depth_m.size(), CV_16U);
+  for (int y = 0; y < view.radiance.rows; ++y)
+    for (int x = 0; x < view.radiance.cols; ++x) {
+      const cv::Vec3f l = view.radiance.at<cv::Vec3f>(y, x);
+      for (int c = 0; c < 3; ++c)
+        input.rgb.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<std::uint8_t>(
+            255.0 * std::pow(std::min(1.0, std::max(0.0, l[c] * exposure_ms)), 1.0 / 2.2));
+      input.depth.at<std::uint16_t>(y, x) = cv::saturate_cast<std::uint16_t>(view.depth_m.at<float>(y, x) * camera.depth_scale);
+    }
+  return input;
 }
 
 double Median(std::vector<double> values) {
@@ -57,6 +78,10 @@ int main(int argc, char** argv) {
   fusion_options.num_threads = threads;
   PredictionOptions prediction_options;
   prediction_options.num_threads = threads;
+  PreprocessOptions preprocess_options;
+  preprocess_options.num_threads = threads;
+  const Preprocessor preprocessor(camera, InverseResponse::Srgb(), VignettingMap(), preprocess_options);
+  std::vector<double> preprocess_ms;
   SurfelMap map;
   ModelPrediction prediction;
   std::vector<double> fuse_ms, predict_ms, fuse_cpu_ms, predict_cpu_ms;
@@ -70,6 +95,12 @@ int main(int argc, char** argv) {
     const Eigen::Vector3d target = hint.look_at + Eigen::Vector3d(1.5 * std::sin(a), 0.0, 0.1 * a);
     const Eigen::Isometry3d pose = LookAt(position, target, hint.up);
     renderer.Render(scene, pose, &view);
+    {
+      const RgbdInput input = InputFromView(view, camera, 10.0, f);
+      Timer timer;
+      const Frame processed = preprocessor.Process(input);
+      preprocess_ms.push_back(1e3 * timer.ElapsedSeconds());
+    }
     const Frame frame = testing::FrameFromView(view, camera, {0.001, 0.01, static_cast<std::uint64_t>(f + 1)}, 10.0, f);
     if (f == frames - 1) {
       map_before_last = map;
@@ -111,6 +142,8 @@ int main(int argc, char** argv) {
                 repeat, *std::min_element(fuse_repeat.begin(), fuse_repeat.end()), Median(fuse_repeat),
                 *std::min_element(predict_repeat.begin(), predict_repeat.end()), Median(predict_repeat),
                 prediction.surfels_in_view);
+  std::printf("Preprocessor::Process median %.2f ms, min %.2f ms\n", Median(preprocess_ms),
+              preprocess_ms.empty() ? 0.0 : *std::min_element(preprocess_ms.begin(), preprocess_ms.end()));
   std::printf("%dx%d, %d threads: FuseFrame median %.2f ms (CPU %.2f ms), PredictView median %.2f ms (CPU %.2f ms); "
               "map %zu surfels, %zu bytes (%zu per surfel)\n",
               camera.width, camera.height, ResolveThreadCount(threads), Median(fuse_ms), Median(fuse_cpu_ms),
