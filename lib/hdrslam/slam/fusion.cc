@@ -284,29 +284,22 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           if (id < 0) continue;
           const std::size_t s = static_cast<std::size_t>(id);
           const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
-          const cv::Vec3f& pc = vertex_row[u];
-          const cv::Vec3f& nc = normal_row[u];
-          const float px = world_r(0, 0) * pc[0] + world_r(0, 1) * pc[1] + world_r(0, 2) * pc[2] + world_t.x();
-          const float py = world_r(1, 0) * pc[0] + world_r(1, 1) * pc[1] + world_r(1, 2) * pc[2] + world_t.y();
-          const float pz = world_r(2, 0) * pc[0] + world_r(2, 1) * pc[1] + world_r(2, 2) * pc[2] + world_t.z();
-          float nx = world_r(0, 0) * nc[0] + world_r(0, 1) * nc[1] + world_r(0, 2) * nc[2];
-          float ny = world_r(1, 0) * nc[0] + world_r(1, 1) * nc[1] + world_r(1, 2) * nc[2];
-          float nz = world_r(2, 0) * nc[0] + world_r(2, 1) * nc[1] + world_r(2, 2) * nc[2];
+          // The arithmetic of main's update, unchanged: the pipeline is sensitive to rounding here (replacing the
+          // divisions by reciprocals moved a 60-frame 320x240 run from 109k to 173k surfels).
+          const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex_row[u][0], vertex_row[u][1], vertex_row[u][2]) + world_t;
+          const Eigen::Vector3f n = world_r * Eigen::Vector3f(normal_row[u][0], normal_row[u][1], normal_row[u][2]);
           const float w = map->weight[s], total = w + alpha;
-          const float inv_total = 1.0f / total;
-          const float a = w * inv_total;
-          const float b = alpha * inv_total / std::sqrt(nx * nx + ny * ny + nz * nz);  // with n normalised
-          map->x[s] = a * map->x[s] + alpha * inv_total * px;
-          map->y[s] = a * map->y[s] + alpha * inv_total * py;
-          map->z[s] = a * map->z[s] + alpha * inv_total * pz;
-          nx = a * map->nx[s] + b * nx;
-          ny = a * map->ny[s] + b * ny;
-          nz = a * map->nz[s] + b * nz;
-          const float inv_norm = 1.0f / std::sqrt(nx * nx + ny * ny + nz * nz);
-          map->nx[s] = nx * inv_norm;
-          map->ny[s] = ny * inv_norm;
-          map->nz[s] = nz * inv_norm;
-          map->radius[s] = std::min(map->radius[s], MeasurementRadius(pc, nc, focal, max_radius));
+          const float a = w / total, b = alpha / total;
+          map->x[s] = a * map->x[s] + b * p.x();
+          map->y[s] = a * map->y[s] + b * p.y();
+          map->z[s] = a * map->z[s] + b * p.z();
+          const Eigen::Vector3f normal =
+              (a * Eigen::Vector3f(map->nx[s], map->ny[s], map->nz[s]) + b * n.normalized()).normalized();
+          map->nx[s] = normal.x();
+          map->ny[s] = normal.y();
+          map->nz[s] = normal.z();
+          map->radius[s] =
+              std::min(map->radius[s], MeasurementRadius(vertex_row[u], normal_row[u], focal, max_radius));
           map->weight[s] = total;
           map->last_seen[s] = now;
           ColourObservation observation;
