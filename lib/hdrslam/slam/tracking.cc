@@ -10,6 +10,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/util/error.h"
@@ -276,6 +277,22 @@ Eigen::Isometry3d Exp(const Vector6d& xi) {
   return out;
 }
 
+// The rigid transform nearest to `pose` (its linear part projected onto SO(3) by the polar decomposition).
+// TrackFrame composes its start, prediction_from_frame = P^-1 G, with Isometry3d's inverse (the transpose), and
+// its result is P (P^-1 G): where the caller feeds the last result back as both P and G (the pipeline does, every
+// frame), a non-rigid part S of that pose returns as P^T P ~ I + 2S and the result carries ~3S. Left alone,
+// rounding error tripled frame after frame and scaled the pose by ~1e-4 (mm at 3 m) after ~30 frames, then
+// tracking diverged within 3 frames.
+Eigen::Isometry3d Rigid(const Eigen::Isometry3d& pose) {
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(pose.linear(), Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d u = svd.matrixU();
+  if ((u * svd.matrixV().transpose()).determinant() < 0.0) u.col(2) = -u.col(2);
+  Eigen::Isometry3d rigid = Eigen::Isometry3d::Identity();
+  rigid.linear() = u * svd.matrixV().transpose();
+  rigid.translation() = pose.translation();
+  return rigid;
+}
+
 // The Gauss-Newton step A xi = -b. An LDLT when A is well conditioned; otherwise the step is restricted to the
 // directions the data constrains (the others keep the current estimate) and `degenerate` is set.
 bool SolveStep(const NormalEquations& sums, Vector6d* xi, bool* degenerate) {
@@ -428,7 +445,7 @@ TrackingResult TrackFrame(const Frame& frame, const ModelPrediction& prediction,
       if (xi.head<3>().norm() < kMinStep && xi.tail<3>().norm() < kMinStep) break;
     }
   }
-  result.world_from_camera = prediction.world_from_camera * prediction_from_frame;
+  result.world_from_camera = Rigid(prediction.world_from_camera * prediction_from_frame);
 
   // The checks, on level 0 at the final estimate.
   const NormalEquations final_sums = Accumulate(
