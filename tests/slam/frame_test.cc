@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "support/test_support.h"
+
 #include "hdrslam/capture/sources.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/camera_path.h"
@@ -19,16 +21,7 @@
 namespace hdrslam {
 namespace {
 
-CameraInfo SmallCamera() {
-  CameraInfo camera;
-  camera.width = 320;
-  camera.height = 240;
-  camera.fx = camera.fy = 262.5;
-  camera.cx = 159.5;
-  camera.cy = 119.5;
-  camera.depth_scale = 5000.0;
-  return camera;
-}
+CameraInfo SmallCamera() { return testing::ScaledCamera(320, 240); }
 
 struct SimulatedInput {
   RenderedView truth;

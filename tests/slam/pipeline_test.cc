@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "support/test_support.h"
+
 #include "hdrslam/capture/sources.h"
 #include "hdrslam/sim/virtual_camera.h"
 
@@ -19,12 +21,7 @@ constexpr double kFps = 30.0;
 std::unique_ptr<VirtualCamera> MakeCamera() {
   SyntheticSourceOptions options;
   options.scene = "office";
-  CameraInfo& camera = options.camera.camera;
-  camera.width = 320;
-  camera.height = 240;
-  camera.fx = camera.fy = 262.5;
-  camera.cx = 159.5;
-  camera.cy = 119.5;
+  options.camera.camera = testing::ScaledCamera(320, 240);
   options.path.kind = PathKind::kHandheld;
   options.path.duration_s = 2.0;
   options.path.seed = 5;

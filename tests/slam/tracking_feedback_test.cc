@@ -4,6 +4,8 @@
 #include <limits>
 
 #include <gtest/gtest.h>
+
+#include "support/test_support.h"
 #include <opencv2/core.hpp>
 
 #include "hdrslam/sim/camera_path.h"
@@ -42,12 +44,7 @@ double NonRigidity(const Eigen::Isometry3d& pose) {
 }
 
 TEST(TrackingFeedback, ThePoseStaysRigidWhenEachResultIsTheNextPredictionsPose) {
-  CameraInfo camera;
-  camera.width = 160;
-  camera.height = 120;
-  camera.fx = camera.fy = 131.25;
-  camera.cx = 79.5;
-  camera.cy = 59.5;
+  const CameraInfo camera = testing::ScaledCamera(160, 120);
   const Intrinsics intrinsics{camera.width, camera.height, static_cast<float>(camera.fx),
                               static_cast<float>(camera.fy), static_cast<float>(camera.cx),
                               static_cast<float>(camera.cy)};

@@ -24,15 +24,7 @@ namespace {
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr double kPi = 3.14159265358979323846;
 
-CameraInfo SmallCamera() {
-  CameraInfo camera;
-  camera.width = 320;
-  camera.height = 240;
-  camera.fx = camera.fy = 262.5;
-  camera.cx = 159.5;
-  camera.cy = 119.5;
-  return camera;
-}
+CameraInfo SmallCamera() { return testing::ScaledCamera(320, 240); }
 
 Intrinsics IntrinsicsOf(const CameraInfo& camera) {
   return {camera.width, camera.height, static_cast<float>(camera.fx), static_cast<float>(camera.fy),

@@ -76,4 +76,15 @@ std::vector<std::string> ListFiles(const fs::path& dir) {
   return names;
 }
 
+CameraInfo ScaledCamera(int width, int height) {
+  CameraInfo camera;
+  const double scale = width / 640.0;
+  camera.width = width;
+  camera.height = height;
+  camera.fx = camera.fy = 525.0 * scale;
+  camera.cx = width / 2.0 - 0.5;
+  camera.cy = height / 2.0 - 0.5;
+  return camera;
+}
+
 }  // namespace hdrslam::testing

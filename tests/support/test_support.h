@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "hdrslam/io/camera.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam::testing {
@@ -47,6 +48,10 @@ std::string ErrorOf(F&& f) {
   ADD_FAILURE() << "expected hdrslam::Error";
   return {};
 }
+
+// The default 640x480 camera (f = 525 px) scaled to `width` x `height` (smaller images keep tests fast); pixel
+// centres stay consistent: c = size / 2 - 0.5.
+CameraInfo ScaledCamera(int width, int height);
 
 // "FILE:LINE:", the prefix of a message that names a line of a file.
 std::string Loc(const std::filesystem::path& file, int line);

@@ -25,14 +25,8 @@ using testing::WriteText;
 std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
 
 fs::path SmallCamera(const TempDir& dir) {
-  CameraInfo camera;
-  camera.width = 160;
-  camera.height = 120;
-  camera.fx = camera.fy = 131.25;
-  camera.cx = 79.5;
-  camera.cy = 59.5;
   const fs::path path = dir / "camera_small.yaml";
-  WriteCameraYaml(path, camera);
+  WriteCameraYaml(path, testing::ScaledCamera(160, 120));
   return path;
 }
 
