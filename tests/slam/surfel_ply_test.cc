@@ -220,6 +220,14 @@ TEST(SurfelPly, MalformedFilesNameTheFile) {
   EXPECT_THAT(message, HasSubstr(bad.string()));
   EXPECT_THAT(message, HasSubstr("truncated: 10 vertices need 640 bytes"));
 
+  // A corrupt vertex count is refused before anything is allocated for it.
+  std::string huge = good;
+  huge.replace(huge.find("element vertex 10"), 17, "element vertex 99999999999");
+  testing::WriteText(bad, huge);
+  message = testing::ErrorOf([&] { ReadSurfelPly(bad); });
+  EXPECT_THAT(message, HasSubstr(testing::Loc(bad, 5)));  // after format and two comment lines
+  EXPECT_THAT(message, HasSubstr("truncated: 99999999999 vertices need"));
+
   std::string swapped = good;
   swapped.replace(swapped.find("property float radiance_r"), 25, "property float radiance_x");
   testing::WriteText(bad, swapped);

@@ -251,6 +251,11 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
         std::string rest;
         if (!(in >> element >> name >> count) || element != "element" || name != "vertex" || count < 0 || (in >> rest))
           ThrowFileError(path, line_number, "expected 'element vertex N', got '" + line + "'");
+        // Before allocating: a corrupt count must not exhaust memory.
+        if (static_cast<unsigned long long>(count) > bytes.size() / kRecordBytes)
+          ThrowFileError(path, line_number, fmt::format("truncated: {} vertices need {} bytes, the file has {} in all",
+                                                        count, static_cast<unsigned long long>(count) * kRecordBytes,
+                                                        bytes.size()));
         data.Resize(static_cast<std::size_t>(count));
         continue;
       }
