@@ -113,6 +113,11 @@ std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const 
     } else if (cli.map_vignetting || camera.vignetting) {
       options.vignetting = LoadStreamCalibration(camera, std::nullopt, cli.map_vignetting).vignetting;
     }
+    // Fail before the recorder creates SEQDIR: a colour-only source, or a camera the pipeline cannot take.
+    HDRSLAM_CHECK(source.info().has_depth, "--controller map needs an RGB-D source; {} has no depth",
+                  source.info().description);
+    const DenseSlam probe(camera, options.crf, options.vignetting, options.slam);
+    (void)probe;
     return MakeMapController(options);
   }
   if (cli.controller == "fixed") return MakeFixedController(cli.fixed);

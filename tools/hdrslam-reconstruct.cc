@@ -49,7 +49,11 @@ int main(int argc, char** argv) {
     if (fs::exists(output) && !options.overwrite)
       ThrowFileError(output, "exists (use --overwrite to replace it)");
     const auto stream = OpenRgbdStream(input, stream_options);
-    const StreamCalibration calibration = LoadStreamCalibration(stream->camera(), slam.crf, slam.vignetting);
+    // The LDR baseline averages raw levels: it neither needs nor checks a CRF or vignetting map.
+    const StreamCalibration calibration =
+        options.slam.fusion.colour == ColourMode::kLdr
+            ? StreamCalibration{InverseResponse::Srgb(), VignettingMap(), "none (ldr)", "none (ldr)"}
+            : LoadStreamCalibration(stream->camera(), slam.crf, slam.vignetting);
     spdlog::info("{}; CRF {}; vignetting {}", stream->description(), calibration.crf_source,
                  calibration.vignetting_source);
     const ReconstructionSummary summary = NamingInput(input, [&] {
@@ -57,6 +61,7 @@ int main(int argc, char** argv) {
     });
     spdlog::info("{}", summary.BriefReport());
     spdlog::info("wrote {}", output.string());
-    return summary.frames_fused > 0 ? 0 : 1;
+    if (summary.frames_fused == 0) spdlog::warn("no frame was fused: {} holds an empty model", output.string());
+    return 0;  // the outputs are complete and consistent for the frames done (Ctrl-C included)
   });
 }

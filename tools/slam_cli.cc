@@ -71,7 +71,7 @@ SlamOptions FinishSlamOptions(const SlamCli& cli) {
   options.tracking.use_photometric = !cli.no_photometric;
   options.prediction.stable_weight = options.fusion.stable_weight;
   const int threads = options.preprocess.num_threads;
-  options.fusion.num_threads = options.prediction.num_threads = threads;
+  options.fusion.num_threads = options.prediction.num_threads = options.tracking.num_threads = threads;
   options.Check();
   return options;
 }

@@ -138,6 +138,39 @@ TEST(ReconstructTool, BadCalibrationOrInputStopsWithoutOutput) {
   EXPECT_NE(run.output.find("missing"), std::string::npos) << run.output;
 }
 
+TEST(ReconstructTool, AnUnreadableFrameMidRunLeavesTheExistingOutputUntouched) {
+  TempDir dir;
+  const fs::path seq = Record(dir, "seq");
+  const fs::path out = dir / "out";
+  fs::create_directories(out);
+  WriteText(out / "keep.txt", "mine");
+  const Sequence sequence = ReadSequence(seq);
+  const std::string png = ReadText(sequence.frames[5].rgb);
+  WriteText(sequence.frames[5].rgb, png.substr(0, png.size() / 3));  // truncated mid-file
+  const auto run = RunToolCommand("reconstruct", Quote(seq) + " -o " + Quote(out) + " --overwrite");
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_NE(run.output.find(sequence.frames[5].rgb.filename().string()), std::string::npos) << run.output;
+  EXPECT_FALSE(fs::exists(dir / "out.partial"));
+  EXPECT_EQ(ReadText(out / "keep.txt"), "mine");
+  EXPECT_EQ(testing::ListFiles(out).size(), 1u);
+}
+
+TEST(ReconstructTool, LdrBaselineWithEverySurfelAndPredictions) {
+  TempDir dir;
+  const fs::path seq = Record(dir, "seq");
+  const fs::path out = dir / "out";
+  const auto run = RunToolCommand("reconstruct", Quote(seq) + " -o " + Quote(out) +
+                                                     " --color ldr --all --predictions --preload --max-frames 4");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const nlohmann::json report = ReadJson(out / "report.json");
+  EXPECT_EQ(report["colour"], "ldr");
+  EXPECT_EQ(report["summary"]["surfels_written"], report["summary"]["surfels"]);  // --all
+  EXPECT_EQ(report["summary"]["valid_colour_fraction"].get<double>(), 1.0);     // LDR never flags saturation
+  const auto predictions = testing::ListFiles(out / "predictions");
+  EXPECT_EQ(predictions.size(), 8u);  // saturation and radiance per frame
+  EXPECT_EQ(ReadImage(out / "predictions" / "radiance_000003.exr").size(), cv::Size(160, 120));
+}
+
 TEST(ReconstructTool, ReadsElasticFusionLogsAndEstimatesTheirExposures) {
   TempDir dir;
   const fs::path seq = Record(dir, "seq");

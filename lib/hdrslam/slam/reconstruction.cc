@@ -1,6 +1,7 @@
 #include "hdrslam/slam/reconstruction.h"
 
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <optional>
@@ -71,12 +72,20 @@ void CommitDirectory(const fs::path& partial, const fs::path& output, bool overw
   std::error_code ec;
   if (fs::exists(output)) {
     HDRSLAM_CHECK(overwrite, "{}: exists (use --overwrite to replace it)", output.string());
-    const fs::path old = output.string() + ".old";
-    fs::remove_all(old, ec);
+    // A name of our own beside OUTDIR (never a user's directory), and the previous output restored on failure.
+    fs::path old;
+    for (int k = 0;; ++k) {
+      old = output.string() + fmt::format(".replaced-{}-{}", static_cast<long>(getpid()), k);
+      if (!fs::exists(old)) break;
+    }
     fs::rename(output, old, ec);
     if (ec) ThrowFileError(output, "cannot move the previous output aside: " + ec.message());
     fs::rename(partial, output, ec);
-    if (ec) ThrowFileError(output, "cannot rename " + partial.string() + " into place: " + ec.message());
+    if (ec) {
+      std::error_code restore;
+      fs::rename(old, output, restore);
+      ThrowFileError(output, "cannot rename " + partial.string() + " into place: " + ec.message());
+    }
     fs::remove_all(old, ec);
     return;
   }
