@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "hdrslam/capture/map_controller.h"
+#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/camera.h"
 #include "hdrslam/slam/rgbd_stream.h"
 #include "hdrslam/sim/scene.h"
@@ -103,15 +104,17 @@ std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const 
     options.gain = cli.fixed.gain;
     const bool is_synthetic = source_spec.rfind("synthetic", 0) == 0;
     const CameraInfo& camera = source.info().camera;
-    if (is_synthetic && !cli.map_crf) {
-      options.crf = LoadSensorResponse(synthetic.response).ToInverseResponse();
+    // Given files first, else the synthetic camera's own response and vignetting, else the source's camera.yaml.
+    if (!is_synthetic) {
+      StreamCalibration calibration = LoadStreamCalibration(camera, cli.map_crf, cli.map_vignetting);
+      options.crf = calibration.crf;
+      options.vignetting = calibration.vignetting;
     } else {
-      options.crf = LoadStreamCalibration(camera, cli.map_crf, std::nullopt).crf;
-    }
-    if (is_synthetic && !cli.map_vignetting) {
-      options.vignetting = LoadSensorVignetting(synthetic.vignetting, camera.width, camera.height);
-    } else if (cli.map_vignetting || camera.vignetting) {
-      options.vignetting = LoadStreamCalibration(camera, std::nullopt, cli.map_vignetting).vignetting;
+      options.crf = cli.map_crf ? ReadInverseResponse(*cli.map_crf)
+                                : LoadSensorResponse(synthetic.response).ToInverseResponse();
+      options.vignetting = cli.map_vignetting
+                               ? ReadVignetting(*cli.map_vignetting, cv::Size(camera.width, camera.height))
+                               : LoadSensorVignetting(synthetic.vignetting, camera.width, camera.height);
     }
     // Fail before the recorder creates SEQDIR: a colour-only source, or a camera the pipeline cannot take.
     HDRSLAM_CHECK(source.info().has_depth, "--controller map needs an RGB-D source; {} has no depth",
