@@ -33,15 +33,8 @@ std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
 
 // A camera.yaml of a smaller camera (the tests' speed), intrinsics scaled with it.
 fs::path SmallCamera(const TempDir& dir, int width, int height) {
-  CameraInfo camera;
-  const double s = width / 640.0;
-  camera.width = width;
-  camera.height = height;
-  camera.fx = camera.fy = 525.0 * s;
-  camera.cx = width / 2.0 - 0.5;
-  camera.cy = height / 2.0 - 0.5;
   const fs::path path = dir / fmt::format("camera_{}x{}.yaml", width, height);
-  WriteCameraYaml(path, camera);
+  WriteCameraYaml(path, testing::ScaledCamera(width, height));
   return path;
 }
 
