@@ -196,6 +196,18 @@ StageTimings MedianTimings(const std::vector<StageTimings>& t) {
           median(&StageTimings::predict), median(&StageTimings::control), median(&StageTimings::total)};
 }
 
+// The true surface the camera saw: within the depth sensor's range and incidence limits (what it can measure).
+SeenSurface SampleSeen(const VirtualCamera& camera, const CameraInfo& info, const std::vector<Eigen::Isometry3d>& poses) {
+  const DepthNoiseOptions& depth = camera.options().depth;
+  SeenSurfaceOptions options;
+  if (depth.enabled) {
+    options.min_depth_m = depth.min_range_m;
+    options.max_depth_m = depth.max_range_m;
+    options.max_incidence_deg = depth.max_incidence_deg;
+  }
+  return SampleSeenSurface(camera.scene(), info, poses, options);
+}
+
 double PeakMemoryMib() {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
@@ -237,7 +249,7 @@ int main(int argc, char** argv) {
 
   if (quality) {
     const Timer sampling;
-    const SeenSurface seen = SampleSeenSurface(camera->scene(), full, truth_poses);
+    const SeenSurface seen = SampleSeen(*camera, full, truth_poses);
     std::printf("true surface seen in >= 5 frames: %.2f m^2 in %zu voxels (sampled in %.0f s)\n\n",
                 seen.total_area_m2(), seen.centroid.size(), sampling.ElapsedSeconds());
     std::vector<RunResult> runs;

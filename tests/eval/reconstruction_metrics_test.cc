@@ -166,6 +166,35 @@ TEST(Completeness, AHoleOfKnownAreaCostsThatArea) {
   EXPECT_GT(result.completeness, 0.87);
 }
 
+TEST(Completeness, SurfaceTheDepthSensorCannotMeasureIsNotSeen) {
+  Eigen::Isometry3d world_from_wall;
+  SceneOptions scene_options;
+  scene_options.cache_texel_m = 0.1;
+  const Scene scene(TiltedWall(&world_from_wall), scene_options);
+  const std::vector<Eigen::Isometry3d> poses(5, Eigen::Isometry3d::Identity());
+  SeenSurfaceOptions options;
+  options.pixel_stride = 1;
+  const double full = SampleSeenSurface(scene, Camera(320, 240), poses, options).total_area_m2();
+  EXPECT_NEAR(full, 0.75, 0.02);
+  // The wall spans depths 2 -+ 0.5 sin(30 deg) = [1.75, 2.25] m, linearly across its width: beyond the range
+  // nothing is seen; from 2 m on, the far half.
+  options.max_depth_m = 1.7;
+  EXPECT_EQ(SampleSeenSurface(scene, Camera(320, 240), poses, options).total_area_m2(), 0.0);
+  options.max_depth_m = 10.0;
+  options.min_depth_m = 2.0;
+  EXPECT_NEAR(SampleSeenSurface(scene, Camera(320, 240), poses, options).total_area_m2(), 0.375, 0.02);
+  // The wall's normal is 30 degrees off the optical axis, and its rays turn at most 14 degrees towards it (the
+  // near edge, x = 0.43 m at z = 1.75 m), so every pixel sees it at 16 degrees or more: a 15-degree limit leaves
+  // none of it, a 20-degree limit the strip x / z > tan(10 deg) (0.105 m^2 at the centre row, less off it).
+  options.min_depth_m = 0.0;
+  options.max_incidence_deg = 15.0;
+  EXPECT_EQ(SampleSeenSurface(scene, Camera(320, 240), poses, options).total_area_m2(), 0.0);
+  options.max_incidence_deg = 20.0;
+  const double strip = SampleSeenSurface(scene, Camera(320, 240), poses, options).total_area_m2();
+  EXPECT_GT(strip, 0.02);
+  EXPECT_LT(strip, 0.11);
+}
+
 TEST(Completeness, OptionsAreChecked) {
   SeenSurfaceOptions options;
   options.voxel_m = 0.0;
@@ -173,6 +202,12 @@ TEST(Completeness, OptionsAreChecked) {
   options = {};
   options.min_frames = 0;
   EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), ::testing::HasSubstr("min_frames"));
+  options = {};
+  options.max_depth_m = options.min_depth_m;
+  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), ::testing::HasSubstr("depth range"));
+  options = {};
+  options.max_incidence_deg = 95.0;
+  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), ::testing::HasSubstr("max_incidence_deg"));
 }
 
 class RadianceErrorTest : public ::testing::Test {

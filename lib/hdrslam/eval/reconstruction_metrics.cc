@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <unordered_map>
 
 #include "hdrslam/geometry/pinhole.h"
@@ -84,6 +85,10 @@ bool SeenSurfaceOptions::Check() const {
                 visibility_factor);
   HDRSLAM_CHECK(min_frames >= 1, "SeenSurfaceOptions.min_frames must be >= 1, got {}", min_frames);
   HDRSLAM_CHECK(min_cos > 0.0 && min_cos <= 1.0, "SeenSurfaceOptions.min_cos must be in (0, 1], got {}", min_cos);
+  HDRSLAM_CHECK(min_depth_m >= 0.0 && max_depth_m > min_depth_m,
+                "SeenSurfaceOptions: the depth range [{}, {}] m is empty", min_depth_m, max_depth_m);
+  HDRSLAM_CHECK(max_incidence_deg > 0.0 && max_incidence_deg <= 90.0,
+                "SeenSurfaceOptions.max_incidence_deg must be in (0, 90], got {}", max_incidence_deg);
   return true;
 }
 
@@ -125,6 +130,7 @@ SeenSurface SampleSeenSurface(const Scene& scene, const CameraInfo& camera,
     }
 
   const double inverse_voxel = 1.0 / options.voxel_m;
+  const float min_cos_incidence = static_cast<float>(std::cos(options.max_incidence_deg * std::numbers::pi / 180.0));
   struct Sample {
     std::uint64_t key;
     float area;
@@ -151,9 +157,10 @@ SeenSurface SampleSeenSurface(const Scene& scene, const CameraInfo& camera,
       const cv::Vec3f* normal = view.normal.ptr<cv::Vec3f>(v);
       for (int u = 0; u < w; ++u) {
         const float z = depth[u];
-        if (!(z > 0.0f)) continue;
+        if (!(z > 0.0f) || z < options.min_depth_m || z > options.max_depth_m) continue;
         const Eigen::Vector3f& b = unit_depth[v * w + u];
         const float cos_theta = std::abs(normal[u][0] * b.x() + normal[u][1] * b.y() + normal[u][2] * b.z()) / b.norm();
+        if (cos_theta < min_cos_incidence) continue;  // the depth camera returns no depth here
         const float area = z * z * footprint[v * w + u] / std::max(cos_theta, static_cast<float>(options.min_cos));
         const Eigen::Vector3f point = rotation * (z * b) + translation;
         samples.push_back({CellKey(point, inverse_voxel), area, point});

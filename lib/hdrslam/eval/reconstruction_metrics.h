@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,12 @@ struct SeenSurfaceOptions {
   int visibility_factor = 2;
   int min_frames = 5;      // keep voxels whose cell was seen in at least this many distinct frames
   double min_cos = 0.1;    // footprints of grazing pixels are capped at 1/min_cos of their frontal area
+  // The depth sensor's deterministic limits (the simulator's DepthNoiseOptions): a pixel whose depth the camera
+  // cannot measure (out of range, or viewed at more than max_incidence_deg from its normal) did not see the
+  // surface, since no depth-based method can reconstruct it from that view. Random dropouts are not modelled.
+  double min_depth_m = 0.0;
+  double max_depth_m = std::numeric_limits<double>::infinity();
+  double max_incidence_deg = 90.0;
   int num_threads = 0;     // 0 = all hardware threads (rendering)
   bool Check() const;      // throws hdrslam::Error naming the field
 };
