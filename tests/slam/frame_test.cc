@@ -166,6 +166,39 @@ TEST(Preprocessor, RadianceIsExposureNormalisedAndConfidenceGrowsWithExposure) {
   EXPECT_GT(higher_confidence, 0.9 * both_valid);
 }
 
+// Two fronto-parallel planes (1 m left of column 160, 2 m right of it), a hole and one flying pixel: every
+// pixel beside the step, the hole or the image border keeps its normal (one-sided differences), and the
+// flying pixel, continuous on no side, gets none.
+TEST(Preprocessor, NormalsReachDepthEdgesHolesAndBordersButNotFlyingPixels) {
+  const CameraInfo camera = SmallCamera();
+  RgbdInput input;
+  input.rgb = cv::Mat(camera.height, camera.width, CV_8UC3, cv::Scalar(100, 100, 100));
+  input.depth = cv::Mat(camera.height, camera.width, CV_16U);
+  input.depth_scale = camera.depth_scale;
+  input.exposure_ms = 10.0;
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x)
+      input.depth.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>((x < 160 ? 1.0 : 2.0) * camera.depth_scale);
+  input.depth(cv::Rect(60, 100, 20, 20)).setTo(0);                                   // a hole
+  input.depth.at<std::uint16_t>(50, 240) = static_cast<std::uint16_t>(1.5 * camera.depth_scale);  // flying
+  const Frame frame = Preprocessor(camera, TrueCrf(), VignettingMap()).Process(input);
+  const cv::Mat& normal = frame.levels[0].normal;
+  const cv::Mat& vertex = frame.levels[0].vertex;
+  int with_normal = 0;
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x) {
+      const cv::Vec3f n = normal.at<cv::Vec3f>(y, x);
+      if (vertex.at<cv::Vec3f>(y, x)[2] <= 0.0f || (y == 50 && x == 240)) {
+        EXPECT_EQ(n.dot(n), 0.0f) << x << "," << y;
+        continue;
+      }
+      // A plane facing the camera: the normal is -z exactly (differences of equal depths).
+      ASSERT_NEAR(n[2], -1.0f, 1e-5f) << x << "," << y;
+      ++with_normal;
+    }
+  EXPECT_EQ(with_normal, camera.width * camera.height - 20 * 20 - 1);
+}
+
 TEST(Preprocessor, PyramidKeepsDepthEdgesAndSaturationMarks) {
   const CameraInfo camera = SmallCamera();
   const SimulatedInput sim = Simulate(camera, 60.0, false);  // long: the window and lamp saturate

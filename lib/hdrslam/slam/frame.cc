@@ -143,25 +143,35 @@ void ComputeVertexNormal(const Intrinsics& k, float max_jump, int baseline, int 
       v[x] = d[x] > 0.0f ? cv::Vec3f(p.x(), p.y(), p.z()) : cv::Vec3f(0, 0, 0);
     }
   }, threads);
+  // Per axis the central difference over 2b pixels, or, where one neighbour is missing or across a depth jump,
+  // the one-sided difference over b pixels towards the other: pixels beside a depth edge, a hole or the image
+  // border keep their normal (central differences alone drop b pixels on each side of every edge, 1.1 cm at
+  // 3 m for b = 2, which the surface's edges then lack). A pixel continuous on neither side has no normal.
   const int b = baseline;
   ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
     const int y = static_cast<int>(row);
     cv::Vec3f* n = level->normal.ptr<cv::Vec3f>(y);
     for (int x = 0; x < depth.cols; ++x) n[x] = cv::Vec3f(0, 0, 0);
-    if (y < b || y >= depth.rows - b) return;
-    const cv::Vec3f* up = level->vertex.ptr<cv::Vec3f>(y - b);
+    const cv::Vec3f* up = y >= b ? level->vertex.ptr<cv::Vec3f>(y - b) : nullptr;
     const cv::Vec3f* mid = level->vertex.ptr<cv::Vec3f>(y);
-    const cv::Vec3f* down = level->vertex.ptr<cv::Vec3f>(y + b);
-    for (int x = b; x < depth.cols - b; ++x) {
+    const cv::Vec3f* down = y + b < depth.rows ? level->vertex.ptr<cv::Vec3f>(y + b) : nullptr;
+    for (int x = 0; x < depth.cols; ++x) {
       const float z = mid[x][2];
       if (z <= 0.0f) continue;
-      const float zl = mid[x - b][2], zr = mid[x + b][2], zu = up[x][2], zd = down[x][2];
-      if (zl <= 0.0f || zr <= 0.0f || zu <= 0.0f || zd <= 0.0f) continue;
       const float limit = max_jump * z * static_cast<float>(b);
-      if (std::abs(zl - z) > limit || std::abs(zr - z) > limit || std::abs(zu - z) > limit || std::abs(zd - z) > limit)
+      auto continuous = [&](const cv::Vec3f* p) { return p && (*p)[2] > 0.0f && std::abs((*p)[2] - z) <= limit; };
+      // The difference along one axis from the neighbours before (a) and after (c), or false if neither is usable.
+      auto difference = [&](const cv::Vec3f* a, const cv::Vec3f* c, cv::Vec3f* d) {
+        const bool has_a = continuous(a), has_c = continuous(c);
+        if (has_a && has_c) *d = *c - *a;
+        else if (has_c) *d = *c - mid[x];
+        else if (has_a) *d = mid[x] - *a;
+        return has_a || has_c;
+      };
+      cv::Vec3f dx, dy;
+      if (!difference(x >= b ? &mid[x - b] : nullptr, x + b < depth.cols ? &mid[x + b] : nullptr, &dx) ||
+          !difference(up ? &up[x] : nullptr, down ? &down[x] : nullptr, &dy))
         continue;
-      const cv::Vec3f dx = mid[x + b] - mid[x - b];
-      const cv::Vec3f dy = down[x] - up[x];
       cv::Vec3f normal = dy.cross(dx);
       const float norm = static_cast<float>(cv::norm(normal));
       if (!(norm > 0.0f)) continue;
