@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <random>
 
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
@@ -116,6 +117,38 @@ TEST(FuseFrame, RepeatedViewsOfAPlaneConvergeOntoItAndDoNotGrowTheMap) {
   EXPECT_LT(normal_error, 1.5 * frame_normal_error / std::sqrt(frames));
   EXPECT_LT(std::sqrt(radiance_sum2), 1.2 * radiance_sigma + kQuant);
   EXPECT_LT(radiance_worst, 5.0 * radiance_sigma + kQuant);
+}
+
+// Surfels scattered at random over a fronto-parallel plane, one per pixel on average (a map whose surfels were
+// averaged from many views no longer sits on any pixel grid): a Poisson layout leaves 37% of the pixel blocks
+// empty and puts two or more surfels into 26%, so a pixel's own block alone updates only the 63% of surfels that
+// are their block's best. The claims of the empty blocks' pixels on their neighbours' unmatched surfels update
+// most of the rest; no pixel adds a surfel (but at the image border, which the surfels leave free), each surfel
+// is updated at most once.
+TEST(FuseFrame, PixelsWithoutASurfelInTheirBlockUpdateTheirNeighboursUnmatchedOnes) {
+  const double distance = 1.0;
+  const Scene scene(testing::PlaneScene(distance, 0.0), testing::CoarseSceneOptions());
+  const CameraInfo camera = SmallCamera(160, 120);
+  SurfelMap map;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u_of(2.0, camera.width - 3.0), v_of(2.0, camera.height - 3.0);
+  const int count = static_cast<int>((camera.width - 5.0) * (camera.height - 5.0));
+  for (int i = 0; i < count; ++i) {
+    Surfel surfel;
+    surfel.position = Eigen::Vector3f(static_cast<float>((u_of(rng) - camera.cx) / camera.fx * distance),
+                                      static_cast<float>((v_of(rng) - camera.cy) / camera.fy * distance),
+                                      static_cast<float>(distance));
+    surfel.normal = {0.0f, 0.0f, -1.0f};
+    surfel.radius = static_cast<float>(1.5 * distance / camera.fx);
+    surfel.weight = 1.0f;
+    map.Add(surfel);
+  }
+  const Frame frame = FrameFromView(ViewRenderer(camera).Render(scene, Eigen::Isometry3d::Identity()), camera);
+  const FusionStats stats = FuseFrame(frame, Eigen::Isometry3d::Identity(), 1, FusionOptions(), &map);
+  // Own blocks alone: 1 - 1/e = 63.2% (measured 63.2%); with the claims, measured 84.4%.
+  EXPECT_GT(stats.merged, 0.8 * count) << stats.BriefReport();
+  EXPECT_LT(stats.added, 2 * (camera.width + camera.height)) << stats.BriefReport();
+  for (std::size_t i = 0; i < map.size(); ++i) ASSERT_LE(map.weight[i], 2.0f);  // at most one update per frame
 }
 
 // A few poses of the office's default path, 1 cm and a fraction of a degree apart.

@@ -2,8 +2,9 @@
 // two threads write the same pixel or surfel, so the map is identical whatever the thread count:
 //   1. the super-sampled index map (surfel_projection.h);
 //   2. association, per row: every pixel with a vertex and normal searches its own 4x4 block of cells for the
-//      surfels that pass the depth and normal gates and keeps the highest weight, then the nearest to its ray.
-//      Blocks do not overlap and a surfel lies in one cell, so at most one pixel merges into a surfel per frame;
+//      surfels that pass the depth and normal gates and keeps the highest weight, then the nearest to its ray;
+//      a pixel whose block has none claims the best unmatched surfel of the neighbouring blocks (the claim nearest
+//      to the surfel's ray wins). At most one pixel merges into a surfel per frame;
 //   3. free-space violations, per surfel of the index map (read-only, before any update);
 //   4. Keller's update of the matched surfels and the four-case colour rule, per row;
 //   5. new surfels for the pixels nothing explains, appended in pixel order;
@@ -11,7 +12,9 @@
 #include "hdrslam/slam/fusion.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 #include <spdlog/fmt/fmt.h>
@@ -33,6 +36,9 @@ struct FusionScratch {
   cv::Mat cells;                     // super-sampled index map of entry ids
   bool cells_empty = false;          // cells is all -1 (reset after each use instead of cleared before it)
   std::vector<std::int32_t> match;   // per pixel: the matched surfel's index, or kNoData / kExplained / kNew
+  std::vector<std::int32_t> claim;   // per pixel explained by a neighbouring block: that block's best entry, or -1
+  std::vector<std::uint8_t> entry_matched;  // per index-map entry: matched in its own block
+  std::vector<std::uint64_t> entry_claim;   // per entry: the best claim (ray distance bits << 32 | pixel), atomic
   std::vector<float> alpha_x, alpha_y;  // Keller's radial weight, separable: alpha(u, v) = alpha_x[u] alpha_y[v]
   std::vector<int> merged_per_row, new_per_row;
   std::vector<std::uint8_t> keep;
@@ -151,7 +157,22 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
     return std::abs(e.z - p[2]) < gate && e.nx * n[0] + e.ny * n[1] + e.nz * n[2] > cos_gate;
   };
 
-  // 2. Association.
+  // 2. Association, in three passes over rows. (a) Every pixel takes the best surfel of its own 4x4 block.
+  // (b) A pixel whose own block has none is explained if a surfel of a neighbouring block passes the gates (the
+  // view moved by a fraction of a pixel; a new surfel there would grow a duplicate layer); it claims the best such
+  // surfel that (a) left unmatched, the claim nearest to the surfel's ray winning (an atomic minimum, so the result
+  // does not depend on the thread count). (c) The winning claims merge. Without (b) and (c), a third of the
+  // surfels in view were not updated in a frame (their pixel's block held a better one, or their own pixel's
+  // block none), so confidence and the averages of position and colour grew a third slower.
+  const std::size_t entry_count = entries.size();
+  scratch.entry_matched.assign(entry_count, 0);
+  scratch.entry_claim.assign(entry_count, ~std::uint64_t{0});
+  scratch.claim.resize(scratch.match.size());
+  auto ray_distance2 = [](const internal::IndexEntry& e, const cv::Vec3f& p, float inv_p2) {
+    // Squared distance of the surfel from the pixel's viewing ray: |e x p|^2 / |p|^2.
+    const float cx = e.y * p[2] - e.z * p[1], cy = e.z * p[0] - e.x * p[2], cz = e.x * p[1] - e.y * p[0];
+    return (cx * cx + cy * cy + cz * cz) * inv_p2;
+  };
   ParallelFor(
       0, static_cast<std::size_t>(height),
       [&](std::size_t row) {
@@ -174,36 +195,86 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
             for (int du = 0; du < ss; ++du) {
               const std::int32_t id = cell_row[du];
               if (id < 0 || !passes(id, p, n, gate)) continue;
-              const internal::IndexEntry& e = entries[id];
-              // Squared distance of the surfel from the pixel's viewing ray: |e x p|^2 / |p|^2.
-              const float cx = e.y * p[2] - e.z * p[1], cy = e.z * p[0] - e.x * p[2], cz = e.x * p[1] - e.y * p[0];
-              const float ray2 = (cx * cx + cy * cy + cz * cz) * inv_p2;
-              if (best < 0 || e.weight > best_weight || (e.weight == best_weight && ray2 < best_ray2)) {
+              const float ray2 = ray_distance2(entries[id], p, inv_p2);
+              if (best < 0 || entries[id].weight > best_weight || (entries[id].weight == best_weight && ray2 < best_ray2)) {
                 best = id;
-                best_weight = e.weight;
+                best_weight = entries[id].weight;
                 best_ray2 = ray2;
               }
             }
           }
           if (best >= 0) {
             match_row[u] = entries[best].surfel;
+            scratch.entry_matched[best] = 1;  // a cell belongs to one pixel's block: no other writer
             continue;
           }
-          // No match in its own block: a surfel of a neighbouring block that passes the gates explains the pixel
-          // (the view moved by a fraction of a pixel); only if none does is a new surfel added, so that the map
-          // does not grow a duplicate layer whenever the camera moves.
-          std::int32_t verdict = kNew;
+          match_row[u] = kNew;
           const int r0 = std::max(0, (v - 1) * ss), r1 = std::min(cells.rows, (v + 2) * ss);
           const int c0 = std::max(0, (u - 1) * ss), c1 = std::min(cells.cols, (u + 2) * ss);
-          for (int r = r0; r < r1 && verdict == kNew; ++r) {
+          for (int r = r0; r < r1 && match_row[u] == kNew; ++r) {
             const std::int32_t* cell_row = cells.ptr<std::int32_t>(r);
             for (int c = c0; c < c1; ++c)
               if (cell_row[c] >= 0 && passes(cell_row[c], p, n, gate)) {
-                verdict = kExplained;
+                match_row[u] = kExplained;
                 break;
               }
           }
-          match_row[u] = verdict;
+        }
+      },
+      threads);
+  ParallelFor(
+      0, static_cast<std::size_t>(height),
+      [&](std::size_t row) {
+        const int v = static_cast<int>(row);
+        const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
+        const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
+        const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+        std::int32_t* claim_row = scratch.claim.data() + static_cast<std::size_t>(v) * width;
+        for (int u = 0; u < width; ++u) {
+          claim_row[u] = -1;
+          if (match_row[u] != kExplained) continue;
+          const cv::Vec3f p = vertex_row[u], n = normal_row[u];
+          const float gate = depth_gate * p[2] * p[2];
+          const float inv_p2 = 1.0f / p.dot(p);
+          std::int32_t best = -1;
+          float best_weight = 0.0f, best_ray2 = 0.0f;
+          const int r0 = std::max(0, (v - 1) * ss), r1 = std::min(cells.rows, (v + 2) * ss);
+          const int c0 = std::max(0, (u - 1) * ss), c1 = std::min(cells.cols, (u + 2) * ss);
+          for (int r = r0; r < r1; ++r) {
+            const std::int32_t* cell_row = cells.ptr<std::int32_t>(r);
+            for (int c = c0; c < c1; ++c) {
+              const std::int32_t id = cell_row[c];
+              if (id < 0 || scratch.entry_matched[id] || !passes(id, p, n, gate)) continue;
+              const float ray2 = ray_distance2(entries[id], p, inv_p2);
+              if (best < 0 || entries[id].weight > best_weight || (entries[id].weight == best_weight && ray2 < best_ray2)) {
+                best = id;
+                best_weight = entries[id].weight;
+                best_ray2 = ray2;
+              }
+            }
+          }
+          if (best < 0) continue;
+          claim_row[u] = best;
+          std::uint32_t ray_bits;
+          std::memcpy(&ray_bits, &best_ray2, sizeof(ray_bits));  // >= 0: the bits order as the values
+          const std::uint64_t score = (std::uint64_t{ray_bits} << 32) | (static_cast<std::uint64_t>(v) * width + u);
+          std::atomic_ref<std::uint64_t> slot(scratch.entry_claim[best]);
+          std::uint64_t current = slot.load(std::memory_order_relaxed);
+          while (score < current && !slot.compare_exchange_weak(current, score, std::memory_order_relaxed)) {
+          }
+        }
+      },
+      threads);
+  ParallelFor(
+      0, static_cast<std::size_t>(height),
+      [&](std::size_t row) {
+        const int v = static_cast<int>(row);
+        std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+        const std::int32_t* claim_row = scratch.claim.data() + static_cast<std::size_t>(v) * width;
+        for (int u = 0; u < width; ++u) {
+          const std::int32_t id = claim_row[u];
+          const std::uint64_t pixel = static_cast<std::uint64_t>(v) * width + u;
+          if (id >= 0 && (scratch.entry_claim[id] & 0xffffffffu) == pixel) match_row[u] = entries[id].surfel;
         }
       },
       threads);
