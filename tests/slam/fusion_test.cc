@@ -363,7 +363,7 @@ TEST_F(PlaneFrames, LdrModeAveragesRawLevelsAndNeverSaturates) {
 TEST_F(PlaneFrames, UnstableSurfelsAreRemovedOnceTooOldStableOnesStay) {
   FusionOptions options;
   SurfelMap map;
-  const int fused = 12;  // weight 12 alpha: stable (>= 10) near the centre, unstable towards the corners
+  const int fused = 4;  // weight 4 alpha: stable (>= 3) near the centre, unstable towards the corners
   for (int f = 0; f < fused; ++f) FuseFrame(Make(f, 10.0), Eigen::Isometry3d::Identity(), f, options, &map);
   int stable = 0;
   for (float w : map.weight) stable += w >= options.stable_weight;

@@ -54,7 +54,7 @@ TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
   EXPECT_EQ(report["summary"]["frames_fused"], 11);
   EXPECT_EQ(report["frames"].size(), 11u);
   EXPECT_LE(report["summary"]["bytes_per_surfel"].get<double>(), 48.0);
-  // 11 frames of 160x120: most surfels are not yet stable (weight >= 10), so only some are written.
+  // 11 frames of 160x120: not every surfel is stable yet (weight >= 3), so only some are written.
   EXPECT_GT(report["summary"]["surfels"].get<int>(), 5000);
   EXPECT_GT(report["summary"]["surfels_written"].get<int>(), 100);
   EXPECT_LT(report["summary"]["surfels_written"].get<int>(), report["summary"]["surfels"].get<int>());

@@ -26,7 +26,11 @@ struct FusionOptions {
   float max_depth_difference_m = 0.03f;  // association gate along the ray, at 1 m (scales with depth^2)
   float max_normal_angle_deg = 20.0f;  // association gate
   float confidence_sigma = 0.6f;       // Keller's radial weight exp(-gamma^2 / 2 sigma^2)
-  float stable_weight = 10.0f;         // c_stable
+  // c_stable: about five observations at the mean radial weight (0.6). Keller's 10 (17 observations at the image
+  // centre, 40 at its corners) let the unstable-surfel removal delete surfaces a hand-held camera sees near the
+  // image border for under a second: reconstruct_bench's completeness (surface seen in >= 5 frames) rose from
+  // 92.0% to 97.7% at fixed exposure with 3 (docs/reconstruct.md).
+  float stable_weight = 3.0f;
   int unstable_max_age_frames = 30;    // unstable surfels older than this (since last update) are removed
   float max_radius_m = 0.05f;          // new surfels' radius cap (grazing views)
   int num_threads = 0;
