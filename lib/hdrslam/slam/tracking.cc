@@ -30,8 +30,13 @@ constexpr double kInitialPhotometricSigma = 0.25;  // stops; before any residual
 constexpr double kHuberK = 1.345;                  // Huber threshold in sigma (95% efficiency for Gaussian noise)
 // An eigenvalue of A below this fraction of the largest marks a direction the data does not constrain.
 constexpr double kMinRelativeEigenvalue = 1e-7;
-// Converged when an increment moves less than this (metres, radians).
-constexpr double kMinStep = 1e-7;
+// A level has converged when an increment moves the pose by less than this, in metres and in radians. 1e-5 rad
+// turns a point at the 3-4 m depth range of the sensor by 0.03-0.04 mm and 1e-5 m is 0.01 mm: both far below
+// the depth noise (millimetres), the ~1 mm trajectory error and the resolution of a single float vertex map, so
+// further Gauss-Newton steps only chase rounding. (At 1e-7 no level ever stopped early: every frame ran all
+// iterations.)
+constexpr double kMinTranslationStep = 1e-5;
+constexpr double kMinRotationStep = 1e-5;
 
 // The sums of one row (or of the whole image): the upper triangle of A = sum w J^T J, b = sum w J^T r, and the
 // statistics the failure checks and the robust scale need.
@@ -655,7 +660,7 @@ TrackingResult TrackFrame(const Frame& frame, const ModelPrediction& prediction,
         break;
       }
       prediction_from_frame = Exp(xi) * prediction_from_frame;
-      if (xi.head<3>().norm() < kMinStep && xi.tail<3>().norm() < kMinStep) break;
+      if (xi.head<3>().norm() < kMinTranslationStep && xi.tail<3>().norm() < kMinRotationStep) break;
     }
   }
   result.world_from_camera = Rigid(prediction.world_from_camera * prediction_from_frame);
