@@ -1,0 +1,148 @@
+// The worker pool behind ParallelFor: hardware concurrency - 1 threads that sleep on a condition variable
+// between loops; the caller claims chunks alongside them.
+#include "hdrslam/util/parallel.h"
+
+#include <atomic>
+#include <cstdint>
+#include <condition_variable>
+#include <exception>
+#include <mutex>
+#include <vector>
+
+namespace hdrslam {
+namespace {
+
+thread_local bool in_parallel_for = false;
+
+// Marks the current thread as running chunks, for the nesting rule (restored on exit, also by an exception).
+class ChunkScope {
+ public:
+  ChunkScope() : previous_(in_parallel_for) { in_parallel_for = true; }
+  ~ChunkScope() { in_parallel_for = previous_; }
+  ChunkScope(const ChunkScope&) = delete;
+  ChunkScope& operator=(const ChunkScope&) = delete;
+
+ private:
+  bool previous_;
+};
+
+// One ParallelFor: chunks are claimed through `next`, so whichever thread is free takes the next one; which
+// thread runs a chunk never changes what the chunk computes.
+struct Job {
+  const std::function<void(std::size_t)>* body = nullptr;
+  std::size_t begin = 0, count = 0, chunks = 0;
+  std::atomic<std::size_t> next{0};
+  std::vector<std::exception_ptr> errors;  // per chunk
+
+  void RunChunk(std::size_t t) {
+    const std::size_t first = begin + count * t / chunks, last = begin + count * (t + 1) / chunks;
+    try {
+      for (std::size_t i = first; i < last; ++i) (*body)(i);
+    } catch (...) {
+      errors[t] = std::current_exception();
+    }
+  }
+  void RunChunks() {
+    const ChunkScope scope;
+    for (std::size_t t = next.fetch_add(1); t < chunks; t = next.fetch_add(1)) RunChunk(t);
+  }
+};
+
+class Pool {
+ public:
+  explicit Pool(int workers) {
+    threads_.reserve(static_cast<std::size_t>(workers));
+    for (int w = 0; w < workers; ++w) threads_.emplace_back([this] { Work(); });
+  }
+  // The pool lives until the process exits (see Instance): its workers are never joined.
+  Pool(const Pool&) = delete;
+  Pool& operator=(const Pool&) = delete;
+
+  static Pool& Instance() {
+    // Never destroyed, so that a ParallelFor from another static object's destructor still finds it; the
+    // sleeping workers end with the process.
+    static Pool* const pool = new Pool(static_cast<int>(ResolveThreadCount(0)) - 1);
+    return *pool;
+  }
+
+  bool has_workers() const { return !threads_.empty(); }
+
+  // Runs `job` on the workers and the calling thread; false (nothing run) if another thread's job is running.
+  bool TryRun(Job* job) {
+    std::unique_lock<std::mutex> caller(caller_mutex_, std::try_to_lock);
+    if (!caller.owns_lock()) return false;
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      job_ = job;
+      ++generation_;
+    }
+    work_.notify_all();
+    job->RunChunks();
+    // Every chunk has been claimed; wait for the workers still running one, then retire the job so that a
+    // worker waking late cannot reach it.
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [&] { return busy_ == 0; });
+    job_ = nullptr;
+    return true;
+  }
+
+ private:
+  void Work() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    std::uint64_t seen = 0;
+    for (;;) {
+      work_.wait(lock, [&] { return generation_ != seen; });
+      seen = generation_;
+      Job* job = job_;
+      if (job == nullptr) continue;  // woke after the caller finished it alone
+      ++busy_;
+      lock.unlock();
+      job->RunChunks();
+      lock.lock();
+      if (--busy_ == 0) done_.notify_one();
+    }
+  }
+
+  std::mutex caller_mutex_;  // one job at a time
+  std::mutex mutex_;         // guards job_, generation_, busy_
+  std::condition_variable work_, done_;
+  Job* job_ = nullptr;
+  std::uint64_t generation_ = 0;
+  int busy_ = 0;  // workers inside job_
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace
+
+bool InParallelFor() { return in_parallel_for; }
+
+void ParallelFor(std::size_t begin, std::size_t end, const std::function<void(std::size_t)>& body, int num_threads) {
+  if (end <= begin) return;
+  const std::size_t count = end - begin;
+  const std::size_t chunks = std::min<std::size_t>(ResolveThreadCount(num_threads), count);
+  Job job;
+  job.body = &body;
+  job.begin = begin;
+  job.count = count;
+  job.chunks = chunks;
+  job.errors.resize(chunks);
+  if (chunks <= 1 || in_parallel_for) {
+    // Inline, chunk by chunk: the same chunks (and exception) as in parallel.
+    const ChunkScope scope;
+    for (std::size_t t = 0; t < chunks; ++t) job.RunChunk(t);
+  } else {
+    Pool& pool = Pool::Instance();
+    if (!pool.has_workers() || !pool.TryRun(&job)) {
+      // A single core, or the pool serves another thread: threads of this call's own.
+      std::vector<std::thread> threads;
+      threads.reserve(chunks - 1);
+      for (std::size_t t = 1; t < chunks; ++t) threads.emplace_back([&job] { job.RunChunks(); });
+      job.RunChunks();
+      for (auto& thread : threads) thread.join();
+    }
+  }
+  for (const auto& error : job.errors)
+    if (error) std::rethrow_exception(error);
+}
+
+}  // namespace hdrslam

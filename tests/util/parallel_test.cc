@@ -1,0 +1,129 @@
+// ParallelFor on its worker pool (util/parallel.h): results per index do not depend on the thread count, the
+// chunks are the documented contiguous ranges, exceptions reach the caller, nested calls run inline, and
+// callers on several threads at once are all served. (plot_test.cc covers the basic coverage and rethrow rules.)
+#include "hdrslam/util/parallel.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace hdrslam {
+namespace {
+
+// A per-index result that depends only on the index.
+std::uint64_t Mix(std::size_t i) {
+  std::uint64_t x = i * 0x9e3779b97f4a7c15ull;
+  x ^= x >> 31;
+  return x * 0xbf58476d1ce4e5b9ull;
+}
+
+TEST(ParallelPool, ResultsPerIndexAreTheSameForAnyThreadCount) {
+  const std::size_t n = 10007;
+  std::vector<std::uint64_t> reference(n);
+  ParallelFor(0, n, [&](std::size_t i) { reference[i] = Mix(i); }, 1);
+  for (int threads : {0, 2, 3, 16}) {
+    for (int repeat = 0; repeat < 50; ++repeat) {  // many calls in a row: the pool is reused
+      std::vector<std::uint64_t> out(n, 0);
+      ParallelFor(0, n, [&](std::size_t i) { out[i] = Mix(i); }, threads);
+      ASSERT_EQ(out, reference) << "threads " << threads << " repeat " << repeat;
+    }
+  }
+}
+
+TEST(ParallelPool, ChunksAreTheDocumentedContiguousRanges) {
+  // 3 chunks of 100: [0, 33), [33, 66), [66, 100). A throw at the second index of each ends each chunk there, so
+  // exactly the first index of every chunk runs to completion, whichever thread runs which chunk.
+  for (int repeat = 0; repeat < 20; ++repeat) {
+    std::vector<std::atomic<int>> ran(100);
+    try {
+      ParallelFor(0, 100, [&](std::size_t i) {
+        if (i == 1 || i == 34 || i == 67) throw std::runtime_error(std::to_string(i));
+        ran[i].fetch_add(1);
+      }, 3);
+      ADD_FAILURE() << "expected an exception";
+    } catch (const std::runtime_error& e) {
+      EXPECT_STREQ(e.what(), "1");
+    }
+    for (std::size_t i = 0; i < 100; ++i)
+      ASSERT_EQ(ran[i].load(), i == 0 || i == 33 || i == 66 ? 1 : 0) << "index " << i;
+  }
+}
+
+TEST(ParallelPool, TheLowestThrowingChunksExceptionReachesTheCaller) {
+  for (int repeat = 0; repeat < 20; ++repeat) {
+    std::atomic<int> done{0};
+    try {
+      ParallelFor(0, 100, [&](std::size_t i) {
+        if (i == 10) throw std::runtime_error("chunk 0");
+        if (i == 60) throw std::runtime_error("chunk 1");
+        done.fetch_add(1);
+      }, 2);
+      ADD_FAILURE() << "expected an exception";
+    } catch (const std::runtime_error& e) {
+      EXPECT_STREQ(e.what(), "chunk 0");
+    }
+    EXPECT_EQ(done.load(), 10 + 10);  // 0-9 and 50-59
+    // The pool still works after an exception.
+    std::atomic<int> calls{0};
+    ParallelFor(0, 64, [&](std::size_t) { calls.fetch_add(1); }, 2);
+    EXPECT_EQ(calls.load(), 64);
+  }
+}
+
+TEST(ParallelPool, NestedCallsRunInlineAndComplete) {
+  EXPECT_FALSE(InParallelFor());
+  const std::size_t outer = 8, inner = 50;
+  std::vector<std::uint64_t> out(outer * inner, 0);
+  std::atomic<int> inline_everywhere{1};
+  ParallelFor(0, outer, [&](std::size_t i) {
+    if (!InParallelFor()) inline_everywhere = 0;
+    const std::thread::id self = std::this_thread::get_id();
+    ParallelFor(0, inner, [&](std::size_t j) {
+      if (std::this_thread::get_id() != self) inline_everywhere = 0;  // nested: on the outer chunk's thread
+      out[i * inner + j] = Mix(i * inner + j);
+      // A third level, still inline.
+      ParallelFor(0, 2, [&](std::size_t) {}, 0);
+    }, 0);
+  }, 0);
+  EXPECT_EQ(inline_everywhere.load(), 1);
+  EXPECT_FALSE(InParallelFor());
+  for (std::size_t k = 0; k < out.size(); ++k) ASSERT_EQ(out[k], Mix(k)) << k;
+}
+
+TEST(ParallelPool, NestedExceptionPropagatesThroughBothLevels) {
+  try {
+    ParallelFor(0, 4, [&](std::size_t i) {
+      ParallelFor(0, 10, [&](std::size_t j) {
+        if (i == 3 && j == 7) throw std::runtime_error("inner");
+      }, 2);
+    }, 2);
+    ADD_FAILURE() << "expected an exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "inner");
+  }
+  EXPECT_FALSE(InParallelFor());
+}
+
+TEST(ParallelPool, CallersOnSeveralThreadsAtOnceAreAllServed) {
+  // While one thread holds the pool, the others run on threads of their own; every result must be complete.
+  const int callers = 4;
+  const std::size_t n = 5000;
+  std::vector<std::vector<std::uint64_t>> out(callers, std::vector<std::uint64_t>(n, 0));
+  std::vector<std::thread> threads;
+  for (int c = 0; c < callers; ++c)
+    threads.emplace_back([&, c] {
+      for (int repeat = 0; repeat < 30; ++repeat)
+        ParallelFor(0, n, [&](std::size_t i) { out[c][i] = Mix(i) + static_cast<std::uint64_t>(repeat); }, 2);
+    });
+  for (auto& thread : threads) thread.join();
+  for (int c = 0; c < callers; ++c)
+    for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(out[c][i], Mix(i) + 29u) << c << " " << i;
+}
+
+}  // namespace
+}  // namespace hdrslam
