@@ -124,7 +124,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   internal::RenderIndexEntries(*map, world_from_camera, k, ss, std::numeric_limits<float>::max(), threads,
                                &scratch.index, &scratch.cells, scratch.cells_empty);
   scratch.cells_empty = false;
-  const auto& entries = scratch.index.list.entries;
+  const auto& entries = scratch.index.sorted;
   const cv::Mat& cells = scratch.cells;
 
   // Keller's radial weight alpha = exp(-gamma^2 / 2 sigma^2), gamma = distance from the image centre / half
@@ -218,30 +218,31 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   const std::size_t old_size = map->size();
   scratch.keep.assign(old_size, 1);
   const float stable_weight = options.stable_weight;
-  const auto& list = scratch.index.list;
-  ParallelFor(
-      0, list.begin.size(),
-      [&](std::size_t c) {
-        for (std::size_t id = list.begin[c], end = list.begin[c] + list.count[c]; id < end; ++id) {
-          const internal::IndexEntry& e = list.entries[id];
-          if (!(e.weight >= stable_weight)) continue;
-          const int u = e.col / ss, v = internal::FirstRow(list.rows[id]) / ss;
-          if (u < 1 || v < 1 || u >= width - 1 || v >= height - 1) continue;
-          bool violated = true;
-          for (int dv = -1; dv <= 1 && violated; ++dv) {
-            const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v + dv);
-            for (int du = -1; du <= 1; ++du) {
-              const float depth = vertex_row[u + du][2];
-              if (!(depth > 0.0f && depth - e.z > depth_gate * depth * depth)) {
-                violated = false;
-                break;
-              }
+  const auto& row_offset = scratch.index.row_offset;
+  internal::ForEachIndexBand(scratch.index, threads, [&](int first_row, int end_row) {
+    for (int cell_row = first_row; cell_row < end_row; ++cell_row) {
+      const int v = cell_row / ss;
+      if (v < 1 || v >= height - 1) continue;
+      for (std::uint32_t id = row_offset[cell_row], end = row_offset[cell_row + 1]; id < end; ++id) {
+        const internal::IndexEntry& e = entries[id];
+        if (!(e.weight >= stable_weight)) continue;
+        const int u = e.col / ss;
+        if (u < 1 || u >= width - 1) continue;
+        bool violated = true;
+        for (int dv = -1; dv <= 1 && violated; ++dv) {
+          const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v + dv);
+          for (int du = -1; du <= 1; ++du) {
+            const float depth = vertex_row[u + du][2];
+            if (!(depth > 0.0f && depth - e.z > depth_gate * depth * depth)) {
+              violated = false;
+              break;
             }
           }
-          if (violated) scratch.keep[e.surfel] = 0;
         }
-      },
-      threads);
+        if (violated) scratch.keep[e.surfel] = 0;
+      }
+    }
+  });
 
   // 4. Keller's update of the matched surfels: weighted averages of position and normal (weights: the surfel's
   // confidence and alpha), radius = min(current, measurement's), confidence += alpha, last update = now; and the

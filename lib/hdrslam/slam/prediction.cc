@@ -274,7 +274,7 @@ void RenderIndexMap(const SurfelMap& map, const Eigen::Isometry3d& world_from_ca
   internal::IndexMapScratch& scratch = scratch_of_thread;
   internal::RenderIndexEntries(map, world_from_camera, intrinsics, supersample, max_depth_m, 0, &scratch, index_map);
   // Entry ids -> surfel indices.
-  const auto& entries = scratch.list.entries;
+  const auto& entries = scratch.sorted;
   ParallelFor(0, static_cast<std::size_t>(index_map->rows), [&](std::size_t v) {
     std::int32_t* row = index_map->ptr<std::int32_t>(static_cast<int>(v));
     for (int u = 0; u < index_map->cols; ++u)

@@ -15,6 +15,7 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
   HDRSLAM_CHECK(intrinsics.width > 0 && intrinsics.height > 0, "index map: intrinsics have no size");
   const Intrinsics fine = intrinsics.Scaled(supersample);
   HDRSLAM_CHECK(fine.height < 65536, "index map: {} rows exceed the 16-bit row span", fine.height);
+  HDRSLAM_CHECK(map.size() < (std::size_t{1} << 31), "index map: {} surfels exceed 32-bit ids", map.size());
   const Eigen::Isometry3f camera_from_world = world_from_camera.inverse().cast<float>();
   const Eigen::Matrix3f r = camera_from_world.linear();
   const Eigen::Vector3f t = camera_from_world.translation();
@@ -43,37 +44,83 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
     return true;
   });
 
+  // Stable counting sort of the entries by cell row: count per chunk and row, lay the rows out row-major,
+  // chunk-minor (so surfel order within a row), scatter.
+  const ChunkedEntries<IndexEntry>& list = scratch->list;
+  const std::size_t chunks = list.begin.size();
+  const std::size_t rows_total = static_cast<std::size_t>(height);
+  scratch->cursor.assign(chunks * rows_total, 0);
+  ParallelFor(
+      0, chunks,
+      [&](std::size_t c) {
+        std::uint32_t* count = &scratch->cursor[c * rows_total];
+        for (std::size_t i = list.begin[c], end = list.begin[c] + list.count[c]; i < end; ++i)
+          ++count[FirstRow(list.rows[i])];
+      },
+      num_threads);
+  scratch->row_offset.resize(rows_total + 1);
+  std::uint32_t running = 0;
+  for (std::size_t v = 0; v < rows_total; ++v) {
+    scratch->row_offset[v] = running;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      const std::uint32_t n = scratch->cursor[c * rows_total + v];
+      scratch->cursor[c * rows_total + v] = running;
+      running += n;
+    }
+  }
+  scratch->row_offset[rows_total] = running;
+  if (scratch->sorted.size() < running) scratch->sorted.resize(running);
+  ParallelFor(
+      0, chunks,
+      [&](std::size_t c) {
+        std::uint32_t* cursor = &scratch->cursor[c * rows_total];
+        for (std::size_t i = list.begin[c], end = list.begin[c] + list.count[c]; i < end; ++i)
+          scratch->sorted[cursor[FirstRow(list.rows[i])]++] = list.entries[i];
+      },
+      num_threads);
+
+  const int bands = BandCount(height, num_threads);
+  if (scratch->bands != bands || static_cast<int>(scratch->band_first_row.size()) != bands + 1 ||
+      scratch->band_first_row.back() != height) {
+    scratch->bands = bands;
+    scratch->band_first_row.resize(bands + 1);
+    for (int b = 0; b <= bands; ++b)
+      scratch->band_first_row[b] = static_cast<int>(static_cast<long>(height) * b / bands);
+  }
+
   cells_empty = cells_empty && cells->rows == height && cells->cols == width && cells->type() == CV_32S;
   cells->create(height, width, CV_32S);
-  const ChunkedEntries<IndexEntry>& list = scratch->list;
-  BinByBand(list, height, num_threads, &scratch->bins);
-  const BandBins& bins = scratch->bins;
-  // Each band owns its rows: it clears them and z-buffers its entries in surfel order, so the strict comparison
-  // leaves ties to the lower surfel index.
-  ForEachBand(bins, num_threads, [&](int band, int first_row, int end_row) {
-    if (!cells_empty)
-      for (int v = first_row; v < end_row; ++v) {
-        std::int32_t* row = cells->ptr<std::int32_t>(v);
-        std::fill(row, row + width, -1);
+  const std::vector<IndexEntry>& sorted = scratch->sorted;
+  const std::vector<std::uint32_t>& row_offset = scratch->row_offset;
+  // Each band owns its rows: it clears them and z-buffers each row's entries in surfel order, so the strict
+  // comparison leaves ties to the lower surfel index.
+  ForEachBandOf(bands, scratch->band_first_row, num_threads, [&](int, int first_row, int end_row) {
+    for (int v = first_row; v < end_row; ++v) {
+      std::int32_t* row = cells->ptr<std::int32_t>(v);
+      if (!cells_empty) std::fill(row, row + width, -1);
+      for (std::uint32_t id = row_offset[v], end = row_offset[v + 1]; id < end; ++id) {
+        const IndexEntry& e = sorted[id];
+        std::int32_t& cell = row[e.col];
+        if (cell < 0 || e.z < sorted[cell].z) cell = static_cast<std::int32_t>(id);
       }
-    for (std::size_t k = bins.offset[band], end = bins.offset[band + 1]; k < end; ++k) {
-      const std::uint32_t id = bins.ids[k];
-      const IndexEntry& e = list.entries[id];
-      std::int32_t& cell = cells->ptr<std::int32_t>(FirstRow(list.rows[id]))[e.col];
-      if (cell < 0 || e.z < list.entries[cell].z) cell = static_cast<std::int32_t>(id);
     }
   });
 }
 
 void ClearIndexCells(const IndexMapScratch& scratch, int num_threads, cv::Mat* cells) {
-  const ChunkedEntries<IndexEntry>& list = scratch.list;
-  const BandBins& bins = scratch.bins;
-  ForEachBand(bins, num_threads, [&](int band, int, int) {
-    for (std::size_t k = bins.offset[band], end = bins.offset[band + 1]; k < end; ++k) {
-      const std::uint32_t id = bins.ids[k];
-      cells->ptr<std::int32_t>(FirstRow(list.rows[id]))[list.entries[id].col] = -1;
+  ForEachBandOf(scratch.bands, scratch.band_first_row, num_threads, [&](int, int first_row, int end_row) {
+    for (int v = first_row; v < end_row; ++v) {
+      std::int32_t* row = cells->ptr<std::int32_t>(v);
+      for (std::uint32_t id = scratch.row_offset[v], end = scratch.row_offset[v + 1]; id < end; ++id)
+        row[scratch.sorted[id].col] = -1;
     }
   });
+}
+
+void ForEachIndexBand(const IndexMapScratch& scratch, int num_threads,
+                      const std::function<void(int first_row, int end_row)>& body) {
+  ForEachBandOf(scratch.bands, scratch.band_first_row, num_threads,
+                [&](int, int first_row, int end_row) { body(first_row, end_row); });
 }
 
 const float* LogCodeTable() {

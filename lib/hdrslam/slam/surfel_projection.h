@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -145,12 +147,11 @@ void BinByBand(const ChunkedEntries<Entry>& list, int height, int num_threads, B
       num_threads);
 }
 
-// body(band, first_row, end_row) for every band, bands interleaved over the threads of ParallelFor (whose
-// chunks are contiguous): thread t gets bands t, t + threads, ...
+// body(band, first_row, end_row) for every band b covering rows [first_row[b], first_row[b + 1]), bands
+// interleaved over the threads of ParallelFor (whose chunks are contiguous): thread t gets bands t, t + threads, ...
 template <typename Body>
-void ForEachBand(const BandBins& bins, int num_threads, Body&& body) {
+void ForEachBandOf(int bands, const std::vector<int>& first_row, int num_threads, Body&& body) {
   const int threads = ResolveThreadCount(num_threads);
-  const int bands = bins.bands;
   if (bands <= 0) return;
   const int k = std::max(1, bands / threads);
   ParallelFor(
@@ -158,9 +159,14 @@ void ForEachBand(const BandBins& bins, int num_threads, Body&& body) {
       [&](std::size_t i) {
         const int band = bands % threads == 0 ? static_cast<int>(i % k) * threads + static_cast<int>(i / k)
                                               : static_cast<int>(i);
-        body(band, bins.first_row[band], bins.first_row[band + 1]);
+        body(band, first_row[band], first_row[band + 1]);
       },
       threads);
+}
+
+template <typename Body>
+void ForEachBand(const BandBins& bins, int num_threads, Body&& body) {
+  ForEachBandOf(bins.bands, bins.first_row, num_threads, std::forward<Body>(body));
 }
 
 // A surfel of the index map, camera frame.
@@ -172,21 +178,34 @@ struct IndexEntry {
   std::int32_t col;     // cell column in the super-sampled image (its row is in `rows`)
 };
 
+// The index map's entries, collected in surfel order, then sorted (stably) by cell row: `sorted` holds the
+// entries of cell row r at [row_offset[r], row_offset[r + 1]), in surfel order. The cells refer to `sorted`, so
+// that the z-buffer and fusion's association, which visit the cells of a few neighbouring rows at a time, read
+// entries that lie together in memory instead of anywhere in the list (a cache miss per cell).
 struct IndexMapScratch {
   ChunkedEntries<IndexEntry> list;
-  BandBins bins;  // of the list's cell rows
+  std::vector<IndexEntry> sorted;
+  std::vector<std::uint32_t> row_offset;  // cell rows + 1
+  std::vector<std::uint32_t> cursor;      // chunks x cell rows, scratch
+  int bands = 0;                          // row bands of the z-buffer (BandCount)
+  std::vector<int> band_first_row;        // bands + 1 cell rows
 };
 
 // Projects every surfel with 0 < z <= max_depth_m as one point into the `supersample` x finer image; the nearest
-// surfel wins a cell (ties: the lower surfel index). `cells` (CV_32S, reused) receives entry ids into
-// scratch->list.entries, -1 where empty. cells_empty: the caller guarantees that `cells` already has the fine
-// size and is -1 everywhere (ClearIndexCells after its last use), so the 16x larger image is not cleared again.
+// surfel wins a cell (ties: the lower surfel index). `cells` (CV_32S, reused) receives ids into scratch->sorted,
+// -1 where empty. cells_empty: the caller guarantees that `cells` already has the fine size and is -1 everywhere
+// (ClearIndexCells after its last use), so the 16x larger image is not cleared again.
 void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                         const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
                         IndexMapScratch* scratch, cv::Mat* cells, bool cells_empty = false);
 
 // Resets to -1 the cells that RenderIndexEntries wrote (those of scratch's entries), leaving `cells` all -1.
 void ClearIndexCells(const IndexMapScratch& scratch, int num_threads, cv::Mat* cells);
+
+// body(first_row, end_row) for contiguous bands of scratch's cell rows that together cover them all, in
+// parallel (each row in exactly one band).
+void ForEachIndexBand(const IndexMapScratch& scratch, int num_threads,
+                      const std::function<void(int first_row, int end_row)>& body);
 
 // Decoded LogCode16 values for all 65536 codes (LogCode16::Decode, as float), for per-pixel colour decoding.
 const float* LogCodeTable();
