@@ -95,6 +95,22 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
   const float stable_weight = options.stable_weight;
   const long long oldest_recent = static_cast<long long>(current_frame) - options.recent_frames;
 
+  // The side planes of the view frustum through the outer edges of the border pixels (u = -0.5 and width -
+  // 0.5, v alike), as unit normals (n_x or n_y, n_z) pointing inwards: a point (x, y, z) lies inside a plane
+  // when n . p >= 0. A sphere is culled when it lies beyond a plane by more than its radius (x 1.01) plus a
+  // pixel at its depth, which covers any rounding in the ellipse extents by orders of magnitude.
+  auto unit = [](float a, float b, float out[2]) {
+    const float norm = std::sqrt(a * a + b * b);
+    out[0] = a / norm;
+    out[1] = b / norm;
+  };
+  float plane_left[2], plane_right[2], plane_top[2], plane_bottom[2];
+  unit(fx, cx + 0.5f, plane_left);                  // fx x + (cx + 0.5) z >= 0  <=>  u >= -0.5
+  unit(-fx, width - 0.5f - cx, plane_right);        // u <= width - 0.5
+  unit(fy, cy + 0.5f, plane_top);
+  unit(-fy, height - 0.5f - cy, plane_bottom);
+  const float cull_margin = 1.01f, cull_pixel = 1.0f / std::min(fx, fy);
+
   // 1. Cull and project: the stable/recent rule, depth range, facing the camera, bounding box in the image.
   internal::CollectEntries(map.size(), options.num_threads, &scratch.list,
                            [&](std::size_t i, Splat* s, std::uint32_t* rows) {
@@ -105,6 +121,16 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
     if (!(z > kNearM && z <= max_depth)) return false;
     const float x = r(0, 0) * map.x[i] + r(0, 1) * map.y[i] + r(0, 2) * map.z[i] + t.x();
     const float y = r(1, 0) * map.x[i] + r(1, 1) * map.y[i] + r(1, 2) * map.z[i] + t.y();
+    // Most surfels in front of the camera lie outside its field of view: reject those whose bounding sphere
+    // (with a margin) is outside one of the four side planes before computing their conic. Only a sphere in
+    // front of the camera's plane is tested, where the disc's projection is the ellipse whose extents decide
+    // below, so exactly the same surfels are drawn as without the test.
+    if (z > radius) {
+      const float reach = cull_margin * radius + z * cull_pixel;
+      if (plane_left[0] * x + plane_left[1] * z < -reach || plane_right[0] * x + plane_right[1] * z < -reach ||
+          plane_top[0] * y + plane_top[1] * z < -reach || plane_bottom[0] * y + plane_bottom[1] * z < -reach)
+        return false;
+    }
     const float nx = r(0, 0) * map.nx[i] + r(0, 1) * map.ny[i] + r(0, 2) * map.nz[i];
     const float ny = r(1, 0) * map.nx[i] + r(1, 1) * map.ny[i] + r(1, 2) * map.nz[i];
     const float nz = r(2, 0) * map.nx[i] + r(2, 1) * map.ny[i] + r(2, 2) * map.nz[i];
