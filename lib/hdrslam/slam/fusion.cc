@@ -152,6 +152,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   };
 
   // 2. Association.
+  const std::uint64_t* const occupied = scratch.index.occupied.data();  // ss <= 8 (FusionOptions::Check)
   ParallelFor(
       0, static_cast<std::size_t>(height),
       [&](std::size_t row) {
@@ -159,6 +160,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
         const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
         const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
         std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+        const std::uint64_t* mask_row = occupied + static_cast<std::size_t>(v) * width;
         for (int u = 0; u < width; ++u) {
           const cv::Vec3f p = vertex_row[u], n = normal_row[u];
           if (!(p[2] > 0.0f) || !(n.dot(n) > 0.5f)) {
@@ -169,20 +171,19 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
-          for (int dv = 0; dv < ss; ++dv) {
-            const std::int32_t* cell_row = cells.ptr<std::int32_t>(v * ss + dv) + u * ss;
-            for (int du = 0; du < ss; ++du) {
-              const std::int32_t id = cell_row[du];
-              if (id < 0 || !passes(id, p, n, gate)) continue;
-              const internal::IndexEntry& e = entries[id];
-              // Squared distance of the surfel from the pixel's viewing ray: |e x p|^2 / |p|^2.
-              const float cx = e.y * p[2] - e.z * p[1], cy = e.z * p[0] - e.x * p[2], cz = e.x * p[1] - e.y * p[0];
-              const float ray2 = (cx * cx + cy * cy + cz * cz) * inv_p2;
-              if (best < 0 || e.weight > best_weight || (e.weight == best_weight && ray2 < best_ray2)) {
-                best = id;
-                best_weight = e.weight;
-                best_ray2 = ray2;
-              }
+          // The block's occupied cells in raster order (bit dv * ss + du), as the scan of all its cells was.
+          for (std::uint64_t bits = mask_row[u]; bits != 0; bits &= bits - 1) {
+            const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
+            const std::int32_t id = cells.ptr<std::int32_t>(v * ss + dv)[u * ss + du];
+            if (!passes(id, p, n, gate)) continue;
+            const internal::IndexEntry& e = entries[id];
+            // Squared distance of the surfel from the pixel's viewing ray: |e x p|^2 / |p|^2.
+            const float cx = e.y * p[2] - e.z * p[1], cy = e.z * p[0] - e.x * p[2], cz = e.x * p[1] - e.y * p[0];
+            const float ray2 = (cx * cx + cy * cy + cz * cz) * inv_p2;
+            if (best < 0 || e.weight > best_weight || (e.weight == best_weight && ray2 < best_ray2)) {
+              best = id;
+              best_weight = e.weight;
+              best_ray2 = ray2;
             }
           }
           if (best >= 0) {
@@ -193,14 +194,15 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           // (the view moved by a fraction of a pixel); only if none does is a new surfel added, so that the map
           // does not grow a duplicate layer whenever the camera moves.
           std::int32_t verdict = kNew;
-          const int r0 = std::max(0, (v - 1) * ss), r1 = std::min(cells.rows, (v + 2) * ss);
-          const int c0 = std::max(0, (u - 1) * ss), c1 = std::min(cells.cols, (u + 2) * ss);
-          for (int r = r0; r < r1 && verdict == kNew; ++r) {
-            const std::int32_t* cell_row = cells.ptr<std::int32_t>(r);
-            for (int c = c0; c < c1; ++c)
-              if (cell_row[c] >= 0 && passes(cell_row[c], p, n, gate)) {
-                verdict = kExplained;
-                break;
+          for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1) && verdict == kNew; ++bv) {
+            const std::uint64_t* block_masks = occupied + static_cast<std::size_t>(bv) * width;
+            for (int bu = std::max(0, u - 1); bu <= std::min(width - 1, u + 1) && verdict == kNew; ++bu)
+              for (std::uint64_t bits = block_masks[bu]; bits != 0; bits &= bits - 1) {
+                const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
+                if (passes(cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du], p, n, gate)) {
+                  verdict = kExplained;
+                  break;
+                }
               }
           }
           match_row[u] = verdict;

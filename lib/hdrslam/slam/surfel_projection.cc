@@ -79,14 +79,18 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
       },
       num_threads);
 
-  const int bands = BandCount(height, num_threads);
+  // Bands of whole pixel rows, so that each band also owns the occupancy masks of its rows.
+  const int bands = BandCount(intrinsics.height, num_threads);
   if (scratch->bands != bands || static_cast<int>(scratch->band_first_row.size()) != bands + 1 ||
       scratch->band_first_row.back() != height) {
     scratch->bands = bands;
     scratch->band_first_row.resize(bands + 1);
     for (int b = 0; b <= bands; ++b)
-      scratch->band_first_row[b] = static_cast<int>(static_cast<long>(height) * b / bands);
+      scratch->band_first_row[b] = supersample * static_cast<int>(static_cast<long>(intrinsics.height) * b / bands);
   }
+  const int coarse_width = intrinsics.width;
+  const bool masks = supersample <= 8;  // 64 bits per pixel
+  scratch->occupied.resize(masks ? static_cast<std::size_t>(coarse_width) * intrinsics.height : 0);
 
   cells_empty = cells_empty && cells->rows == height && cells->cols == width && cells->type() == CV_32S;
   cells->create(height, width, CV_32S);
@@ -94,7 +98,11 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
   const std::vector<std::uint32_t>& row_offset = scratch->row_offset;
   // Each band owns its rows: it clears them and z-buffers each row's entries in surfel order, so the strict
   // comparison leaves ties to the lower surfel index.
+  std::uint64_t* const occupied = scratch->occupied.data();
   ForEachBandOf(bands, scratch->band_first_row, num_threads, [&](int, int first_row, int end_row) {
+    if (masks)
+      std::fill(occupied + static_cast<std::size_t>(first_row / supersample) * coarse_width,
+                occupied + static_cast<std::size_t>(end_row / supersample) * coarse_width, std::uint64_t{0});
     for (int v = first_row; v < end_row; ++v) {
       std::int32_t* row = cells->ptr<std::int32_t>(v);
       if (!cells_empty) std::fill(row, row + width, -1);
@@ -102,6 +110,13 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
         const IndexEntry& e = sorted[id];
         std::int32_t& cell = row[e.col];
         if (cell < 0 || e.z < sorted[cell].z) cell = static_cast<std::int32_t>(id);
+      }
+      if (!masks) continue;
+      std::uint64_t* mask_row = occupied + static_cast<std::size_t>(v / supersample) * coarse_width;
+      const int dv_bit = (v % supersample) * supersample;
+      for (std::uint32_t id = row_offset[v], end = row_offset[v + 1]; id < end; ++id) {
+        const int col = sorted[id].col;
+        mask_row[col / supersample] |= std::uint64_t{1} << (dv_bit + col % supersample);
       }
     }
   });

@@ -187,13 +187,17 @@ struct IndexMapScratch {
   std::vector<IndexEntry> sorted;
   std::vector<std::uint32_t> row_offset;  // cell rows + 1
   std::vector<std::uint32_t> cursor;      // chunks x cell rows, scratch
-  int bands = 0;                          // row bands of the z-buffer (BandCount)
+  int bands = 0;                          // row bands of the z-buffer (BandCount), whole pixel rows each
   std::vector<int> band_first_row;        // bands + 1 cell rows
+  // Per pixel of the coarse image (row-major, intrinsics' width): bit dv * supersample + du is set where the
+  // cell (u supersample + du, v supersample + dv) holds an entry (supersample <= 8 only), so that a pixel's block is visited by its
+  // occupied cells (one or two of 16, typically) instead of a data-dependent branch on every cell.
+  std::vector<std::uint64_t> occupied;
 };
 
 // Projects every surfel with 0 < z <= max_depth_m as one point into the `supersample` x finer image; the nearest
 // surfel wins a cell (ties: the lower surfel index). `cells` (CV_32S, reused) receives ids into scratch->sorted,
-// -1 where empty. cells_empty: the caller guarantees that `cells` already has the fine size and is -1 everywhere
+// -1 where empty, and scratch->occupied the occupied cells of every pixel. cells_empty: the caller guarantees that `cells` already has the fine size and is -1 everywhere
 // (ClearIndexCells after its last use), so the 16x larger image is not cleared again.
 void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                         const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
