@@ -130,7 +130,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   internal::RenderIndexEntries(*map, world_from_camera, k, ss, std::numeric_limits<float>::max(), threads,
                                &scratch.index, &scratch.cells, scratch.cells_empty);
   scratch.cells_empty = false;
-  const auto& entries = scratch.index.list.entries;
+  const auto& entries = scratch.index.sorted;
   const cv::Mat& cells = scratch.cells;
 
   // Keller's radial weight alpha = exp(-gamma^2 / 2 sigma^2), gamma = distance from the image centre / half
@@ -164,6 +164,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   // does not depend on the thread count). (c) The winning claims merge. Without (b) and (c), a third of the
   // surfels in view were not updated in a frame (their pixel's block held a better one, or their own pixel's
   // block none), so confidence and the averages of position and colour grew a third slower.
+  const std::uint64_t* const occupied = scratch.index.occupied.data();  // ss <= 8 (FusionOptions::Check)
   const std::size_t entry_count = entries.size();
   scratch.entry_matched.assign(entry_count, 0);
   scratch.entry_claim.assign(entry_count, ~std::uint64_t{0});
@@ -180,6 +181,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
         const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
         const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
         std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+        const std::uint64_t* mask_row = occupied + static_cast<std::size_t>(v) * width;
         for (int u = 0; u < width; ++u) {
           const cv::Vec3f p = vertex_row[u], n = normal_row[u];
           if (!(p[2] > 0.0f) || !(n.dot(n) > 0.5f)) {
@@ -190,17 +192,16 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
-          for (int dv = 0; dv < ss; ++dv) {
-            const std::int32_t* cell_row = cells.ptr<std::int32_t>(v * ss + dv) + u * ss;
-            for (int du = 0; du < ss; ++du) {
-              const std::int32_t id = cell_row[du];
-              if (id < 0 || !passes(id, p, n, gate)) continue;
-              const float ray2 = ray_distance2(entries[id], p, inv_p2);
-              if (best < 0 || entries[id].weight > best_weight || (entries[id].weight == best_weight && ray2 < best_ray2)) {
-                best = id;
-                best_weight = entries[id].weight;
-                best_ray2 = ray2;
-              }
+          // The block's occupied cells in raster order (bit dv * ss + du), as a scan of all its cells would visit them.
+          for (std::uint64_t bits = mask_row[u]; bits != 0; bits &= bits - 1) {
+            const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
+            const std::int32_t id = cells.ptr<std::int32_t>(v * ss + dv)[u * ss + du];
+            if (!passes(id, p, n, gate)) continue;
+            const float ray2 = ray_distance2(entries[id], p, inv_p2);
+            if (best < 0 || entries[id].weight > best_weight || (entries[id].weight == best_weight && ray2 < best_ray2)) {
+              best = id;
+              best_weight = entries[id].weight;
+              best_ray2 = ray2;
             }
           }
           if (best >= 0) {
@@ -209,14 +210,15 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
             continue;
           }
           match_row[u] = kNew;
-          const int r0 = std::max(0, (v - 1) * ss), r1 = std::min(cells.rows, (v + 2) * ss);
-          const int c0 = std::max(0, (u - 1) * ss), c1 = std::min(cells.cols, (u + 2) * ss);
-          for (int r = r0; r < r1 && match_row[u] == kNew; ++r) {
-            const std::int32_t* cell_row = cells.ptr<std::int32_t>(r);
-            for (int c = c0; c < c1; ++c)
-              if (cell_row[c] >= 0 && passes(cell_row[c], p, n, gate)) {
-                match_row[u] = kExplained;
-                break;
+          for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1) && match_row[u] == kNew; ++bv) {
+            const std::uint64_t* block_masks = occupied + static_cast<std::size_t>(bv) * width;
+            for (int bu = std::max(0, u - 1); bu <= std::min(width - 1, u + 1) && match_row[u] == kNew; ++bu)
+              for (std::uint64_t bits = block_masks[bu]; bits != 0; bits &= bits - 1) {
+                const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
+                if (passes(cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du], p, n, gate)) {
+                  match_row[u] = kExplained;
+                  break;
+                }
               }
           }
         }
@@ -238,20 +240,21 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
-          const int r0 = std::max(0, (v - 1) * ss), r1 = std::min(cells.rows, (v + 2) * ss);
-          const int c0 = std::max(0, (u - 1) * ss), c1 = std::min(cells.cols, (u + 2) * ss);
-          for (int r = r0; r < r1; ++r) {
-            const std::int32_t* cell_row = cells.ptr<std::int32_t>(r);
-            for (int c = c0; c < c1; ++c) {
-              const std::int32_t id = cell_row[c];
-              if (id < 0 || scratch.entry_matched[id] || !passes(id, p, n, gate)) continue;
-              const float ray2 = ray_distance2(entries[id], p, inv_p2);
-              if (best < 0 || entries[id].weight > best_weight || (entries[id].weight == best_weight && ray2 < best_ray2)) {
-                best = id;
-                best_weight = entries[id].weight;
-                best_ray2 = ray2;
+          for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1); ++bv) {
+            const std::uint64_t* block_masks = occupied + static_cast<std::size_t>(bv) * width;
+            for (int bu = std::max(0, u - 1); bu <= std::min(width - 1, u + 1); ++bu)
+              for (std::uint64_t bits = block_masks[bu]; bits != 0; bits &= bits - 1) {
+                const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
+                const std::int32_t id = cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du];
+                if (scratch.entry_matched[id] || !passes(id, p, n, gate)) continue;
+                const float ray2 = ray_distance2(entries[id], p, inv_p2);
+                if (best < 0 || entries[id].weight > best_weight ||
+                    (entries[id].weight == best_weight && ray2 < best_ray2)) {
+                  best = id;
+                  best_weight = entries[id].weight;
+                  best_ray2 = ray2;
+                }
               }
-            }
           }
           if (best < 0) continue;
           claim_row[u] = best;
@@ -289,30 +292,31 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   const std::size_t old_size = map->size();
   scratch.keep.assign(old_size, 1);
   const float stable_weight = options.stable_weight;
-  const auto& list = scratch.index.list;
-  ParallelFor(
-      0, list.begin.size(),
-      [&](std::size_t c) {
-        for (std::size_t id = list.begin[c], end = list.begin[c] + list.count[c]; id < end; ++id) {
-          const internal::IndexEntry& e = list.entries[id];
-          if (!(e.weight >= stable_weight)) continue;
-          const int u = e.col / ss, v = internal::FirstRow(list.rows[id]) / ss;
-          if (u < 1 || v < 1 || u >= width - 1 || v >= height - 1) continue;
-          bool violated = true;
-          for (int dv = -1; dv <= 1 && violated; ++dv) {
-            const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v + dv);
-            for (int du = -1; du <= 1; ++du) {
-              const float depth = vertex_row[u + du][2];
-              if (!(depth > 0.0f && depth - e.z > depth_gate * depth * depth)) {
-                violated = false;
-                break;
-              }
+  const auto& row_offset = scratch.index.row_offset;
+  internal::ForEachIndexBand(scratch.index, threads, [&](int first_row, int end_row) {
+    for (int cell_row = first_row; cell_row < end_row; ++cell_row) {
+      const int v = cell_row / ss;
+      if (v < 1 || v >= height - 1) continue;
+      for (std::uint32_t id = row_offset[cell_row], end = row_offset[cell_row + 1]; id < end; ++id) {
+        const internal::IndexEntry& e = entries[id];
+        if (!(e.weight >= stable_weight)) continue;
+        const int u = e.col / ss;
+        if (u < 1 || u >= width - 1) continue;
+        bool violated = true;
+        for (int dv = -1; dv <= 1 && violated; ++dv) {
+          const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v + dv);
+          for (int du = -1; du <= 1; ++du) {
+            const float depth = vertex_row[u + du][2];
+            if (!(depth > 0.0f && depth - e.z > depth_gate * depth * depth)) {
+              violated = false;
+              break;
             }
           }
-          if (violated) scratch.keep[e.surfel] = 0;
         }
-      },
-      threads);
+        if (violated) scratch.keep[e.surfel] = 0;
+      }
+    }
+  });
 
   // 4. Keller's update of the matched surfels: weighted averages of position and normal (weights: the surfel's
   // confidence and alpha), radius = min(current, measurement's), confidence += alpha, last update = now; and the
