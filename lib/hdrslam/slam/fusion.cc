@@ -174,6 +174,15 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
     const float cx = e.y * p[2] - e.z * p[1], cy = e.z * p[0] - e.x * p[2], cz = e.x * p[1] - e.y * p[0];
     return (cx * cx + cy * cy + cz * cz) * inv_p2;
   };
+  // Keeps the candidate of highest weight, then nearest to the ray.
+  auto consider = [&](std::int32_t id, float ray2, std::int32_t* best, float* best_weight, float* best_ray2) {
+    const float weight = entries[id].weight;
+    if (*best < 0 || weight > *best_weight || (weight == *best_weight && ray2 < *best_ray2)) {
+      *best = id;
+      *best_weight = weight;
+      *best_ray2 = ray2;
+    }
+  };
   ParallelFor(
       0, static_cast<std::size_t>(height),
       [&](std::size_t row) {
@@ -197,12 +206,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
             const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
             const std::int32_t id = cells.ptr<std::int32_t>(v * ss + dv)[u * ss + du];
             if (!passes(id, p, n, gate)) continue;
-            const float ray2 = ray_distance2(entries[id], p, inv_p2);
-            if (best < 0 || entries[id].weight > best_weight || (entries[id].weight == best_weight && ray2 < best_ray2)) {
-              best = id;
-              best_weight = entries[id].weight;
-              best_ray2 = ray2;
-            }
+            consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
           }
           if (best >= 0) {
             match_row[u] = entries[best].surfel;
@@ -247,13 +251,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
                 const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
                 const std::int32_t id = cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du];
                 if (scratch.entry_matched[id] || !passes(id, p, n, gate)) continue;
-                const float ray2 = ray_distance2(entries[id], p, inv_p2);
-                if (best < 0 || entries[id].weight > best_weight ||
-                    (entries[id].weight == best_weight && ray2 < best_ray2)) {
-                  best = id;
-                  best_weight = entries[id].weight;
-                  best_ray2 = ray2;
-                }
+                consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
               }
           }
           if (best < 0) continue;
