@@ -37,7 +37,7 @@ struct FusionScratch {
   bool cells_empty = false;          // cells is all -1 (reset after each use instead of cleared before it)
   std::vector<std::int32_t> match;   // per pixel: the matched surfel's index, or kNoData / kExplained / kNew
   std::vector<std::int32_t> claim;   // per pixel explained by a neighbouring block: that block's best entry, or -1
-  std::vector<std::uint8_t> entry_matched;  // per index-map entry: matched in its own block
+  std::vector<std::uint64_t> unmatched;     // per pixel: its block's occupied cells less the one it matched
   std::vector<std::uint64_t> entry_claim;   // per entry: the best claim (ray distance bits << 32 | pixel), atomic
   std::vector<float> alpha_x, alpha_y;  // Keller's radial weight, separable: alpha(u, v) = alpha_x[u] alpha_y[v]
   std::vector<int> merged_per_row, new_per_row;
@@ -166,7 +166,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   // block none), so confidence and the averages of position and colour grew a third slower.
   const std::uint64_t* const occupied = scratch.index.occupied.data();  // ss <= 8 (FusionOptions::Check)
   const std::size_t entry_count = entries.size();
-  scratch.entry_matched.assign(entry_count, 0);
+  scratch.unmatched.resize(scratch.match.size());
   scratch.entry_claim.assign(entry_count, ~std::uint64_t{0});
   scratch.claim.resize(scratch.match.size());
   auto ray_distance2 = [](const internal::IndexEntry& e, const cv::Vec3f& p, float inv_p2) {
@@ -191,7 +191,9 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
         const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
         std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
         const std::uint64_t* mask_row = occupied + static_cast<std::size_t>(v) * width;
+        std::uint64_t* unmatched_row = scratch.unmatched.data() + static_cast<std::size_t>(v) * width;
         for (int u = 0; u < width; ++u) {
+          unmatched_row[u] = mask_row[u];
           const cv::Vec3f p = vertex_row[u], n = normal_row[u];
           if (!(p[2] > 0.0f) || !(n.dot(n) > 0.5f)) {
             match_row[u] = kNoData;
@@ -201,16 +203,19 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
+          int best_bit = 0;
           // The block's occupied cells in raster order (bit dv * ss + du), as a scan of all its cells would visit them.
           for (std::uint64_t bits = mask_row[u]; bits != 0; bits &= bits - 1) {
             const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
             const std::int32_t id = cells.ptr<std::int32_t>(v * ss + dv)[u * ss + du];
             if (!passes(id, p, n, gate)) continue;
+            const std::int32_t previous = best;
             consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
+            if (best != previous) best_bit = bit;
           }
           if (best >= 0) {
             match_row[u] = entries[best].surfel;
-            scratch.entry_matched[best] = 1;  // a cell belongs to one pixel's block: no other writer
+            unmatched_row[u] &= ~(std::uint64_t{1} << best_bit);  // a cell belongs to one pixel's block
             continue;
           }
           match_row[u] = kNew;
@@ -244,13 +249,14 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
+          // The neighbouring blocks' unmatched cells only: most of their surfels were matched in (a).
           for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1); ++bv) {
-            const std::uint64_t* block_masks = occupied + static_cast<std::size_t>(bv) * width;
+            const std::uint64_t* block_masks = scratch.unmatched.data() + static_cast<std::size_t>(bv) * width;
             for (int bu = std::max(0, u - 1); bu <= std::min(width - 1, u + 1); ++bu)
               for (std::uint64_t bits = block_masks[bu]; bits != 0; bits &= bits - 1) {
                 const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
                 const std::int32_t id = cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du];
-                if (scratch.entry_matched[id] || !passes(id, p, n, gate)) continue;
+                if (!passes(id, p, n, gate)) continue;
                 consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
               }
           }
