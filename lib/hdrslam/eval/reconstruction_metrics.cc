@@ -130,6 +130,7 @@ SeenSurface SampleSeenSurface(const Scene& scene, const CameraInfo& camera,
     }
 
   const double inverse_voxel = 1.0 / options.voxel_m;
+  const bool limit_incidence = options.max_incidence_deg < 90.0;  // 90: no limit (cos 90 deg is not exactly 0)
   const float min_cos_incidence = static_cast<float>(std::cos(options.max_incidence_deg * std::numbers::pi / 180.0));
   struct Sample {
     std::uint64_t key;
@@ -160,7 +161,7 @@ SeenSurface SampleSeenSurface(const Scene& scene, const CameraInfo& camera,
         if (!(z > 0.0f) || z < options.min_depth_m || z > options.max_depth_m) continue;
         const Eigen::Vector3f& b = unit_depth[v * w + u];
         const float cos_theta = std::abs(normal[u][0] * b.x() + normal[u][1] * b.y() + normal[u][2] * b.z()) / b.norm();
-        if (cos_theta < min_cos_incidence) continue;  // the depth camera returns no depth here
+        if (limit_incidence && cos_theta < min_cos_incidence) continue;  // the depth camera returns no depth here
         const float area = z * z * footprint[v * w + u] / std::max(cos_theta, static_cast<float>(options.min_cos));
         const Eigen::Vector3f point = rotation * (z * b) + translation;
         samples.push_back({CellKey(point, inverse_voxel), area, point});

@@ -128,8 +128,8 @@ void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options
   }, options.num_threads);
 }
 
-// Vertex and normal maps of one level; normals from central differences over `baseline` pixels, only where the
-// four neighbours have depth and no depth step exceeds max_depth_jump (relative), oriented toward the camera.
+// Vertex and normal maps of one level; normals from differences over `baseline` pixels (central, or one-sided
+// beside a hole, a depth step beyond max_depth_jump (relative) or the border), oriented toward the camera.
 void ComputeVertexNormal(const Intrinsics& k, float max_jump, int baseline, int threads, FrameLevel* level) {
   const cv::Mat& depth = level->depth;
   level->vertex.create(depth.size(), CV_32FC3);

@@ -1,5 +1,6 @@
 // Fusion of a tracked frame into the surfel map (section 4.4, after Keller et al. 2013), in passes that never let
-// two threads write the same pixel or surfel, so the map is identical whatever the thread count:
+// two threads write the same pixel or surfel (the claims of step 2 meet in atomic minima), so the map is
+// identical whatever the thread count:
 //   1. the super-sampled index map (surfel_projection.h);
 //   2. association, per row: every pixel with a vertex and normal searches its own 4x4 block of cells for the
 //      surfels that pass the depth and normal gates and keeps the highest weight, then the nearest to its ray;
@@ -108,6 +109,8 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   HDRSLAM_CHECK(ValidMat(frame.levels[0].vertex, CV_32FC3, k) && ValidMat(frame.levels[0].normal, CV_32FC3, k),
                 "FuseFrame: frame {} needs level-0 vertex and normal maps (CV_32FC3, {}x{})", frame.index, width,
                 height);
+  HDRSLAM_CHECK(static_cast<std::uint64_t>(width) * height < (std::uint64_t{1} << 32),
+                "FuseFrame: a {}x{} frame has more pixels than the claims' 32-bit pixel index holds", width, height);
   const bool hdr = options.colour == ColourMode::kHdr;
   if (hdr)
     HDRSLAM_CHECK(ValidMat(frame.radiance, CV_32FC3, k) && ValidMat(frame.state, CV_8U, k) &&
@@ -165,7 +168,8 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   // surfels in view were not updated in a frame (their pixel's block held a better one, or their own pixel's
   // block none), so confidence and the averages of position and colour grew a third slower.
   const std::uint64_t* const occupied = scratch.index.occupied.data();  // ss <= 8 (FusionOptions::Check)
-  const std::size_t entry_count = entries.size();
+  // This frame's entries (`sorted` keeps the largest size it reached).
+  const std::size_t entry_count = scratch.index.row_offset.empty() ? 0 : scratch.index.row_offset.back();
   scratch.unmatched.resize(scratch.match.size());
   scratch.entry_claim.assign(entry_count, ~std::uint64_t{0});
   scratch.claim.resize(scratch.match.size());

@@ -81,13 +81,12 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
 
   // Bands of whole pixel rows, so that each band also owns the occupancy masks of its rows.
   const int bands = BandCount(intrinsics.height, num_threads);
-  if (scratch->bands != bands || static_cast<int>(scratch->band_first_row.size()) != bands + 1 ||
-      scratch->band_first_row.back() != height) {
-    scratch->bands = bands;
-    scratch->band_first_row.resize(bands + 1);
-    for (int b = 0; b <= bands; ++b)
-      scratch->band_first_row[b] = supersample * static_cast<int>(static_cast<long>(intrinsics.height) * b / bands);
-  }
+  // Recomputed every call (bands + 1 ints): cached boundaries of another camera with the same fine height but
+  // another super-sampling would not fall on pixel rows, and two bands would then share a row of masks.
+  scratch->bands = bands;
+  scratch->band_first_row.resize(bands + 1);
+  for (int b = 0; b <= bands; ++b)
+    scratch->band_first_row[b] = supersample * static_cast<int>(static_cast<long>(intrinsics.height) * b / bands);
   const int coarse_width = intrinsics.width;
   const bool masks = supersample <= 8;  // 64 bits per pixel
   scratch->occupied.resize(masks ? static_cast<std::size_t>(coarse_width) * intrinsics.height : 0);

@@ -66,6 +66,7 @@ class Pool {
   }
 
   bool has_workers() const { return !threads_.empty(); }
+  std::size_t workers() const { return threads_.size(); }
 
   // Runs `job` on the workers and the calling thread; false (nothing run) if another thread's job is running.
   bool TryRun(Job* job) {
@@ -132,8 +133,10 @@ void ParallelFor(std::size_t begin, std::size_t end, const std::function<void(st
     for (std::size_t t = 0; t < chunks; ++t) job.RunChunk(t);
   } else {
     Pool& pool = Pool::Instance();
-    if (!pool.has_workers() || !pool.TryRun(&job)) {
-      // A single core, or the pool serves another thread: threads of this call's own.
+    // More chunks than the pool and the caller can run at once (a caller that oversubscribes on purpose: three
+    // equal CRF channels on two cores finish sooner interleaved than in two rounds), a single core, or a pool
+    // that serves another thread: threads of this call's own.
+    if (!pool.has_workers() || chunks > pool.workers() + 1 || !pool.TryRun(&job)) {
       std::vector<std::thread> threads;
       threads.reserve(chunks - 1);
       for (std::size_t t = 1; t < chunks; ++t) threads.emplace_back([&job] { job.RunChunks(); });
