@@ -17,16 +17,8 @@
 namespace hdrslam {
 namespace {
 
-CameraInfo Camera(int width, int height) {
-  CameraInfo camera;
-  const double s = width / 640.0;
-  camera.width = width;
-  camera.height = height;
-  camera.fx = camera.fy = 525.0 * s;
-  camera.cx = (319.5 + 0.5) * s - 0.5;
-  camera.cy = (239.5 + 0.5) * s - 0.5;
-  return camera;
-}
+// 4:3 cameras of the 640x480 one's field of view.
+CameraInfo Camera(int width, int height) { return testing::ScaledCamera(width, height); }
 
 std::vector<Eigen::Isometry3d> OfficePoses(const Scene& scene, int frames) {
   PathOptions path_options;

@@ -187,6 +187,19 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
       *best_ray2 = ray2;
     }
   };
+  // Calls visit(entry id) for the cells that `masks` (per pixel, bit dv * ss + du) marks in the 3x3 pixel
+  // blocks around (u, v), block by block in raster order; true if a visit returned true, which ends the scan.
+  auto scan_neighbours = [&](int v, int u, const std::uint64_t* masks, auto&& visit) {
+    for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1); ++bv) {
+      const std::uint64_t* block_masks = masks + static_cast<std::size_t>(bv) * width;
+      for (int bu = std::max(0, u - 1); bu <= std::min(width - 1, u + 1); ++bu)
+        for (std::uint64_t bits = block_masks[bu]; bits != 0; bits &= bits - 1) {
+          const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
+          if (visit(cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du])) return true;
+        }
+    }
+    return false;
+  };
   ParallelFor(
       0, static_cast<std::size_t>(height),
       [&](std::size_t row) {
@@ -222,18 +235,10 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
             unmatched_row[u] &= ~(std::uint64_t{1} << best_bit);  // a cell belongs to one pixel's block
             continue;
           }
-          match_row[u] = kNew;
-          for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1) && match_row[u] == kNew; ++bv) {
-            const std::uint64_t* block_masks = occupied + static_cast<std::size_t>(bv) * width;
-            for (int bu = std::max(0, u - 1); bu <= std::min(width - 1, u + 1) && match_row[u] == kNew; ++bu)
-              for (std::uint64_t bits = block_masks[bu]; bits != 0; bits &= bits - 1) {
-                const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
-                if (passes(cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du], p, n, gate)) {
-                  match_row[u] = kExplained;
-                  break;
-                }
-              }
-          }
+          const bool explained = scan_neighbours(v, u, occupied, [&](std::int32_t id) {
+            return passes(id, p, n, gate);  // one passing surfel is enough
+          });
+          match_row[u] = explained ? kExplained : kNew;
         }
       },
       threads);
@@ -254,16 +259,11 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
           // The neighbouring blocks' unmatched cells only: most of their surfels were matched in (a).
-          for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1); ++bv) {
-            const std::uint64_t* block_masks = scratch.unmatched.data() + static_cast<std::size_t>(bv) * width;
-            for (int bu = std::max(0, u - 1); bu <= std::min(width - 1, u + 1); ++bu)
-              for (std::uint64_t bits = block_masks[bu]; bits != 0; bits &= bits - 1) {
-                const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
-                const std::int32_t id = cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du];
-                if (!passes(id, p, n, gate)) continue;
-                consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
-              }
-          }
+          scan_neighbours(v, u, scratch.unmatched.data(), [&](std::int32_t id) {
+            if (passes(id, p, n, gate))
+              consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
+            return false;  // every candidate
+          });
           if (best < 0) continue;
           claim_row[u] = best;
           std::uint32_t ray_bits;
