@@ -34,12 +34,11 @@ constexpr float kMinSlant = 0.1f;        // Keller's radius divides by the slant
 
 struct FusionScratch {
   internal::IndexMapScratch index;
-  cv::Mat cells;                     // super-sampled index map of entry ids
-  bool cells_empty = false;          // cells is all -1 (reset after each use instead of cleared before it)
+  internal::IndexBlocks blocks;      // the index map, per pixel block
   std::vector<std::int32_t> match;   // per pixel: the matched surfel's index, or kNoData / kExplained / kNew
   std::vector<std::int32_t> claim;   // per pixel explained by a neighbouring block: that block's best entry, or -1
-  std::vector<std::uint64_t> unmatched;     // per pixel: its block's occupied cells less the one it matched
-  std::vector<std::uint64_t> entry_claim;   // per entry: the best claim (ray distance bits << 32 | pixel), atomic
+  std::vector<std::uint8_t> taken;          // per block entry: matched by its own block's pixel in pass (a)
+  std::vector<std::uint64_t> entry_claim;   // per block entry: the best claim (ray distance bits << 32 | pixel), atomic
   std::vector<float> alpha_x, alpha_y;  // Keller's radial weight, separable: alpha(u, v) = alpha_x[u] alpha_y[v]
   std::vector<int> merged_per_row, new_per_row;
   std::vector<std::uint8_t> keep;
@@ -130,11 +129,10 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   const std::uint32_t now = static_cast<std::uint32_t>(frame_index);
 
   // 1. Index map of every surfel in front of the camera.
-  internal::RenderIndexEntries(*map, world_from_camera, k, ss, std::numeric_limits<float>::max(), threads,
-                               &scratch.index, &scratch.cells, scratch.cells_empty);
-  scratch.cells_empty = false;
-  const auto& entries = scratch.index.sorted;
-  const cv::Mat& cells = scratch.cells;
+  internal::RenderIndexBlocks(*map, world_from_camera, k, ss, std::numeric_limits<float>::max(), threads,
+                              &scratch.index, &scratch.blocks);
+  const internal::IndexBlocks& blocks = scratch.blocks;
+  const internal::BlockEntry* const entries = blocks.entries.data();
 
   // Keller's radial weight alpha = exp(-gamma^2 / 2 sigma^2), gamma = distance from the image centre / half
   // diagonal; separable in u and v.
@@ -156,7 +154,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
 
   // Whether entry `id` passes the gates for a measurement (vertex p, normal n, gate g).
   auto passes = [&](std::int32_t id, const cv::Vec3f& p, const cv::Vec3f& n, float gate) {
-    const internal::IndexEntry& e = entries[id];
+    const internal::BlockEntry& e = entries[id];
     return std::abs(e.z - p[2]) < gate && e.nx * n[0] + e.ny * n[1] + e.nz * n[2] > cos_gate;
   };
 
@@ -167,13 +165,12 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   // does not depend on the thread count). (c) The winning claims merge. Without (b) and (c), a third of the
   // surfels in view were not updated in a frame (their pixel's block held a better one, or their own pixel's
   // block none), so confidence and the averages of position and colour grew a third slower.
-  const std::uint64_t* const occupied = scratch.index.occupied.data();  // ss <= 8 (FusionOptions::Check)
-  // This frame's entries (`sorted` keeps the largest size it reached).
+  // This frame's slots (`entries` keeps the largest size it reached).
   const std::size_t entry_count = scratch.index.row_offset.empty() ? 0 : scratch.index.row_offset.back();
-  scratch.unmatched.resize(scratch.match.size());
+  scratch.taken.assign(entry_count, 0);
   scratch.entry_claim.assign(entry_count, ~std::uint64_t{0});
   scratch.claim.resize(scratch.match.size());
-  auto ray_distance2 = [](const internal::IndexEntry& e, const cv::Vec3f& p, float inv_p2) {
+  auto ray_distance2 = [](const internal::BlockEntry& e, const cv::Vec3f& p, float inv_p2) {
     // Squared distance of the surfel from the pixel's viewing ray: |e x p|^2 / |p|^2.
     const float cx = e.y * p[2] - e.z * p[1], cy = e.z * p[0] - e.x * p[2], cz = e.x * p[1] - e.y * p[0];
     return (cx * cx + cy * cy + cz * cz) * inv_p2;
@@ -187,17 +184,13 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
       *best_ray2 = ray2;
     }
   };
-  // Calls visit(entry id) for the cells that `masks` (per pixel, bit dv * ss + du) marks in the 3x3 pixel
-  // blocks around (u, v), block by block in raster order; true if a visit returned true, which ends the scan.
-  auto scan_neighbours = [&](int v, int u, const std::uint64_t* masks, auto&& visit) {
-    for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1); ++bv) {
-      const std::uint64_t* block_masks = masks + static_cast<std::size_t>(bv) * width;
-      for (int bu = std::max(0, u - 1); bu <= std::min(width - 1, u + 1); ++bu)
-        for (std::uint64_t bits = block_masks[bu]; bits != 0; bits &= bits - 1) {
-          const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
-          if (visit(cells.ptr<std::int32_t>(bv * ss + dv)[bu * ss + du])) return true;
-        }
-    }
+  // Calls visit(entry id) for the entries of the 3x3 pixel blocks around (u, v), block by block in raster
+  // order (each row of three blocks is one contiguous range); true if a visit returned true, which ends the scan.
+  auto scan_neighbours = [&](int v, int u, auto&& visit) {
+    const int u0 = std::max(0, u - 1), u1 = std::min(width, u + 2);
+    for (int bv = std::max(0, v - 1); bv <= std::min(height - 1, v + 1); ++bv)
+      for (std::uint32_t id = blocks.Begin(u0, bv), end = blocks.Begin(u1, bv); id < end; ++id)
+        if (visit(static_cast<std::int32_t>(id))) return true;
     return false;
   };
   ParallelFor(
@@ -207,10 +200,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
         const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
         const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
         std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
-        const std::uint64_t* mask_row = occupied + static_cast<std::size_t>(v) * width;
-        std::uint64_t* unmatched_row = scratch.unmatched.data() + static_cast<std::size_t>(v) * width;
         for (int u = 0; u < width; ++u) {
-          unmatched_row[u] = mask_row[u];
           const cv::Vec3f p = vertex_row[u], n = normal_row[u];
           if (!(p[2] > 0.0f) || !(n.dot(n) > 0.5f)) {
             match_row[u] = kNoData;
@@ -220,22 +210,17 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
-          int best_bit = 0;
-          // The block's occupied cells in raster order (bit dv * ss + du), as a scan of all its cells would visit them.
-          for (std::uint64_t bits = mask_row[u]; bits != 0; bits &= bits - 1) {
-            const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
-            const std::int32_t id = cells.ptr<std::int32_t>(v * ss + dv)[u * ss + du];
-            if (!passes(id, p, n, gate)) continue;
-            const std::int32_t previous = best;
-            consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
-            if (best != previous) best_bit = bit;
-          }
+          // The block's cells in raster order, as a scan of all its cells would visit them.
+          for (std::int32_t id = static_cast<std::int32_t>(blocks.Begin(u, v)),
+                            end = static_cast<std::int32_t>(blocks.Begin(u + 1, v));
+               id < end; ++id)
+            if (passes(id, p, n, gate)) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
           if (best >= 0) {
             match_row[u] = entries[best].surfel;
-            unmatched_row[u] &= ~(std::uint64_t{1} << best_bit);  // a cell belongs to one pixel's block
+            scratch.taken[best] = 1;  // an entry belongs to one pixel's block
             continue;
           }
-          const bool explained = scan_neighbours(v, u, occupied, [&](std::int32_t id) {
+          const bool explained = scan_neighbours(v, u, [&](std::int32_t id) {
             return passes(id, p, n, gate);  // one passing surfel is enough
           });
           match_row[u] = explained ? kExplained : kNew;
@@ -258,9 +243,9 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
-          // The neighbouring blocks' unmatched cells only: most of their surfels were matched in (a).
-          scan_neighbours(v, u, scratch.unmatched.data(), [&](std::int32_t id) {
-            if (passes(id, p, n, gate))
+          // The neighbouring blocks' entries that (a) left unmatched.
+          scan_neighbours(v, u, [&](std::int32_t id) {
+            if (!scratch.taken[id] && passes(id, p, n, gate))
               consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
             return false;  // every candidate
           });
@@ -290,10 +275,6 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
       },
       threads);
 
-  // The index map is not read after association: reset the cells it wrote, so the next frame need not clear it.
-  internal::ClearIndexCells(scratch.index, threads, &scratch.cells);
-  scratch.cells_empty = true;
-
   // 3. Free-space violations (Keller's removal of outliers in front of the surface), kept conservative: a stable
   // surfel is removed only if the measured surface lies behind it by more than the gate at its pixel and at all
   // eight neighbours (so silhouettes, holes and grazing surfaces never remove anything).
@@ -301,12 +282,13 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   scratch.keep.assign(old_size, 1);
   const float stable_weight = options.stable_weight;
   const auto& row_offset = scratch.index.row_offset;
+  const auto& index_entries = scratch.index.sorted;
   internal::ForEachIndexBand(scratch.index, threads, [&](int first_row, int end_row) {
     for (int cell_row = first_row; cell_row < end_row; ++cell_row) {
       const int v = cell_row / ss;
       if (v < 1 || v >= height - 1) continue;
       for (std::uint32_t id = row_offset[cell_row], end = row_offset[cell_row + 1]; id < end; ++id) {
-        const internal::IndexEntry& e = entries[id];
+        const internal::IndexEntry& e = index_entries[id];
         if (!(e.weight >= stable_weight)) continue;
         const int u = e.col / ss;
         if (u < 1 || u >= width - 1) continue;

@@ -7,9 +7,13 @@
 
 namespace hdrslam::internal {
 
-void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
-                        const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                        IndexMapScratch* scratch, cv::Mat* cells, bool cells_empty) {
+namespace {
+
+// The part of both renderers before the z-buffer: every surfel with 0 < z <= max_depth_m projected to its cell,
+// the entries sorted stably by cell row, and the bands of whole pixel rows. Returns the fine intrinsics.
+Intrinsics ProjectAndSort(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
+                          const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
+                          IndexMapScratch* scratch) {
   HDRSLAM_CHECK(supersample >= 1 && supersample <= 16, "index map: supersample must be in [1, 16], got {}",
                 supersample);
   HDRSLAM_CHECK(intrinsics.width > 0 && intrinsics.height > 0, "index map: intrinsics have no size");
@@ -79,54 +83,93 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
       },
       num_threads);
 
-  // Bands of whole pixel rows, so that each band also owns the occupancy masks of its rows.
+  // Bands of whole pixel rows (recomputed every call: cached boundaries of another camera with the same fine
+  // height but another super-sampling would not fall on pixel rows).
   const int bands = BandCount(intrinsics.height, num_threads);
-  // Recomputed every call (bands + 1 ints): cached boundaries of another camera with the same fine height but
-  // another super-sampling would not fall on pixel rows, and two bands would then share a row of masks.
   scratch->bands = bands;
   scratch->band_first_row.resize(bands + 1);
   for (int b = 0; b <= bands; ++b)
     scratch->band_first_row[b] = supersample * static_cast<int>(static_cast<long>(intrinsics.height) * b / bands);
-  const int coarse_width = intrinsics.width;
-  const bool masks = supersample <= 8;  // 64 bits per pixel
-  scratch->occupied.resize(masks ? static_cast<std::size_t>(coarse_width) * intrinsics.height : 0);
+  return fine;
+}
 
-  cells_empty = cells_empty && cells->rows == height && cells->cols == width && cells->type() == CV_32S;
-  cells->create(height, width, CV_32S);
-  const std::vector<IndexEntry>& sorted = scratch->sorted;
-  const std::vector<std::uint32_t>& row_offset = scratch->row_offset;
-  // Each band owns its rows: it clears them and z-buffers each row's entries in surfel order, so the strict
-  // comparison leaves ties to the lower surfel index.
-  std::uint64_t* const occupied = scratch->occupied.data();
-  ForEachBandOf(bands, scratch->band_first_row, num_threads, [&](int, int first_row, int end_row) {
-    if (masks)
-      std::fill(occupied + static_cast<std::size_t>(first_row / supersample) * coarse_width,
-                occupied + static_cast<std::size_t>(end_row / supersample) * coarse_width, std::uint64_t{0});
+// Z-buffers cell row v's entries into `row` (-1 where empty) in surfel order, so that the strict comparison
+// leaves ties to the lower surfel index.
+void ZBufferRow(const IndexMapScratch& scratch, int v, std::int32_t* row) {
+  const std::vector<IndexEntry>& sorted = scratch.sorted;
+  for (std::uint32_t id = scratch.row_offset[v], end = scratch.row_offset[v + 1]; id < end; ++id) {
+    const IndexEntry& e = sorted[id];
+    std::int32_t& cell = row[e.col];
+    if (cell < 0 || e.z < sorted[cell].z) cell = static_cast<std::int32_t>(id);
+  }
+}
+
+}  // namespace
+
+void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
+                        const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
+                        IndexMapScratch* scratch, cv::Mat* cells) {
+  const Intrinsics fine =
+      ProjectAndSort(map, world_from_camera, intrinsics, supersample, max_depth_m, num_threads, scratch);
+  cells->create(fine.height, fine.width, CV_32S);
+  ForEachIndexBand(*scratch, num_threads, [&](int first_row, int end_row) {
     for (int v = first_row; v < end_row; ++v) {
       std::int32_t* row = cells->ptr<std::int32_t>(v);
-      if (!cells_empty) std::fill(row, row + width, -1);
-      for (std::uint32_t id = row_offset[v], end = row_offset[v + 1]; id < end; ++id) {
-        const IndexEntry& e = sorted[id];
-        std::int32_t& cell = row[e.col];
-        if (cell < 0 || e.z < sorted[cell].z) cell = static_cast<std::int32_t>(id);
-      }
-      if (!masks) continue;
-      std::uint64_t* mask_row = occupied + static_cast<std::size_t>(v / supersample) * coarse_width;
-      const int dv_bit = (v % supersample) * supersample;
-      for (std::uint32_t id = row_offset[v], end = row_offset[v + 1]; id < end; ++id) {
-        const int col = sorted[id].col;
-        mask_row[col / supersample] |= std::uint64_t{1} << (dv_bit + col % supersample);
-      }
+      std::fill(row, row + fine.width, -1);
+      ZBufferRow(*scratch, v, row);
     }
   });
 }
 
-void ClearIndexCells(const IndexMapScratch& scratch, int num_threads, cv::Mat* cells) {
-  ForEachBandOf(scratch.bands, scratch.band_first_row, num_threads, [&](int, int first_row, int end_row) {
-    for (int v = first_row; v < end_row; ++v) {
-      std::int32_t* row = cells->ptr<std::int32_t>(v);
-      for (std::uint32_t id = scratch.row_offset[v], end = scratch.row_offset[v + 1]; id < end; ++id)
-        row[scratch.sorted[id].col] = -1;
+void RenderIndexBlocks(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
+                       const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
+                       IndexMapScratch* scratch, IndexBlocks* blocks) {
+  HDRSLAM_CHECK(supersample <= 8, "index blocks: supersample {} > 8 does not fit a 64-bit cell mask", supersample);
+  const Intrinsics fine =
+      ProjectAndSort(map, world_from_camera, intrinsics, supersample, max_depth_m, num_threads, scratch);
+  const int width = intrinsics.width, ss = supersample;
+  blocks->width = width;
+  blocks->height = intrinsics.height;
+  if (blocks->entries.size() < scratch->row_offset.back()) blocks->entries.resize(scratch->row_offset.back());
+  blocks->begin.resize(static_cast<std::size_t>(width + 1) * intrinsics.height);
+  const std::vector<IndexEntry>& sorted = scratch->sorted;
+  ForEachIndexBand(*scratch, num_threads, [&](int first_row, int end_row) {
+    // The supersample cell rows of one pixel row, z-buffered into a buffer that stays in cache (-1 where empty,
+    // reset after each pixel row by the entries that wrote it), and the occupied cells of each pixel's block.
+    thread_local std::vector<std::int32_t> buffer;
+    thread_local std::vector<std::uint64_t> occupied;
+    const std::size_t buffer_size = static_cast<std::size_t>(ss) * fine.width;
+    if (buffer.size() != buffer_size) buffer.assign(buffer_size, -1);
+    occupied.assign(width, 0);
+    for (int v = first_row / ss; v < end_row / ss; ++v) {
+      for (int dv = 0; dv < ss; ++dv) {
+        std::int32_t* row = buffer.data() + static_cast<std::size_t>(dv) * fine.width;
+        const int cell_row = v * ss + dv;
+        ZBufferRow(*scratch, cell_row, row);
+        for (std::uint32_t id = scratch->row_offset[cell_row], end = scratch->row_offset[cell_row + 1]; id < end; ++id) {
+          const int col = sorted[id].col;
+          occupied[col / ss] |= std::uint64_t{1} << (dv * ss + col % ss);
+        }
+      }
+      // Each block's winners in raster order of its cells (bit dv * ss + du), from the row's first slot.
+      std::uint32_t k = scratch->row_offset[v * ss];
+      std::uint32_t* begin = blocks->begin.data() + static_cast<std::size_t>(v) * (width + 1);
+      for (int u = 0; u < width; ++u) {
+        begin[u] = k;
+        for (std::uint64_t bits = occupied[u]; bits != 0; bits &= bits - 1) {
+          const int bit = __builtin_ctzll(bits), dv = bit / ss, du = bit - dv * ss;
+          const IndexEntry& e = sorted[buffer[static_cast<std::size_t>(dv) * fine.width + u * ss + du]];
+          blocks->entries[k++] = BlockEntry{e.x, e.y, e.z, e.nx, e.ny, e.nz, e.weight, e.surfel};
+        }
+        occupied[u] = 0;
+      }
+      begin[width] = k;
+      for (int dv = 0; dv < ss; ++dv) {
+        std::int32_t* row = buffer.data() + static_cast<std::size_t>(dv) * fine.width;
+        const int cell_row = v * ss + dv;
+        for (std::uint32_t id = scratch->row_offset[cell_row], end = scratch->row_offset[cell_row + 1]; id < end; ++id)
+          row[sorted[id].col] = -1;
+      }
     }
   });
 }

@@ -179,9 +179,8 @@ struct IndexEntry {
 };
 
 // The index map's entries, collected in surfel order, then sorted (stably) by cell row: `sorted` holds the
-// entries of cell row r at [row_offset[r], row_offset[r + 1]), in surfel order. The cells refer to `sorted`, so
-// that the z-buffer and fusion's association, which visit the cells of a few neighbouring rows at a time, read
-// entries that lie together in memory instead of anywhere in the list (a cache miss per cell).
+// entries of cell row r at [row_offset[r], row_offset[r + 1]), in surfel order, so that the z-buffer, which
+// visits the cells of one row at a time, reads entries that lie together in memory.
 struct IndexMapScratch {
   ChunkedEntries<IndexEntry> list;
   std::vector<IndexEntry> sorted;
@@ -189,22 +188,38 @@ struct IndexMapScratch {
   std::vector<std::uint32_t> cursor;      // chunks x cell rows, scratch
   int bands = 0;                          // row bands of the z-buffer (BandCount), whole pixel rows each
   std::vector<int> band_first_row;        // bands + 1 cell rows
-  // Per pixel of the coarse image (row-major, intrinsics' width): bit dv * supersample + du is set where the
-  // cell (u supersample + du, v supersample + dv) holds an entry (supersample <= 8 only), so that a pixel's block is visited by its
-  // occupied cells (one or two of 16, typically) instead of a data-dependent branch on every cell.
-  std::vector<std::uint64_t> occupied;
 };
 
 // Projects every surfel with 0 < z <= max_depth_m as one point into the `supersample` x finer image; the nearest
-// surfel wins a cell (ties: the lower surfel index). `cells` (CV_32S, reused) receives ids into scratch->sorted,
-// -1 where empty, and scratch->occupied the occupied cells of every pixel. cells_empty: the caller guarantees that `cells` already has the fine size and is -1 everywhere
-// (ClearIndexCells after its last use), so the 16x larger image is not cleared again.
+// surfel wins a cell (ties: the lower surfel index). `cells` (CV_32S) receives ids into scratch->sorted, -1
+// where empty.
 void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                         const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                        IndexMapScratch* scratch, cv::Mat* cells, bool cells_empty = false);
+                        IndexMapScratch* scratch, cv::Mat* cells);
 
-// Resets to -1 the cells that RenderIndexEntries wrote (those of scratch's entries), leaving `cells` all -1.
-void ClearIndexCells(const IndexMapScratch& scratch, int num_threads, cv::Mat* cells);
+// A cell's winning surfel as fusion's association reads it (32 bytes: two per cache line).
+struct BlockEntry {
+  float x, y, z;     // position, camera frame, metres
+  float nx, ny, nz;  // unit normal
+  float weight;
+  std::int32_t surfel;  // index into the map
+};
+
+// The same index map as fusion reads it: per pixel of the coarse image, the winners of its supersample^2 cells
+// in raster order of the cells, copied out so that association streams through them instead of following an id
+// per cell into a 16x larger image and then into the entries (two cache misses per candidate). The blocks of
+// pixels (u, v) .. (u + k - 1, v) are the contiguous range [Begin(u, v), Begin(u + k, v)).
+struct IndexBlocks {
+  int width = 0, height = 0;
+  std::vector<BlockEntry> entries;   // coarse row v's blocks from its first cell row's offset in `sorted` on
+  std::vector<std::uint32_t> begin;  // (width + 1) per coarse row
+  std::uint32_t Begin(int u, int v) const { return begin[static_cast<std::size_t>(v) * (width + 1) + u]; }
+};
+
+// RenderIndexEntries' index map (supersample <= 8) as IndexBlocks; scratch->sorted and row_offset as there.
+void RenderIndexBlocks(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
+                       const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
+                       IndexMapScratch* scratch, IndexBlocks* blocks);
 
 // body(first_row, end_row) for contiguous bands of scratch's cell rows that together cover them all, in
 // parallel (each row in exactly one band).
