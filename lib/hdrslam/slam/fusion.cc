@@ -16,7 +16,6 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
-#include <numeric>
 
 #include <spdlog/fmt/fmt.h>
 
@@ -40,7 +39,10 @@ struct FusionScratch {
   std::vector<std::uint8_t> taken;          // per block entry: matched by its own block's pixel in pass (a)
   std::vector<std::uint64_t> entry_claim;   // per block entry: the best claim (ray distance bits << 32 | pixel), atomic
   std::vector<float> alpha_x, alpha_y;  // Keller's radial weight, separable: alpha(u, v) = alpha_x[u] alpha_y[v]
-  std::vector<int> merged_per_row, new_per_row;
+  std::vector<int> new_per_row;
+  std::vector<std::uint32_t> bucket_cursor;  // row chunks x surfel buckets, scratch
+  std::vector<std::uint32_t> bucket_offset;  // per bucket of surfels: its first merge
+  std::vector<std::uint32_t> merge_pixel;    // the merged pixels, by surfel bucket
   std::vector<std::uint8_t> keep;
 };
 
@@ -333,26 +335,73 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
     observation->exposure_ms = exposure_ms;
     return true;
   };
-  scratch.merged_per_row.assign(height, 0);
+  // The merges are applied in buckets of consecutive surfel indices rather than in pixel order: a surfel's
+  // fields live in ten arrays, and in pixel order every merge touched ten cache lines anywhere in the map; a
+  // bucket's surfels share them. Each surfel merges at most one pixel, so the order changes nothing.
+  constexpr int kBucketShift = 10;  // 1024 surfels: 4 KiB of each array
+  const std::size_t buckets = (old_size >> kBucketShift) + 1;
+  const std::size_t row_chunks = std::min<std::size_t>(height, 4 * static_cast<std::size_t>(ResolveThreadCount(threads)));
   scratch.new_per_row.assign(height, 0);
+  scratch.bucket_cursor.assign(row_chunks * buckets, 0);
   ParallelFor(
-      0, static_cast<std::size_t>(height),
-      [&](std::size_t row) {
-        const int v = static_cast<int>(row);
-        const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
-        const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
-        const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
-        int merged = 0, added = 0;
-        for (int u = 0; u < width; ++u) {
-          const std::int32_t id = match_row[u];
-          if (id == kNew) ++added;
-          if (id < 0) continue;
-          const std::size_t s = static_cast<std::size_t>(id);
+      0, row_chunks,
+      [&](std::size_t c) {
+        std::uint32_t* count = &scratch.bucket_cursor[c * buckets];
+        for (int v = static_cast<int>(height * c / row_chunks), v_end = static_cast<int>(height * (c + 1) / row_chunks);
+             v < v_end; ++v) {
+          const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+          int added = 0;
+          for (int u = 0; u < width; ++u) {
+            const std::int32_t id = match_row[u];
+            if (id >= 0) ++count[static_cast<std::uint32_t>(id) >> kBucketShift];
+            added += id == kNew;
+          }
+          scratch.new_per_row[v] = added;
+        }
+      },
+      threads);
+  scratch.bucket_offset.resize(buckets + 1);
+  std::uint32_t merges = 0;
+  for (std::size_t bucket = 0; bucket < buckets; ++bucket) {
+    scratch.bucket_offset[bucket] = merges;
+    for (std::size_t c = 0; c < row_chunks; ++c) {
+      const std::uint32_t n = scratch.bucket_cursor[c * buckets + bucket];
+      scratch.bucket_cursor[c * buckets + bucket] = merges;
+      merges += n;
+    }
+  }
+  scratch.bucket_offset[buckets] = merges;
+  scratch.merge_pixel.resize(merges);
+  ParallelFor(
+      0, row_chunks,
+      [&](std::size_t c) {
+        std::uint32_t* cursor = &scratch.bucket_cursor[c * buckets];
+        for (int v = static_cast<int>(height * c / row_chunks), v_end = static_cast<int>(height * (c + 1) / row_chunks);
+             v < v_end; ++v) {
+          const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+          for (int u = 0; u < width; ++u)
+            if (match_row[u] >= 0)
+              scratch.merge_pixel[cursor[static_cast<std::uint32_t>(match_row[u]) >> kBucketShift]++] =
+                  static_cast<std::uint32_t>(v) * width + u;
+        }
+      },
+      threads);
+  const std::size_t merge_chunks = std::min<std::size_t>(buckets, 64);
+  ParallelFor(
+      0, merge_chunks,
+      [&](std::size_t c) {
+        for (std::uint32_t m = scratch.bucket_offset[buckets * c / merge_chunks],
+                           m_end = scratch.bucket_offset[buckets * (c + 1) / merge_chunks];
+             m < m_end; ++m) {
+          const std::uint32_t pixel = scratch.merge_pixel[m];
+          const int v = static_cast<int>(pixel / width), u = static_cast<int>(pixel % width);
+          const cv::Vec3f vertex = vertex_map.ptr<cv::Vec3f>(v)[u], measured_normal = normal_map.ptr<cv::Vec3f>(v)[u];
+          const std::size_t s = static_cast<std::size_t>(scratch.match[pixel]);
           const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
           // The arithmetic of main's update, unchanged: the pipeline is sensitive to rounding here (replacing the
           // divisions by reciprocals moved a 60-frame 320x240 run from 109k to 173k surfels).
-          const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex_row[u][0], vertex_row[u][1], vertex_row[u][2]) + world_t;
-          const Eigen::Vector3f n = world_r * Eigen::Vector3f(normal_row[u][0], normal_row[u][1], normal_row[u][2]);
+          const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex[0], vertex[1], vertex[2]) + world_t;
+          const Eigen::Vector3f n = world_r * Eigen::Vector3f(measured_normal[0], measured_normal[1], measured_normal[2]);
           const float w = map->weight[s], total = w + alpha;
           const float a = w / total, b = alpha / total;
           map->x[s] = a * map->x[s] + b * p.x();
@@ -363,21 +412,17 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           map->nx[s] = normal.x();
           map->ny[s] = normal.y();
           map->nz[s] = normal.z();
-          map->radius[s] =
-              std::min(map->radius[s], MeasurementRadius(vertex_row[u], normal_row[u], focal, max_radius));
+          map->radius[s] = std::min(map->radius[s], MeasurementRadius(vertex, measured_normal, focal, max_radius));
           map->weight[s] = total;
           map->last_seen[s] = now;
           ColourObservation observation;
           if (observe(u, v, alpha, &observation)) FuseColour(observation, &map->colour[s]);
-          ++merged;
         }
-        scratch.merged_per_row[v] = merged;
-        scratch.new_per_row[v] = added;
       },
       threads);
 
   FusionStats stats;
-  stats.merged = std::accumulate(scratch.merged_per_row.begin(), scratch.merged_per_row.end(), 0);
+  stats.merged = static_cast<int>(merges);
 
   // 5. New surfels, in pixel order: each row writes its own slice of the grown arrays.
   std::vector<int>& offsets = scratch.new_per_row;  // counts -> first index per row
