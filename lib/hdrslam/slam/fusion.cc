@@ -28,6 +28,7 @@ namespace {
 
 constexpr std::int32_t kNoData = -3;     // no vertex or no normal
 constexpr std::int32_t kExplained = -2;  // no match in its block, but a surfel of a neighbouring block passes
+                                         // (between passes (a) and (b): no match in its block, not yet decided)
 constexpr std::int32_t kNew = -1;        // nothing explains it: a new surfel
 constexpr float kMinSlant = 0.1f;        // Keller's radius divides by the slant; clamped here (and capped by max_radius_m)
 
@@ -42,7 +43,7 @@ struct FusionScratch {
   std::vector<int> new_per_row;
   std::vector<std::uint32_t> bucket_cursor;  // row chunks x surfel buckets, scratch
   std::vector<std::uint32_t> bucket_offset;  // per bucket of surfels: its first merge
-  std::vector<std::uint32_t> merge_pixel;    // the merged pixels, by surfel bucket
+  std::vector<std::uint32_t> merge_pixel;    // the merged pixels (v << 16 | u), by surfel bucket
   std::vector<std::uint8_t> keep;
 };
 
@@ -110,8 +111,8 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   HDRSLAM_CHECK(ValidMat(frame.levels[0].vertex, CV_32FC3, k) && ValidMat(frame.levels[0].normal, CV_32FC3, k),
                 "FuseFrame: frame {} needs level-0 vertex and normal maps (CV_32FC3, {}x{})", frame.index, width,
                 height);
-  HDRSLAM_CHECK(static_cast<std::uint64_t>(width) * height < (std::uint64_t{1} << 32),
-                "FuseFrame: a {}x{} frame has more pixels than the claims' 32-bit pixel index holds", width, height);
+  HDRSLAM_CHECK(width < 65536 && height < 65536,
+                "FuseFrame: a {}x{} frame exceeds the 16-bit pixel coordinates of the merge lists", width, height);
   const bool hdr = options.colour == ColourMode::kHdr;
   if (hdr)
     HDRSLAM_CHECK(ValidMat(frame.radiance, CV_32FC3, k) && ValidMat(frame.state, CV_8U, k) &&
@@ -222,10 +223,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
             scratch.taken[best] = 1;  // an entry belongs to one pixel's block
             continue;
           }
-          const bool explained = scan_neighbours(v, u, [&](std::int32_t id) {
-            return passes(id, p, n, gate);  // one passing surfel is enough
-          });
-          match_row[u] = explained ? kExplained : kNew;
+          match_row[u] = kExplained;  // or kNew: decided by (b), which scans the neighbours once for both
         }
       },
       threads);
@@ -235,7 +233,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
         const int v = static_cast<int>(row);
         const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
         const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
-        const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+        std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
         std::int32_t* claim_row = scratch.claim.data() + static_cast<std::size_t>(v) * width;
         for (int u = 0; u < width; ++u) {
           claim_row[u] = -1;
@@ -245,12 +243,15 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
-          // The neighbouring blocks' entries that (a) left unmatched.
+          // Explained if any neighbouring surfel passes; the claim goes to the best one that (a) left unmatched.
+          bool explained = false;
           scan_neighbours(v, u, [&](std::int32_t id) {
-            if (!scratch.taken[id] && passes(id, p, n, gate))
-              consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
+            if (!passes(id, p, n, gate)) return false;
+            explained = true;
+            if (!scratch.taken[id]) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
             return false;  // every candidate
           });
+          if (!explained) match_row[u] = kNew;
           if (best < 0) continue;
           claim_row[u] = best;
           std::uint32_t ray_bits;
@@ -382,7 +383,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           for (int u = 0; u < width; ++u)
             if (match_row[u] >= 0)
               scratch.merge_pixel[cursor[static_cast<std::uint32_t>(match_row[u]) >> kBucketShift]++] =
-                  static_cast<std::uint32_t>(v) * width + u;
+                  static_cast<std::uint32_t>(v) << 16 | static_cast<std::uint32_t>(u);
         }
       },
       threads);
@@ -390,13 +391,22 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   ParallelFor(
       0, merge_chunks,
       [&](std::size_t c) {
-        for (std::uint32_t m = scratch.bucket_offset[buckets * c / merge_chunks],
-                           m_end = scratch.bucket_offset[buckets * (c + 1) / merge_chunks];
-             m < m_end; ++m) {
-          const std::uint32_t pixel = scratch.merge_pixel[m];
-          const int v = static_cast<int>(pixel / width), u = static_cast<int>(pixel % width);
+        const std::uint32_t m_begin = scratch.bucket_offset[buckets * c / merge_chunks];
+        const std::uint32_t m_end = scratch.bucket_offset[buckets * (c + 1) / merge_chunks];
+        // In surfel order the pixels are visited anywhere in the frame: their maps are prefetched a few merges ahead.
+        constexpr std::uint32_t kAhead = 8;
+        auto prefetch = [&](std::uint32_t m) {
+          const int v = static_cast<int>(scratch.merge_pixel[m] >> 16), u = static_cast<int>(scratch.merge_pixel[m] & 0xffffu);
+          __builtin_prefetch(&vertex_map.ptr<cv::Vec3f>(v)[u]);
+          __builtin_prefetch(&normal_map.ptr<cv::Vec3f>(v)[u]);
+          if (hdr) __builtin_prefetch(&frame.radiance.ptr<cv::Vec3f>(v)[u]);
+        };
+        for (std::uint32_t m = m_begin; m < std::min(m_end, m_begin + kAhead); ++m) prefetch(m);
+        for (std::uint32_t m = m_begin; m < m_end; ++m) {
+          if (m + kAhead < m_end) prefetch(m + kAhead);
+          const int v = static_cast<int>(scratch.merge_pixel[m] >> 16), u = static_cast<int>(scratch.merge_pixel[m] & 0xffffu);
           const cv::Vec3f vertex = vertex_map.ptr<cv::Vec3f>(v)[u], measured_normal = normal_map.ptr<cv::Vec3f>(v)[u];
-          const std::size_t s = static_cast<std::size_t>(scratch.match[pixel]);
+          const std::size_t s = static_cast<std::size_t>(scratch.match[static_cast<std::size_t>(v) * width + u]);
           const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
           // The arithmetic of main's update, unchanged: the pipeline is sensitive to rounding here (replacing the
           // divisions by reciprocals moved a 60-frame 320x240 run from 109k to 173k surfels).

@@ -255,7 +255,16 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
         float* intensity_row = level0.intensity.ptr<float>(v);
         auto* radiance_row = prediction->radiance.ptr<cv::Vec3f>(v);
         float* saturation_row = prediction->saturation.ptr<float>(v);
+        // The winners lie anywhere in the list and their colours anywhere in the map: two dependent cache misses
+        // per pixel, which the loads of the pixels ahead overlap (prefetched in two stages, entry then colour).
+        constexpr int kEntryAhead = 16, kColourAhead = 8;
+        for (int u = 0; u < std::min(width, kEntryAhead); ++u)
+          if (winner_row[u] >= 0) __builtin_prefetch(&list.entries[winner_row[u]].nx);
         for (int u = 0; u < width; ++u) {
+          if (u + kEntryAhead < width && winner_row[u + kEntryAhead] >= 0)
+            __builtin_prefetch(&list.entries[winner_row[u + kEntryAhead]].nx);
+          if (u + kColourAhead < width && winner_row[u + kColourAhead] >= 0)
+            __builtin_prefetch(&map.colour[list.entries[winner_row[u + kColourAhead]].surfel]);
           const std::int32_t id = winner_row[u];
           if (id < 0) {
             vertex_row[u] = normal_row[u] = radiance_row[u] = cv::Vec3f(0, 0, 0);
