@@ -14,7 +14,7 @@ void AddSlamOptions(CLI::App& app, SlamCli& cli) {
       ->check(CLI::ExistingFile);
   const std::string tracking = "Tracking";
   app.add_option("--iterations", cli.iterations,
-                 "Gauss-Newton iterations per pyramid level, fine to coarse (ElasticFusion: 10 5 4)")
+                 "Gauss-Newton iterations at most per pyramid level, fine to coarse (ElasticFusion: 10 5 4)")
       ->expected(3)->capture_default_str()->check(CLI::Range(0, 100))->group(tracking);
   app.add_flag("--no-photometric", cli.no_photometric, "Track by ICP only (no photometric term)")->group(tracking);
   app.add_option("--icp-weight", o.tracking.icp_weight, "Weight of ICP against the photometric term (ElasticFusion: 10)")

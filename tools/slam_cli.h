@@ -15,7 +15,10 @@ namespace hdrslam {
 struct SlamCli {
   SlamOptions options;
   std::string colour = "hdr";
-  std::vector<int> iterations = {10, 5, 4};
+  std::vector<int> iterations = [] {
+    const TrackingOptions defaults;
+    return std::vector<int>(defaults.iterations.begin(), defaults.iterations.end());
+  }();
   bool no_photometric = false;
   std::optional<std::filesystem::path> crf, vignetting;  // override camera.yaml
 };

@@ -4,10 +4,13 @@
 // the median relative radiance error side by side, then throughput at 640x480 and 320x240 with ms per stage
 // (preloaded frames, medians of repeated runs), bytes per surfel and peak memory.
 // Usage: reconstruct_bench [CONFIG.yaml] [--frames N] [--runs R] [--skip-quality] [--skip-throughput]
+//                          [--iterations FINE,MID,COARSE]  (the tracking's Gauss-Newton schedule; default TrackingOptions')
+//                          [--max-depth M]  (preprocessing's depth cut in metres; default PreprocessOptions')
 #include <sys/resource.h>
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -108,6 +111,7 @@ struct RunResult {
   double seconds = 0.0;  // ProcessFrame only
   std::vector<StageTimings> timings;
   std::vector<double> exposures_ms;
+  std::vector<double> iterations;  // Gauss-Newton iterations per frame, all levels
 };
 
 void Collect(const DenseSlam& slam, RunResult* run) {
@@ -125,6 +129,7 @@ void Record(const FrameReport& report, double seconds, RunResult* run) {
   run->seconds += seconds;
   run->timings.push_back(report.timings);
   run->exposures_ms.push_back(report.exposure_ms);
+  run->iterations.push_back(report.tracking.iterations);
   if (report.fused) run->trajectory.push_back({report.timestamp, report.tracking.world_from_camera});
   else ++run->rejected;
 }
@@ -221,11 +226,18 @@ int main(int argc, char** argv) {
   std::string config_path = "calib_data/bench/reconstruct_bench.yaml";
   int frames_override = 0, runs_override = 0;
   bool quality = true, throughput = true;
+  std::vector<int> iterations;  // --iterations FINE,MID,COARSE: the tracking's schedule instead of the default
+  float max_depth_m = 0.0f;     // --max-depth M: preprocessing's depth cut instead of the default
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames_override = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs_override = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--skip-quality")) quality = false;
     else if (!std::strcmp(argv[i], "--skip-throughput")) throughput = false;
+    else if (!std::strcmp(argv[i], "--max-depth") && i + 1 < argc) max_depth_m = std::strtof(argv[++i], nullptr);
+    else if (!std::strcmp(argv[i], "--iterations") && i + 1 < argc) {
+      int fine = 0, mid = 0, coarse = 0;
+      if (std::sscanf(argv[++i], "%d,%d,%d", &fine, &mid, &coarse) == 3) iterations = {fine, mid, coarse};
+    }
     else config_path = argv[i];
   }
   BenchConfig c = ReadConfig(config_path);
@@ -246,6 +258,12 @@ int main(int argc, char** argv) {
   options.initial_exposure_ms = c.fixed_exposure_ms;
   options.exposure_control.min_exposure_ms = c.min_exposure_ms;
   options.exposure_control.max_exposure_ms = c.max_exposure_ms;
+  if (iterations.size() == options.tracking.iterations.size())
+    std::copy(iterations.begin(), iterations.end(), options.tracking.iterations.begin());
+  if (max_depth_m > 0.0f) options.preprocess.max_depth_m = max_depth_m;
+  std::printf("preprocessing keeps depth in [%.2f, %.2f] m\n", options.preprocess.min_depth_m, options.preprocess.max_depth_m);
+  std::printf("tracking: %d %d %d Gauss-Newton iterations at most per level, fine to coarse\n",
+              options.tracking.iterations[0], options.tracking.iterations[1], options.tracking.iterations[2]);
 
   if (quality) {
     const Timer sampling;
@@ -281,8 +299,8 @@ int main(int argc, char** argv) {
   }
 
   if (throughput) {
-    std::printf("%-10s %8s %8s %8s %8s %8s %8s %8s %10s %8s\n", "size", "frames/s", "prep ms", "track ms",
-                "fuse ms", "pred ms", "ctrl ms", "total ms", "surfels", "B/surfel");
+    std::printf("%-10s %8s %8s %8s %8s %8s %8s %8s %8s %10s %8s\n", "size", "frames/s", "prep ms", "track ms",
+                "GN iter", "fuse ms", "pred ms", "ctrl ms", "total ms", "surfels", "B/surfel");
     for (const double scale : {1.0, 0.5}) {
       const CameraInfo info = Camera(static_cast<int>(c.width * scale), static_cast<int>(c.height * scale));
       const auto cam = scale == 1.0 ? nullptr : MakeCamera(c, info);
@@ -290,19 +308,22 @@ int main(int argc, char** argv) {
       const std::vector<RgbdInput> frames = Preload(source, c, c.fixed_exposure_ms);
       std::vector<double> fps;
       std::vector<StageTimings> timings;
+      std::vector<double> iterations;
       std::size_t surfels = 0;
       for (int r = 0; r < c.runs; ++r) {
         const RunResult run = RunPreloaded("throughput", source, frames, options, truth_poses[0]);
         fps.push_back(c.frames / run.seconds);
         timings.insert(timings.end(), run.timings.begin(), run.timings.end());
+        iterations.insert(iterations.end(), run.iterations.begin(), run.iterations.end());
         surfels = run.surfels;
       }
       const StageTimings t = MedianTimings(timings);
-      std::printf("%4dx%-5d %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %10zu %8zu\n", info.width, info.height,
-                  Median(fps), t.preprocess, t.track, t.fuse, t.predict, t.control, t.total, surfels,
+      std::printf("%4dx%-5d %8.2f %8.2f %8.2f %8.0f %8.2f %8.2f %8.2f %8.2f %10zu %8zu\n", info.width, info.height,
+                  Median(fps), t.preprocess, t.track, Median(iterations), t.fuse, t.predict, t.control, t.total, surfels,
                   SurfelMap::kBytesPerSurfel);
     }
-    std::printf("(frames/s: median of %d runs over preloaded frames; ms: median per frame over all runs; bar >= 15\n"
+    std::printf("(frames/s: median of %d runs over preloaded frames; ms and GN iter (Gauss-Newton iterations of the\n"
+                " tracking, all levels): median per frame over all runs; bar >= 15\n"
                 " frames/s at 640x480, goal 30)\n",
                 c.runs);
   }
