@@ -393,17 +393,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
       [&](std::size_t c) {
         const std::uint32_t m_begin = scratch.bucket_offset[buckets * c / merge_chunks];
         const std::uint32_t m_end = scratch.bucket_offset[buckets * (c + 1) / merge_chunks];
-        // In surfel order the pixels are visited anywhere in the frame: their maps are prefetched a few merges ahead.
-        constexpr std::uint32_t kAhead = 8;
-        auto prefetch = [&](std::uint32_t m) {
-          const int v = static_cast<int>(scratch.merge_pixel[m] >> 16), u = static_cast<int>(scratch.merge_pixel[m] & 0xffffu);
-          __builtin_prefetch(&vertex_map.ptr<cv::Vec3f>(v)[u]);
-          __builtin_prefetch(&normal_map.ptr<cv::Vec3f>(v)[u]);
-          if (hdr) __builtin_prefetch(&frame.radiance.ptr<cv::Vec3f>(v)[u]);
-        };
-        for (std::uint32_t m = m_begin; m < std::min(m_end, m_begin + kAhead); ++m) prefetch(m);
         for (std::uint32_t m = m_begin; m < m_end; ++m) {
-          if (m + kAhead < m_end) prefetch(m + kAhead);
           const int v = static_cast<int>(scratch.merge_pixel[m] >> 16), u = static_cast<int>(scratch.merge_pixel[m] & 0xffffu);
           const cv::Vec3f vertex = vertex_map.ptr<cv::Vec3f>(v)[u], measured_normal = normal_map.ptr<cv::Vec3f>(v)[u];
           const std::size_t s = static_cast<std::size_t>(scratch.match[static_cast<std::size_t>(v) * width + u]);
