@@ -8,6 +8,7 @@
 #include <cmath>
 #include <fstream>
 #include <random>
+#include <tuple>
 
 #include "support/test_support.h"
 
@@ -138,6 +139,35 @@ TEST(SurfelPly, RoundTripKeepsEveryField) {
                                         1.0 / result.preview_scale)
       ++clipped;
   EXPECT_NEAR(static_cast<double>(clipped) / valid, 0.01, 0.0021);
+}
+
+TEST(SurfelPly, ToSurfelMapGivesBackTheSameColourCodes) {
+  const SurfelMap map = RandomMap(500, 11);
+  testing::TempDir dir;
+  SurfelPlyOptions options;
+  options.all = true;
+  WriteSurfelPly(dir / "model.ply", map, options);
+  SurfelPlyData data = ReadSurfelPly(dir / "model.ply");
+  const SurfelMap back = ToSurfelMap(data);
+  ASSERT_EQ(back.size(), map.size());
+  for (std::size_t i = 0; i < map.size(); ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_EQ(back.x[i], map.x[i]);
+    EXPECT_EQ(back.nz[i], map.nz[i]);
+    EXPECT_EQ(back.radius[i], map.radius[i]);
+    EXPECT_EQ(back.weight[i], map.weight[i]);
+    EXPECT_EQ(back.last_seen[i], map.last_seen[i]);
+    const HdrColour a = map.colour[i], b = back.colour[i];
+    EXPECT_EQ(std::make_tuple(a.c1, a.c2, a.c3, a.c4), std::make_tuple(b.c1, b.c2, b.c3, b.c4));
+  }
+  // Compact keeps the flagged vertices of every array, in order.
+  std::vector<std::uint8_t> keep(data.size(), 0);
+  keep[3] = keep[7] = 1;
+  data.Compact(keep);
+  ASSERT_EQ(data.size(), 2u);
+  EXPECT_EQ(data.x[1], map.x[7]);
+  EXPECT_EQ(data.last_seen[0], map.last_seen[3]);
+  EXPECT_EQ(data.color_state.size(), 2u);
 }
 
 TEST(SurfelPly, StateMappingAndPreviewOfInvalidColours) {

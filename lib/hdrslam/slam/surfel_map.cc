@@ -3,20 +3,9 @@
 
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
+#include "hdrslam/util/soa.h"
 
 namespace hdrslam {
-namespace {
-
-// Keeps the entries of `values` whose keep flag is set, in order.
-template <typename T>
-void CompactArray(const std::vector<std::uint8_t>& keep, std::vector<T>* values) {
-  std::size_t out = 0;
-  for (std::size_t i = 0; i < values->size(); ++i)
-    if (keep[i]) (*values)[out++] = (*values)[i];
-  values->resize(out);
-}
-
-}  // namespace
 
 void SurfelMap::Reserve(std::size_t n) {
   for (auto* v : {&x, &y, &z, &nx, &ny, &nz, &radius, &weight}) v->reserve(n);

@@ -8,8 +8,10 @@
 #include <fstream>
 #include <sstream>
 
+#include "hdrslam/radiometry/display.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/soa.h"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "surfel_ply.cc writes records by memcpy and assumes a little-endian host"
@@ -22,31 +24,6 @@ namespace {
 // last_seen 4.
 constexpr std::size_t kRecordBytes = 64;
 
-// Rec. 709 luminance of linear RGB.
-double Luminance(double r, double g, double b) { return 0.2126 * r + 0.7152 * g + 0.0722 * b; }
-
-// The sRGB transfer function of linear [0, 1] (values outside are clipped) as 8-bit codes, tabulated at 2^16
-// steps of the linear value (the table's quantum moves a code by < 0.06 at the steepest, linear part).
-class SrgbTable {
- public:
-  SrgbTable() : table_(kSize) {
-    for (int i = 0; i < kSize; ++i) {
-      const double c = static_cast<double>(i) / (kSize - 1);
-      const double encoded = c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
-      table_[i] = static_cast<std::uint8_t>(std::lround(255.0 * encoded));
-    }
-  }
-  std::uint8_t operator()(double linear) const {
-    const double c = std::clamp(linear, 0.0, 1.0);  // NaN -> 0 below
-    const int index = static_cast<int>(c * (kSize - 1) + 0.5);
-    return table_[static_cast<std::size_t>(std::clamp(index, 0, kSize - 1))];
-  }
-
- private:
-  static constexpr int kSize = 1 << 16;
-  std::vector<std::uint8_t> table_;
-};
-
 // Preview colours of invalid surfels: what the camera saw.
 constexpr std::uint8_t kOverPreview = 255, kUnderPreview = 0;
 
@@ -58,6 +35,15 @@ void SurfelPlyData::Resize(std::size_t n) {
     v->resize(n);
   for (auto* v : {&red, &green, &blue, &color_state}) v->resize(n);
   last_seen.resize(n);
+}
+
+void SurfelPlyData::Compact(const std::vector<std::uint8_t>& keep) {
+  HDRSLAM_CHECK(keep.size() == size(), "SurfelPlyData::Compact: {} flags for {} vertices", keep.size(), size());
+  for (auto* v : {&x, &y, &z, &nx, &ny, &nz, &radius, &weight, &color_confidence, &radiance_r, &radiance_g,
+                  &radiance_b, &exposure_min_ms, &exposure_max_ms})
+    CompactArray(keep, v);
+  for (auto* v : {&red, &green, &blue, &color_state}) CompactArray(keep, v);
+  CompactArray(keep, &last_seen);
 }
 
 bool SurfelPlyOptions::Check() const {
@@ -121,7 +107,7 @@ SurfelPlyData ToSurfelPlyData(const SurfelMap& map, const SurfelPlyOptions& opti
       data.radiance_g[k] = l.y();
       data.radiance_b[k] = l.z();
       data.color_state[k] = static_cast<std::uint8_t>(SurfelPlyColourState::kValid);
-      luminance.push_back(Luminance(l.x(), l.y(), l.z()));
+      luminance.push_back(Luminance709(l.x(), l.y(), l.z()));
       ++stats.valid;
     } else {
       // c4 = 0 with an exposure recorded: always overexposed; c4 = 1 underexposed; a colour never observed
@@ -138,19 +124,12 @@ SurfelPlyData ToSurfelPlyData(const SurfelMap& map, const SurfelPlyOptions& opti
   }
 
   // Global tonemap: the chosen percentile of valid luminance maps to 1.
-  if (!luminance.empty()) {
-    const std::size_t rank = std::min(
-        luminance.size() - 1,
-        static_cast<std::size_t>(std::ceil(options.preview_percentile / 100.0 * luminance.size())) - 1);
-    std::nth_element(luminance.begin(), luminance.begin() + rank, luminance.end());
-    if (luminance[rank] > 0.0 && std::isfinite(luminance[rank])) stats.preview_scale = 1.0 / luminance[rank];
-  }
-  static const SrgbTable srgb;
+  stats.preview_scale = PercentileScale(luminance, options.preview_percentile);
   for (std::size_t k = 0; k < selected.size(); ++k) {
     if (data.color_state[k] != static_cast<std::uint8_t>(SurfelPlyColourState::kValid)) continue;
-    data.red[k] = srgb(data.radiance_r[k] * stats.preview_scale);
-    data.green[k] = srgb(data.radiance_g[k] * stats.preview_scale);
-    data.blue[k] = srgb(data.radiance_b[k] * stats.preview_scale);
+    data.red[k] = SrgbEncode8(data.radiance_r[k] * stats.preview_scale);
+    data.green[k] = SrgbEncode8(data.radiance_g[k] * stats.preview_scale);
+    data.blue[k] = SrgbEncode8(data.radiance_b[k] * stats.preview_scale);
   }
   stats.written = selected.size();
   data.comments = {"hdrslam surfel model (docs/formats.md \"Surfel PLY\")",
@@ -159,6 +138,31 @@ SurfelPlyData ToSurfelPlyData(const SurfelMap& map, const SurfelPlyOptions& opti
                                stats.preview_scale, options.preview_percentile)};
   if (result) *result = stats;
   return data;
+}
+
+SurfelMap ToSurfelMap(const SurfelPlyData& data) {
+  SurfelMap map;
+  const std::size_t n = data.size();
+  map.Reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    Surfel s;
+    s.position = {data.x[i], data.y[i], data.z[i]};
+    s.normal = {data.nx[i], data.ny[i], data.nz[i]};
+    s.radius = data.radius[i];
+    s.weight = data.weight[i];
+    s.created = s.last_seen = data.last_seen[i];
+    const auto state = static_cast<SurfelPlyColourState>(data.color_state[i]);
+    if (state == SurfelPlyColourState::kValid) {
+      s.colour = HdrColour::Valid({data.radiance_r[i], data.radiance_g[i], data.radiance_b[i]},
+                                  data.color_confidence[i]);
+    } else {  // hdr_colour.h: c2 shortest, c3 longest exposure, c4 = 1 always underexposed
+      s.colour.c2 = LogCode16::Encode(data.exposure_min_ms[i]);
+      s.colour.c3 = LogCode16::Encode(data.exposure_max_ms[i]);
+      s.colour.c4 = state == SurfelPlyColourState::kUnderexposed ? 1 : 0;
+    }
+    map.Add(s);
+  }
+  return map;
 }
 
 void WriteSurfelPly(const std::filesystem::path& path, const SurfelPlyData& data) {

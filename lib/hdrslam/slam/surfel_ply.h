@@ -31,6 +31,7 @@ struct SurfelPlyData {
 
   std::size_t size() const { return x.size(); }
   void Resize(std::size_t n);
+  void Compact(const std::vector<std::uint8_t>& keep);  // keeps the vertices whose flag is set, in order
 };
 
 struct SurfelPlyOptions {
@@ -62,6 +63,10 @@ void WriteSurfelPly(const std::filesystem::path& path, const SurfelPlyData& data
 // Reads a file of exactly this layout (comments may vary); throws hdrslam::Error naming the file (and the
 // header line) for any other header, truncated data, or a color_state outside 0..2.
 SurfelPlyData ReadSurfelPly(const std::filesystem::path& path);
+
+// The surfel map of a read file (hdrslam-export renders it): colours re-encoded from the decoded fields
+// (a file written by WriteSurfelPly gives back the same 16-bit codes); `created` is set to `last_seen`.
+SurfelMap ToSurfelMap(const SurfelPlyData& data);
 
 // The header's lines after `format` and `comment`s: element and properties, in order, without end_header.
 std::vector<std::string> SurfelPlyPropertyLines(std::size_t vertex_count);

@@ -1,0 +1,50 @@
+#include "hdrslam/radiometry/display.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+
+namespace hdrslam {
+namespace {
+
+class SrgbTable {
+ public:
+  SrgbTable() : table_(kSize) {
+    for (int i = 0; i < kSize; ++i) {
+      const double c = static_cast<double>(i) / (kSize - 1);
+      const double encoded = c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+      table_[i] = static_cast<std::uint8_t>(std::lround(255.0 * encoded));
+    }
+  }
+  std::uint8_t operator()(double linear) const {
+    const double c = std::clamp(linear, 0.0, 1.0);  // NaN -> 0 below
+    const int index = static_cast<int>(c * (kSize - 1) + 0.5);
+    return table_[static_cast<std::size_t>(std::clamp(index, 0, kSize - 1))];
+  }
+
+ private:
+  static constexpr int kSize = 1 << 16;
+  std::vector<std::uint8_t> table_;
+};
+
+}  // namespace
+
+std::uint8_t SrgbEncode8(double linear) {
+  static const SrgbTable table;
+  return table(linear);
+}
+
+double Percentile(std::vector<double>& values, double percentile) {
+  if (values.empty()) return std::nan("");
+  const auto wanted = static_cast<std::size_t>(std::ceil(percentile / 100.0 * values.size()));
+  const std::size_t rank = std::min(values.size() - 1, wanted > 0 ? wanted - 1 : 0);
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(rank), values.end());
+  return values[rank];
+}
+
+double PercentileScale(std::vector<double>& luminance, double percentile) {
+  const double value = Percentile(luminance, percentile);
+  return value > 0.0 && std::isfinite(value) ? 1.0 / value : 1.0;
+}
+
+}  // namespace hdrslam
