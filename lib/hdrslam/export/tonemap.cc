@@ -1,0 +1,155 @@
+#include "hdrslam/export/tonemap.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "hdrslam/radiometry/display.h"
+#include "hdrslam/util/error.h"
+#include "hdrslam/util/parallel.h"
+
+namespace hdrslam {
+namespace {
+
+cv::Vec3b EncodeScaled(const Eigen::Vector3f& radiance, double scale) {
+  return {SrgbEncode8(radiance.x() * scale), SrgbEncode8(radiance.y() * scale), SrgbEncode8(radiance.z() * scale)};
+}
+
+float LuminanceOf(const cv::Vec3f& c) { return static_cast<float>(Luminance709(c[0], c[1], c[2])); }
+
+// Durand & Dorsey 2002 on log10 luminance: base = bilateral(log L), detail = log L - base; the base layer's
+// [(100 - p)th, pth] percentile range is compressed to log10(contrast), its pth percentile maps to 1, and the
+// colour ratios of every pixel are kept.
+cv::Mat LocalTonemap(const cv::Mat& radiance, const cv::Mat& valid, const TonemapOptions& options) {
+  cv::Mat log_l(radiance.size(), CV_32F, cv::Scalar(0));
+  std::vector<double> logs;
+  for (int y = 0; y < radiance.rows; ++y)
+    for (int x = 0; x < radiance.cols; ++x) {
+      const float l = LuminanceOf(radiance.at<cv::Vec3f>(y, x));
+      if (valid.at<std::uint8_t>(y, x) && l > 0.0f) logs.push_back(log_l.at<float>(y, x) = std::log10(l));
+    }
+  cv::Mat out(radiance.size(), CV_8UC3, cv::Scalar::all(0));
+  if (logs.empty()) return out;
+  // Pixels without a measurement take the median, so the filter neither needs a mask nor drags edges to 0.
+  const double median = Percentile(logs, 50.0);
+  for (int y = 0; y < radiance.rows; ++y)
+    for (int x = 0; x < radiance.cols; ++x)
+      if (!valid.at<std::uint8_t>(y, x) || !(LuminanceOf(radiance.at<cv::Vec3f>(y, x)) > 0.0f))
+        log_l.at<float>(y, x) = static_cast<float>(median);
+  cv::Mat base;
+  const int diameter = 2 * static_cast<int>(std::ceil(2.0 * options.local_sigma_px)) + 1;
+  cv::bilateralFilter(log_l, base, diameter, options.local_sigma_log10, options.local_sigma_px, cv::BORDER_REPLICATE);
+  std::vector<double> bases;
+  for (int y = 0; y < radiance.rows; ++y)
+    for (int x = 0; x < radiance.cols; ++x)
+      if (valid.at<std::uint8_t>(y, x)) bases.push_back(base.at<float>(y, x));
+  const double hi = Percentile(bases, options.percentile);
+  const double lo = Percentile(bases, 100.0 - options.percentile);
+  const double target = std::log10(options.local_contrast);
+  const double gamma = hi - lo > target ? target / (hi - lo) : 1.0;  // never expands a small range
+  const double offset = options.exposure_stops * std::log10(2.0);
+  ParallelFor(0, static_cast<std::size_t>(radiance.rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
+    for (int x = 0; x < radiance.cols; ++x) {
+      const cv::Vec3f c = radiance.at<cv::Vec3f>(y, x);
+      const float l = LuminanceOf(c);
+      if (!valid.at<std::uint8_t>(y, x) || !(l > 0.0f)) continue;
+      const double b = base.at<float>(y, x);
+      const double log_out = gamma * (b - hi) + (log_l.at<float>(y, x) - b) + offset;
+      out.at<cv::Vec3b>(y, x) = EncodeScaled({c[0], c[1], c[2]}, std::pow(10.0, log_out) / l);
+    }
+  });
+  return out;
+}
+
+}  // namespace
+
+const char* ToString(TonemapOperator op) {
+  switch (op) {
+    case TonemapOperator::kExposure: return "exposure";
+    case TonemapOperator::kReinhard: return "reinhard";
+    case TonemapOperator::kLocal: return "local";
+  }
+  return "?";
+}
+
+TonemapOperator TonemapOperatorFromString(const std::string& name) {
+  for (TonemapOperator op : {TonemapOperator::kExposure, TonemapOperator::kReinhard, TonemapOperator::kLocal})
+    if (name == ToString(op)) return op;
+  throw Error("unknown tonemap operator '" + name + "' (exposure, reinhard, local)");
+}
+
+bool TonemapOptions::Check() const {
+  HDRSLAM_CHECK(percentile > 0.0 && percentile <= 100.0, "TonemapOptions.percentile must be in (0, 100], got {}",
+                percentile);
+  HDRSLAM_CHECK(std::isfinite(exposure_stops) && std::abs(exposure_stops) <= 64.0,
+                "TonemapOptions.exposure_stops must be within +-64, got {}", exposure_stops);
+  HDRSLAM_CHECK(reinhard_key > 0.0 && reinhard_key <= 1.0, "TonemapOptions.reinhard_key must be in (0, 1], got {}",
+                reinhard_key);
+  HDRSLAM_CHECK(local_contrast > 1.0 && std::isfinite(local_contrast),
+                "TonemapOptions.local_contrast must be > 1, got {}", local_contrast);
+  HDRSLAM_CHECK(local_sigma_px > 0.0 && local_sigma_px <= 100.0,
+                "TonemapOptions.local_sigma_px must be in (0, 100], got {}", local_sigma_px);
+  HDRSLAM_CHECK(local_sigma_log10 > 0.0 && std::isfinite(local_sigma_log10),
+                "TonemapOptions.local_sigma_log10 must be > 0, got {}", local_sigma_log10);
+  return true;
+}
+
+GlobalTonemap::GlobalTonemap(std::vector<double>& luminance, const TonemapOptions& options) : op_(options.op) {
+  options.Check();
+  HDRSLAM_CHECK(op_ != TonemapOperator::kLocal, "GlobalTonemap: the local operator works on images only");
+  const double gain = std::exp2(options.exposure_stops);
+  if (op_ == TonemapOperator::kExposure) {
+    scale_ = gain * PercentileScale(luminance, options.percentile);
+    return;
+  }
+  // Reinhard: the log-average ("key") of the scene maps to reinhard_key; L_white is the percentile luminance.
+  double sum_log = 0.0;
+  std::size_t count = 0;
+  for (double l : luminance)
+    if (l > 0.0 && std::isfinite(l)) sum_log += std::log(l), ++count;
+  if (count == 0) return;
+  const double log_average = std::exp(sum_log / count);
+  scale_ = gain * options.reinhard_key / log_average;
+  white_ = std::max(scale_ / PercentileScale(luminance, options.percentile), 1e-6);
+}
+
+cv::Vec3b GlobalTonemap::operator()(const Eigen::Vector3f& radiance) const {
+  if (op_ == TonemapOperator::kExposure) return EncodeScaled(radiance, scale_);
+  const double l = scale_ * Luminance709(radiance.x(), radiance.y(), radiance.z());
+  if (!(l > 0.0)) return {0, 0, 0};
+  const double mapped = l * (1.0 + l / (white_ * white_)) / (1.0 + l);
+  return EncodeScaled(radiance, scale_ * mapped / l);
+}
+
+std::string GlobalTonemap::Describe() const {
+  if (op_ == TonemapOperator::kExposure)
+    return fmt::format("exposure: sRGB of clip(radiance x {:.9g})", scale_);
+  return fmt::format("reinhard: L_s = radiance x {:.9g}, L_white {:.6g}, L_d = L_s (1 + L_s / L_white^2) / (1 + L_s)",
+                     scale_, white_);
+}
+
+cv::Mat TonemapImage(const cv::Mat& radiance, const cv::Mat& valid, const TonemapOptions& options) {
+  options.Check();
+  HDRSLAM_CHECK(radiance.type() == CV_32FC3 && valid.type() == CV_8U && radiance.size() == valid.size(),
+                "TonemapImage: needs CV_32FC3 radiance and a CV_8U mask of the same size");
+  if (options.op == TonemapOperator::kLocal) return LocalTonemap(radiance, valid, options);
+  std::vector<double> luminance;
+  for (int y = 0; y < radiance.rows; ++y)
+    for (int x = 0; x < radiance.cols; ++x)
+      if (valid.at<std::uint8_t>(y, x)) luminance.push_back(LuminanceOf(radiance.at<cv::Vec3f>(y, x)));
+  const GlobalTonemap tonemap(luminance, options);
+  cv::Mat out(radiance.size(), CV_8UC3, cv::Scalar::all(0));
+  ParallelFor(0, static_cast<std::size_t>(radiance.rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
+    for (int x = 0; x < radiance.cols; ++x)
+      if (valid.at<std::uint8_t>(y, x)) {
+        const cv::Vec3f c = radiance.at<cv::Vec3f>(y, x);
+        out.at<cv::Vec3b>(y, x) = tonemap({c[0], c[1], c[2]});
+      }
+  });
+  return out;
+}
+
+}  // namespace hdrslam
