@@ -9,3 +9,16 @@ list(FILTER HDRSLAM_TEST_SOURCES EXCLUDE REGEX "/bench/")
 foreach(source ${HDRSLAM_TEST_SOURCES})
   hdrslam_add_test(${source})
 endforeach()
+
+# The export tests read the EXR outputs back through OpenImageIO itself (channel names, per-channel types).
+foreach(target export_model_export_test export_hdr_merge_test tools_export_test)
+  if(TARGET ${target})
+    target_link_libraries(${target} PRIVATE OpenImageIO::OpenImageIO)
+  endif()
+endforeach()
+# The Open3D round trip runs Debian's python3-open3d, installed for the system interpreter, which a pyenv or
+# venv python3 earlier on PATH would hide.
+find_program(HDRSLAM_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(HDRSLAM_SYSTEM_PYTHON3)
+  set_property(TEST export/model_export_test APPEND PROPERTY ENVIRONMENT "HDRSLAM_PYTHON3=${HDRSLAM_SYSTEM_PYTHON3}")
+endif()

@@ -94,4 +94,39 @@ void WriteImage(const fs::path& path, const cv::Mat& image) {
   });
 }
 
+void WriteExrChannels(const fs::path& path, const std::vector<ExrChannel>& channels,
+                      const std::vector<std::pair<std::string, std::string>>& attributes) {
+  HDRSLAM_CHECK(!channels.empty(), "{}: an EXR needs at least one channel", path.string());
+  const cv::Size size = channels.front().plane.size();
+  for (const ExrChannel& channel : channels)
+    HDRSLAM_CHECK(channel.plane.type() == CV_32F && channel.plane.size() == size && !size.empty(),
+                  "{}: EXR channel '{}' must be a non-empty CV_32F plane of the first one's size", path.string(),
+                  channel.name);
+  const int n = static_cast<int>(channels.size());
+  std::vector<float> pixels(static_cast<std::size_t>(size.area()) * n);
+  for (int c = 0; c < n; ++c)
+    for (int y = 0; y < size.height; ++y) {
+      const float* row = channels[c].plane.ptr<float>(y);
+      float* out = &pixels[static_cast<std::size_t>(y) * size.width * n + c];
+      for (int x = 0; x < size.width; ++x) out[static_cast<std::size_t>(x) * n] = row[x];
+    }
+  WriteFileAtomic(path, [&](const fs::path& temp) {
+    auto output = OIIO::ImageOutput::create("openexr");
+    if (!output) ThrowFileError(path, "no OpenEXR writer: " + OIIO::geterror());
+    OIIO::ImageSpec spec(size.width, size.height, n, OIIO::TypeDesc::FLOAT);
+    spec.channelnames.clear();
+    spec.channelformats.clear();
+    for (int c = 0; c < n; ++c) {
+      spec.channelnames.push_back(channels[c].name);
+      spec.channelformats.push_back(channels[c].half ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT);
+      if (channels[c].name == "Z") spec.z_channel = c;
+    }
+    spec.attribute("compression", "zip");
+    for (const auto& [key, value] : attributes) spec.attribute(key, value);
+    if (!output->open(temp.string(), spec) || !output->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) ||
+        !output->close())
+      ThrowFileError(path, "cannot write EXR: " + output->geterror());
+  });
+}
+
 }  // namespace hdrslam

@@ -2,6 +2,9 @@
 #pragma once
 
 #include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -27,5 +30,17 @@ cv::Mat ReadRgb8(const std::filesystem::path& path);
 // Writes CV_8U / CV_16U / CV_32F with 1, 3 or 4 channels (RGB[A]); the format follows the extension.
 // Atomic: the file appears complete or not at all.
 void WriteImage(const std::filesystem::path& path, const cv::Mat& image);
+
+// One named channel of a multi-channel OpenEXR: a CV_32F plane, stored as half or float.
+struct ExrChannel {
+  std::string name;  // e.g. "R", "Z", "normal.X" (a layer "normal" with channel "X")
+  cv::Mat plane;     // CV_32F, the same size for every channel
+  bool half = false;
+};
+
+// Writes the channels in this order into one OpenEXR (zip compression) with string header attributes; the
+// channel named "Z", if any, is marked as the depth channel. Atomic.
+void WriteExrChannels(const std::filesystem::path& path, const std::vector<ExrChannel>& channels,
+                      const std::vector<std::pair<std::string, std::string>>& attributes = {});
 
 }  // namespace hdrslam
