@@ -1,0 +1,45 @@
+// HDR merge of a static exposure stack (section 2.2, eq. 3): L = sum_i w_i U(I_i) / (t_i V) / sum_i w_i per
+// pixel, with the radiometric confidence w that fusion weighs every observation by (the Preprocessor's inverse
+// variance of eq. 2's radiance, frame.h), so a merged image and a fused model are at the same map scale.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "hdrslam/radiometry/response.h"
+#include "hdrslam/radiometry/vignetting.h"
+#include "hdrslam/slam/frame.h"
+
+namespace hdrslam {
+
+struct HdrMergeOptions {
+  PreprocessOptions preprocess;  // its noise model (read_noise_levels, shot_noise_levels) sets the weights
+  bool Check() const;
+};
+
+struct HdrMergeResult {
+  cv::Mat radiance;    // CV_32FC3 linear, map scale; 0 where no image saw the pixel validly
+  cv::Mat confidence;  // CV_32F sum of the weights (as a surfel's c1 after fusing the stack); 0 where invalid
+  cv::Mat saturation;  // CV_32F eq. (5) for pixels never valid: +shortest exposure (over), -longest (under)
+  int images = 0;
+  double valid_fraction = 0.0;  // pixels with a valid radiance
+  std::string BriefReport() const;
+};
+
+// `images` CV_8UC3 RGB of one size, `exposures_ms` > 0 one per image; `vignetting` empty or the image size.
+HdrMergeResult MergeExposureStack(const std::vector<cv::Mat>& images, const std::vector<double>& exposures_ms,
+                                  const InverseResponse& crf, const VignettingMap& vignetting,
+                                  const HdrMergeOptions& options = {});
+
+// The files of `hdrslam-export merge`: an exposure stack (list file or sequence directory), a CRF file and an
+// optional vignetting map (empty path: none). Errors name the file.
+HdrMergeResult MergeExposureStackFiles(const std::filesystem::path& stack, const std::filesystem::path& crf,
+                                       const std::filesystem::path& vignetting, const HdrMergeOptions& options = {});
+
+// EXR with channels R, G, B (float), confidence, saturation (docs/formats.md "HDR merge"). Atomic.
+void WriteHdrMergeExr(const std::filesystem::path& path, const HdrMergeResult& merge);
+
+}  // namespace hdrslam

@@ -1,0 +1,113 @@
+// The HDR merge (eq. 3) of a simulated exposure stack against the simulator's true irradiance, and the
+// `hdrslam-export merge` command on the same stack written to disk.
+#include "hdrslam/export/hdr_merge.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include <OpenImageIO/imageio.h>
+
+#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/radiometry/response_models.h"
+#include "hdrslam/sim/calibration_stack.h"
+#include "support/test_support.h"
+
+namespace hdrslam {
+namespace {
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+StackSimulationOptions SmallStack() {
+  StackSimulationOptions options;
+  options.width = 96;
+  options.height = 72;
+  options.seed = 3;
+  return options;  // 24 exposures 0.25..320 ms, 2000 electrons at mid grey (2.2% shot noise per image)
+}
+
+double NearestRank(std::vector<double> values, double percentile) {
+  const std::size_t rank = std::min(values.size() - 1, static_cast<std::size_t>(std::ceil(percentile / 100.0 * values.size())) - 1);
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(rank), values.end());
+  return values[rank];
+}
+
+TEST(HdrMerge, AgreesWithTheTrueIrradiance) {
+  const CameraResponseModel model = BuiltinResponseModel("s-curve");
+  const SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+  const InverseResponse crf = model.ToInverseResponse();
+  const HdrMergeResult merge = MergeExposureStack(stack.images, stack.exposures_ms, crf, VignettingMap());
+  EXPECT_EQ(merge.images, 24);
+  // The stack spans 0.002..5 irradiance x 0.25..320 ms: every pixel is well exposed in some image.
+  EXPECT_EQ(merge.valid_fraction, 1.0);
+  // U is normalised to 1 at level 254, so L = E x t / Inverse(254 / 255) / t: the map scale per channel.
+  for (int c = 0; c < 3; ++c) {
+    SCOPED_TRACE(ChannelName(c));
+    const double scale = 1.0 / model.channels[c].Inverse(254.0 / 255.0);
+    std::vector<double> errors;
+    for (int y = 0; y < merge.radiance.rows; ++y)
+      for (int x = 0; x < merge.radiance.cols; ++x) {
+        const double truth = scale * stack.irradiance.at<cv::Vec3f>(y, x)[c];
+        errors.push_back(std::abs(merge.radiance.at<cv::Vec3f>(y, x)[c] / truth - 1.0));
+      }
+    // Shot noise is 2.2% per image at mid grey and each pixel is valid in ~10 images, weighted by inverse
+    // variance: ~1% expected, 8-bit quantisation adds less; the tails are the darkest and brightest pixels,
+    // valid in fewer images.
+    EXPECT_LT(NearestRank(errors, 50.0), 0.015);
+    EXPECT_LT(NearestRank(errors, 99.0), 0.05);
+  }
+  // The weights are the Preprocessor's: positive wherever valid.
+  double lo, hi;
+  cv::minMaxLoc(merge.confidence, &lo, &hi);
+  EXPECT_GT(lo, 0.0);
+}
+
+TEST(HdrMerge, NeverValidPixelsGetTheSaturationOfEq5) {
+  const CameraResponseModel model = BuiltinResponseModel("s-curve");
+  StackSimulationOptions options = SmallStack();
+  options.num_exposures = 3;
+  options.min_exposure_ms = 1000.0;  // everything overexposed in all three
+  options.max_exposure_ms = 4000.0;
+  options.min_irradiance = 1.0;
+  const SimulatedStack stack = SimulateExposureStack(model, options);
+  const HdrMergeResult merge =
+      MergeExposureStack(stack.images, stack.exposures_ms, model.ToInverseResponse(), VignettingMap());
+  EXPECT_EQ(merge.valid_fraction, 0.0);
+  // Always overexposed: + the shortest exposure (1000 ms), to the log code's 0.034%.
+  EXPECT_NEAR(merge.saturation.at<float>(10, 10), 1000.0f, 0.5f);
+  EXPECT_EQ(merge.radiance.at<cv::Vec3f>(10, 10), cv::Vec3f(0, 0, 0));
+}
+
+TEST(HdrMergeTool, WritesTheExrAndRefusesToOverwrite) {
+  testing::TempDir dir;
+  const CameraResponseModel model = BuiltinResponseModel("s-curve");
+  const SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+  const fs::path list = WriteSimulatedStack(stack, dir / "stack");
+  WriteInverseResponse(dir / "crf.txt", model.ToInverseResponse(), {"test"});
+  const fs::path out = dir / "merged.exr";
+  const std::string args = "merge '" + list.string() + "' --crf '" + (dir / "crf.txt").string() + "' -o '" + out.string() + "'";
+  auto run = testing::RunToolCommand("export", args);
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  auto input = OIIO::ImageInput::open(out.string());
+  ASSERT_TRUE(input);
+  const OIIO::ImageSpec& spec = input->spec();
+  std::vector<std::string> names(spec.channelnames.begin(), spec.channelnames.end());
+  EXPECT_THAT(names, ::testing::UnorderedElementsAre("R", "G", "B", "confidence", "saturation"));
+  std::vector<float> pixels(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
+  ASSERT_TRUE(input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, pixels.data()));
+  const int g = static_cast<int>(std::find(names.begin(), names.end(), "G") - names.begin());
+  const double truth = stack.irradiance.at<cv::Vec3f>(5, 7)[1] / model.channels[1].Inverse(254.0 / 255.0);
+  EXPECT_NEAR(pixels[(5 * spec.width + 7) * spec.nchannels + g] / truth, 1.0, 0.05);
+  input->close();
+
+  run = testing::RunToolCommand("export", args);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_THAT(run.output, HasSubstr(out.string()));
+  EXPECT_THAT(run.output, HasSubstr("--overwrite"));
+  EXPECT_EQ(testing::RunToolCommand("export", args + " --overwrite").exit_code, 0);
+}
+
+}  // namespace
+}  // namespace hdrslam

@@ -1,0 +1,139 @@
+// hdrslam-export end to end: a fixed-exposure recording of the simulator's office, reconstructed, exported at the
+// first camera pose; the figure-4 saturation preview must be red where the recording's window is overexposed.
+// Bad input: a PLY missing a property, a pose file with NaN, an existing output.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "hdrslam/export/previews.h"
+#include "hdrslam/io/camera.h"
+#include "hdrslam/io/image_io.h"
+#include "hdrslam/io/sequence.h"
+#include "hdrslam/io/trajectory.h"
+#include "support/test_support.h"
+
+namespace hdrslam {
+namespace {
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using testing::ReadText;
+using testing::RunToolCommand;
+using testing::TempDir;
+using testing::WriteText;
+
+std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
+
+// One recording and model for every test in this file (recording and reconstructing take seconds).
+class ExportTool : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir;
+    const fs::path camera = *dir_ / "camera_small.yaml";
+    WriteCameraYaml(camera, testing::ScaledCamera(160, 120));
+    const fs::path seq = *dir_ / "seq";
+    auto run = RunToolCommand("capture", "-q --source synthetic:office --camera " + Quote(camera) +
+                                             " --duration 0.5 --fps 20 --texel 0.03 --controller fixed --exposure " +
+                                             std::to_string(kExposureMs) + " -o " + Quote(seq));
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+    run = RunToolCommand("reconstruct", "-q " + Quote(seq) + " -o " + Quote(*dir_ / "model") + " --world groundtruth --all");
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static fs::path Seq() { return *dir_ / "seq"; }
+  static fs::path Model() { return *dir_ / "model" / "model.ply"; }
+  static fs::path Camera() { return *dir_ / "camera_small.yaml"; }
+  static constexpr double kExposureMs = 8.0;
+  static TempDir* dir_;
+};
+TempDir* ExportTool::dir_ = nullptr;
+
+TEST_F(ExportTool, SaturationPreviewIsRedWhereTheWindowWasOverexposed) {
+  TempDir out;
+  // The first frame's true pose (the model is in the ground truth's frame), as a one-line TUM file.
+  const Sequence sequence = ReadSequence(Seq());
+  ASSERT_TRUE(sequence.frames.front().world_from_camera);
+  WriteTumTrajectory(out / "pose.txt", {{sequence.frames.front().timestamp, *sequence.frames.front().world_from_camera}});
+  const auto run = RunToolCommand("export", Quote(Model()) + " -o " + Quote(out / "export") + " --poses " +
+                                                Quote(out / "pose.txt") + " --camera " + Quote(Camera()));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  for (const char* name : {"model.ply", "views.txt", "view_000.exr", "view_000_exposure.png",
+                           "view_000_saturation.png", "view_000_confidence.png"})
+    EXPECT_TRUE(fs::exists(out / "export" / name)) << name;
+
+  const cv::Mat frame = ReadRgb8(sequence.frames.front().rgb);
+  const cv::Mat preview = ReadRgb8(out / "export" / "view_000_saturation.png");
+  ASSERT_EQ(preview.size(), frame.size());
+  // Pixels the camera saw overexposed in all three channels (the window at this exposure) and pixels it saw
+  // well exposed; of those the model renders (not black), the first must be mostly red, the second hardly ever.
+  int over = 0, over_red = 0, good = 0, good_red = 0;
+  for (int v = 0; v < frame.rows; ++v)
+    for (int u = 0; u < frame.cols; ++u) {
+      const cv::Vec3b level = frame.at<cv::Vec3b>(v, u), p = preview.at<cv::Vec3b>(v, u);
+      if (p == kPreviewEmpty) continue;
+      const bool red = p == kPreviewOverexposed;
+      if (level[0] == 255 && level[1] == 255 && level[2] == 255) ++over, over_red += red;
+      const int hi = std::max({level[0], level[1], level[2]}), lo = std::min({level[0], level[1], level[2]});
+      if (lo >= 20 && hi <= 230) ++good, good_red += red;
+    }
+  ASSERT_GT(over, 50) << "the window should be in the first view and overexposed at " << kExposureMs << " ms";
+  ASSERT_GT(good, 1000);
+  EXPECT_GT(over_red, 0.8 * over) << over_red << " of " << over;
+  EXPECT_LT(good_red, 0.02 * good) << good_red << " of " << good;
+}
+
+TEST_F(ExportTool, HelpExplainsTheFlags) {
+  const auto run = RunToolCommand("export", "--help");
+  EXPECT_EQ(run.exit_code, 0);
+  for (const char* flag : {"--poses", "--pose", "--orbit", "--ply", "--exr", "--preview", "--tonemap", "--overwrite",
+                           "--box", "--states", "--min-confidence", "--float", "--ascii", "merge"})
+    EXPECT_THAT(run.output, HasSubstr(flag));
+}
+
+TEST_F(ExportTool, AMissingPlyPropertyIsNamedWithItsLine) {
+  TempDir out;
+  // model.ply without its `radius` property line (header line 12 of docs/formats.md's example layout).
+  std::ifstream in(Model(), std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t at = bytes.find("property float radius\n");
+  ASSERT_NE(at, std::string::npos);
+  bytes.erase(at, std::string("property float radius\n").size());
+  const int line = static_cast<int>(std::count(bytes.begin(), bytes.begin() + static_cast<long>(at), '\n')) + 1;
+  std::ofstream(out / "broken.ply", std::ios::binary) << bytes;
+  const auto run = RunToolCommand("export", Quote(out / "broken.ply") + " -o " + Quote(out / "export") + " --orbit 1");
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_THAT(run.output, HasSubstr(testing::Loc(out / "broken.ply", line)));
+  EXPECT_THAT(run.output, HasSubstr("property float radius"));
+  EXPECT_TRUE(!fs::exists(out / "export") || testing::ListFiles(out / "export").empty());
+}
+
+TEST_F(ExportTool, APoseFileWithNanIsNamedWithItsLine) {
+  TempDir out;
+  WriteText(out / "poses.txt", "# timestamp tx ty tz qx qy qz qw\n0.0 0 0 0 0 0 0 1\n0.1 0 nan 0 0 0 0 1\n");
+  auto run = RunToolCommand("export", Quote(Model()) + " -o " + Quote(out / "export") + " --poses " +
+                                          Quote(out / "poses.txt"));
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_THAT(run.output, HasSubstr(testing::Loc(out / "poses.txt", 3)));
+  EXPECT_TRUE(!fs::exists(out / "export") || testing::ListFiles(out / "export").empty());
+  run = RunToolCommand("export", Quote(Model()) + " -o " + Quote(out / "export") + " --pose 0 0 nan 0 0 0 1");
+  EXPECT_EQ(run.exit_code, 2) << run.output;
+  EXPECT_THAT(run.output, HasSubstr("--pose"));
+}
+
+TEST_F(ExportTool, AnExistingOutputIsRefusedUnlessOverwrite) {
+  TempDir out;
+  const std::string args = Quote(Model()) + " -o " + Quote(out / "export") + " --ply --ascii";
+  ASSERT_EQ(RunToolCommand("export", args).exit_code, 0);
+  const std::string before = ReadText(out / "export" / "model.ply");
+  auto run = RunToolCommand("export", args + " --min-confidence 1");
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_THAT(run.output, HasSubstr((out / "export" / "model.ply").string() + ": exists"));
+  EXPECT_EQ(ReadText(out / "export" / "model.ply"), before);
+  run = RunToolCommand("export", args + " --min-confidence 1 --overwrite");
+  EXPECT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_NE(ReadText(out / "export" / "model.ply"), before);  // fewer surfels: the invalid ones dropped
+  EXPECT_THAT(ReadText(out / "export" / "model.ply"), HasSubstr("format ascii 1.0"));
+}
+
+}  // namespace
+}  // namespace hdrslam
