@@ -170,6 +170,21 @@ TEST(SurfelPly, ToSurfelMapGivesBackTheSameColourCodes) {
   EXPECT_EQ(data.color_state.size(), 2u);
 }
 
+TEST(SurfelPly, ReadsModelsOfSeveralChunks) {
+  const SurfelMap map = RandomMap(150000, 12);  // the reader decodes 65536 records at a time
+  testing::TempDir dir;
+  SurfelPlyOptions options;
+  options.all = true;
+  WriteSurfelPly(dir / "model.ply", map, options);
+  const SurfelPlyData data = ReadSurfelPly(dir / "model.ply");
+  ASSERT_EQ(data.size(), map.size());
+  for (const std::size_t i : {std::size_t{0}, std::size_t{65535}, std::size_t{65536}, std::size_t{131072},
+                              map.size() - 1}) {
+    EXPECT_EQ(data.x[i], map.x[i]) << i;
+    EXPECT_EQ(data.last_seen[i], map.last_seen[i]) << i;
+  }
+}
+
 TEST(SurfelPly, StateMappingAndPreviewOfInvalidColours) {
   testing::TempDir dir;
   SurfelMap map;
@@ -277,6 +292,9 @@ TEST(SurfelPly, MalformedFilesNameTheFile) {
   state[good.find("end_header\n") + 11 + 64 * 3 + 51] = 7;  // vertex 3's color_state
   testing::WriteText(bad, state);
   EXPECT_THAT(testing::ErrorOf([&] { ReadSurfelPly(bad); }), HasSubstr("vertex 3: color_state 7"));
+
+  testing::WriteText(bad, "ply\nformat binary_little_endian 1.0\nelement vertex 0\nend_hea");
+  EXPECT_THAT(testing::ErrorOf([&] { ReadSurfelPly(bad); }), HasSubstr("no end_header"));
 
   EXPECT_THAT(testing::ErrorOf([&] { ReadSurfelPly(dir / "missing.ply"); }), HasSubstr("missing.ply"));
 }

@@ -214,24 +214,22 @@ SurfelPlyWriteResult WriteSurfelPly(const std::filesystem::path& path, const Sur
 }
 
 SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
-  std::ifstream file(path, std::ios::binary | std::ios::ate);
-  if (!file) ThrowFileError(path, "cannot open surfel PLY");
-  std::string bytes(static_cast<std::size_t>(file.tellg()), '\0');
-  file.seekg(0);
-  if (!file.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) ThrowFileError(path, "read error");
+  std::error_code ec;
+  const auto file_size = std::filesystem::file_size(path, ec);
+  std::ifstream file(path, std::ios::binary);
+  if (ec || !file) ThrowFileError(path, "cannot open surfel PLY");
 
   // Header: lines up to end_header; comments and obj_info are free, everything else must match exactly.
   SurfelPlyData data;
   std::vector<std::string> lines;  // the non-comment lines after `format`
-  std::size_t pos = 0;
+  std::size_t pos = 0;             // bytes of the header read so far
   int line_number = 0;
   bool ended = false;
+  std::string line;
   while (!ended) {
-    const std::size_t end = bytes.find('\n', pos);
-    if (end == std::string::npos || line_number > 10000)
+    if (line_number > 10000 || !std::getline(file, line) || file.eof())
       ThrowFileError(path, "not a PLY file: no end_header line");
-    std::string line = bytes.substr(pos, end - pos);
-    pos = end + 1;
+    pos += line.size() + 1;
     ++line_number;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line_number == 1) {
@@ -256,10 +254,10 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
         if (!(in >> element >> name >> count) || element != "element" || name != "vertex" || count < 0 || (in >> rest))
           ThrowFileError(path, line_number, "expected 'element vertex N', got '" + line + "'");
         // Before allocating: a corrupt count must not exhaust memory.
-        if (static_cast<unsigned long long>(count) > bytes.size() / kRecordBytes)
+        if (static_cast<unsigned long long>(count) > file_size / kRecordBytes)
           ThrowFileError(path, line_number, fmt::format("truncated: {} vertices need {} bytes, the file has {} in all",
                                                         count, static_cast<unsigned long long>(count) * kRecordBytes,
-                                                        bytes.size()));
+                                                        file_size));
         data.Resize(static_cast<std::size_t>(count));
         continue;
       }
@@ -276,38 +274,46 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
                                                   lines.size(), SurfelPlyPropertyLines(0).size()));
 
   const std::size_t n = data.size();
-  const std::size_t available = bytes.size() - pos;
+  const std::size_t available = file_size - pos;
   if (available != n * kRecordBytes)
     ThrowFileError(path, fmt::format("{}: {} vertices need {} bytes of data, the file has {}",
                                      available < n * kRecordBytes ? "truncated" : "trailing data", n,
                                      n * kRecordBytes, available));
-  const char* in = bytes.data() + pos;
-  for (std::size_t i = 0; i < n; ++i, in += kRecordBytes) {
-    float a[12], c[2];
-    std::uint8_t b[4];
-    std::memcpy(a, in, 48);
-    std::memcpy(b, in + 48, 4);
-    std::memcpy(c, in + 52, 8);
-    std::memcpy(&data.last_seen[i], in + 60, 4);
-    data.x[i] = a[0];
-    data.y[i] = a[1];
-    data.z[i] = a[2];
-    data.nx[i] = a[3];
-    data.ny[i] = a[4];
-    data.nz[i] = a[5];
-    data.radius[i] = a[6];
-    data.weight[i] = a[7];
-    data.color_confidence[i] = a[8];
-    data.radiance_r[i] = a[9];
-    data.radiance_g[i] = a[10];
-    data.radiance_b[i] = a[11];
-    data.red[i] = b[0];
-    data.green[i] = b[1];
-    data.blue[i] = b[2];
-    data.color_state[i] = b[3];
-    if (b[3] > 2) ThrowFileError(path, fmt::format("vertex {}: color_state {} is not 0, 1 or 2", i, b[3]));
-    data.exposure_min_ms[i] = c[0];
-    data.exposure_max_ms[i] = c[1];
+  // The records in chunks, so a large model is not held twice (file bytes and decoded arrays).
+  constexpr std::size_t kChunk = 1 << 16;
+  std::string bytes;
+  for (std::size_t begin = 0; begin < n; begin += kChunk) {
+    const std::size_t count = std::min(kChunk, n - begin);
+    bytes.resize(count * kRecordBytes);
+    if (!file.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) ThrowFileError(path, "read error");
+    const char* in = bytes.data();
+    for (std::size_t i = begin; i < begin + count; ++i, in += kRecordBytes) {
+      float a[12], c[2];
+      std::uint8_t b[4];
+      std::memcpy(a, in, 48);
+      std::memcpy(b, in + 48, 4);
+      std::memcpy(c, in + 52, 8);
+      std::memcpy(&data.last_seen[i], in + 60, 4);
+      data.x[i] = a[0];
+      data.y[i] = a[1];
+      data.z[i] = a[2];
+      data.nx[i] = a[3];
+      data.ny[i] = a[4];
+      data.nz[i] = a[5];
+      data.radius[i] = a[6];
+      data.weight[i] = a[7];
+      data.color_confidence[i] = a[8];
+      data.radiance_r[i] = a[9];
+      data.radiance_g[i] = a[10];
+      data.radiance_b[i] = a[11];
+      data.red[i] = b[0];
+      data.green[i] = b[1];
+      data.blue[i] = b[2];
+      data.color_state[i] = b[3];
+      if (b[3] > 2) ThrowFileError(path, fmt::format("vertex {}: color_state {} is not 0, 1 or 2", i, b[3]));
+      data.exposure_min_ms[i] = c[0];
+      data.exposure_max_ms[i] = c[1];
+    }
   }
   return data;
 }
