@@ -106,6 +106,9 @@ ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, cons
   FilterSurfels(options.filter, &data);
   result.surfels_kept = data.size();
   spdlog::info("{}: {} surfels, {} kept by the filter", model.string(), result.surfels_read, result.surfels_kept);
+  if (result.surfels_kept == 0 && result.surfels_read > 0)
+    spdlog::warn("{}: the filter keeps no surfel (check --box, --states, --min-confidence, --min-weight)",
+                 model.string());
   if (options.write_ply) {
     PlyExportOptions ply_options;
     ply_options.tonemap = options.tonemap;
