@@ -14,6 +14,7 @@ namespace {
 constexpr auto kValid = static_cast<std::uint8_t>(SurfelPlyColourState::kValid);
 constexpr auto kUnder = static_cast<std::uint8_t>(SurfelPlyColourState::kUnderexposed);
 constexpr auto kOver = static_cast<std::uint8_t>(SurfelPlyColourState::kOverexposed);
+constexpr double kLowestValid = 51.0;  // viridis position (of 255) of the least confident valid colour
 
 void CheckView(const ModelView& view) {
   HDRSLAM_CHECK(!view.state.empty() && view.state.type() == CV_8U && view.radiance.size() == view.state.size() &&
@@ -66,7 +67,10 @@ cv::Mat ConfidencePreview(const ModelView& view, double min_confidence, double m
         // One confidence for the whole model (range 0): all at the top, confident.
         const double t =
             range > 1e-9 ? (std::log10(std::max<double>(view.confidence.at<float>(y, x), 1e-30)) - lo) / range : 1.0;
-        grey.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(std::lround(255.0 * std::clamp(t, 0.0, 1.0)));
+        // The colour map's darkest fifth is left to the invalid colour: the least confident valid colour is a
+        // blue violet that cannot be mistaken for kPreviewInvalid.
+        grey.at<std::uint8_t>(y, x) =
+            static_cast<std::uint8_t>(std::lround(kLowestValid + (255.0 - kLowestValid) * std::clamp(t, 0.0, 1.0)));
       }
   cv::Mat bgr, out;
   cv::applyColorMap(grey, bgr, cv::COLORMAP_VIRIDIS);

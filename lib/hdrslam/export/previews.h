@@ -25,7 +25,8 @@ cv::Mat TonemappedPreview(const ModelView& view, const TonemapOptions& options);
 // the angle between their normal and the optical axis (so the geometry reads); empty black.
 cv::Mat SaturationPreview(const ModelView& view);
 
-// Figure 7: log10 of the colour confidence colour-coded with viridis (dark violet -> yellow = confident) over
+// Figure 7: log10 of the colour confidence colour-coded with the upper 4/5 of viridis (blue violet -> yellow =
+// confident; the dark violet end is left to the invalid colours) over
 // [log10 min_confidence, log10 max_confidence] (all yellow when they are equal), invalid colours
 // kPreviewInvalid, empty black.
 cv::Mat ConfidencePreview(const ModelView& view, double min_confidence, double max_confidence);
