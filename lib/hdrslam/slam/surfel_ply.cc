@@ -8,8 +8,10 @@
 #include <fstream>
 #include <sstream>
 
+#include "hdrslam/radiometry/display.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/soa.h"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "surfel_ply.cc writes records by memcpy and assumes a little-endian host"
@@ -22,31 +24,6 @@ namespace {
 // last_seen 4.
 constexpr std::size_t kRecordBytes = 64;
 
-// Rec. 709 luminance of linear RGB.
-double Luminance(double r, double g, double b) { return 0.2126 * r + 0.7152 * g + 0.0722 * b; }
-
-// The sRGB transfer function of linear [0, 1] (values outside are clipped) as 8-bit codes, tabulated at 2^16
-// steps of the linear value (the table's quantum moves a code by < 0.06 at the steepest, linear part).
-class SrgbTable {
- public:
-  SrgbTable() : table_(kSize) {
-    for (int i = 0; i < kSize; ++i) {
-      const double c = static_cast<double>(i) / (kSize - 1);
-      const double encoded = c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
-      table_[i] = static_cast<std::uint8_t>(std::lround(255.0 * encoded));
-    }
-  }
-  std::uint8_t operator()(double linear) const {
-    const double c = std::clamp(linear, 0.0, 1.0);  // NaN -> 0 below
-    const int index = static_cast<int>(c * (kSize - 1) + 0.5);
-    return table_[static_cast<std::size_t>(std::clamp(index, 0, kSize - 1))];
-  }
-
- private:
-  static constexpr int kSize = 1 << 16;
-  std::vector<std::uint8_t> table_;
-};
-
 // Preview colours of invalid surfels: what the camera saw.
 constexpr std::uint8_t kOverPreview = 255, kUnderPreview = 0;
 
@@ -58,6 +35,15 @@ void SurfelPlyData::Resize(std::size_t n) {
     v->resize(n);
   for (auto* v : {&red, &green, &blue, &color_state}) v->resize(n);
   last_seen.resize(n);
+}
+
+void SurfelPlyData::Compact(const std::vector<std::uint8_t>& keep) {
+  HDRSLAM_CHECK(keep.size() == size(), "SurfelPlyData::Compact: {} flags for {} vertices", keep.size(), size());
+  for (auto* v : {&x, &y, &z, &nx, &ny, &nz, &radius, &weight, &color_confidence, &radiance_r, &radiance_g,
+                  &radiance_b, &exposure_min_ms, &exposure_max_ms})
+    CompactArray(keep, v);
+  for (auto* v : {&red, &green, &blue, &color_state}) CompactArray(keep, v);
+  CompactArray(keep, &last_seen);
 }
 
 bool SurfelPlyOptions::Check() const {
@@ -121,7 +107,7 @@ SurfelPlyData ToSurfelPlyData(const SurfelMap& map, const SurfelPlyOptions& opti
       data.radiance_g[k] = l.y();
       data.radiance_b[k] = l.z();
       data.color_state[k] = static_cast<std::uint8_t>(SurfelPlyColourState::kValid);
-      luminance.push_back(Luminance(l.x(), l.y(), l.z()));
+      luminance.push_back(Luminance709(l.x(), l.y(), l.z()));
       ++stats.valid;
     } else {
       // c4 = 0 with an exposure recorded: always overexposed; c4 = 1 underexposed; a colour never observed
@@ -138,19 +124,12 @@ SurfelPlyData ToSurfelPlyData(const SurfelMap& map, const SurfelPlyOptions& opti
   }
 
   // Global tonemap: the chosen percentile of valid luminance maps to 1.
-  if (!luminance.empty()) {
-    const std::size_t rank = std::min(
-        luminance.size() - 1,
-        static_cast<std::size_t>(std::ceil(options.preview_percentile / 100.0 * luminance.size())) - 1);
-    std::nth_element(luminance.begin(), luminance.begin() + rank, luminance.end());
-    if (luminance[rank] > 0.0 && std::isfinite(luminance[rank])) stats.preview_scale = 1.0 / luminance[rank];
-  }
-  static const SrgbTable srgb;
+  stats.preview_scale = PercentileScale(luminance, options.preview_percentile);
   for (std::size_t k = 0; k < selected.size(); ++k) {
     if (data.color_state[k] != static_cast<std::uint8_t>(SurfelPlyColourState::kValid)) continue;
-    data.red[k] = srgb(data.radiance_r[k] * stats.preview_scale);
-    data.green[k] = srgb(data.radiance_g[k] * stats.preview_scale);
-    data.blue[k] = srgb(data.radiance_b[k] * stats.preview_scale);
+    data.red[k] = SrgbEncode8(data.radiance_r[k] * stats.preview_scale);
+    data.green[k] = SrgbEncode8(data.radiance_g[k] * stats.preview_scale);
+    data.blue[k] = SrgbEncode8(data.radiance_b[k] * stats.preview_scale);
   }
   stats.written = selected.size();
   data.comments = {"hdrslam surfel model (docs/formats.md \"Surfel PLY\")",
@@ -159,6 +138,31 @@ SurfelPlyData ToSurfelPlyData(const SurfelMap& map, const SurfelPlyOptions& opti
                                stats.preview_scale, options.preview_percentile)};
   if (result) *result = stats;
   return data;
+}
+
+SurfelMap ToSurfelMap(const SurfelPlyData& data) {
+  SurfelMap map;
+  const std::size_t n = data.size();
+  map.Reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    Surfel s;
+    s.position = {data.x[i], data.y[i], data.z[i]};
+    s.normal = {data.nx[i], data.ny[i], data.nz[i]};
+    s.radius = data.radius[i];
+    s.weight = data.weight[i];
+    s.created = s.last_seen = data.last_seen[i];
+    const auto state = static_cast<SurfelPlyColourState>(data.color_state[i]);
+    if (state == SurfelPlyColourState::kValid) {
+      s.colour = HdrColour::Valid({data.radiance_r[i], data.radiance_g[i], data.radiance_b[i]},
+                                  data.color_confidence[i]);
+    } else {  // hdr_colour.h: c2 shortest, c3 longest exposure, c4 = 1 always underexposed
+      s.colour.c2 = LogCode16::Encode(data.exposure_min_ms[i]);
+      s.colour.c3 = LogCode16::Encode(data.exposure_max_ms[i]);
+      s.colour.c4 = state == SurfelPlyColourState::kUnderexposed ? 1 : 0;
+    }
+    map.Add(s);
+  }
+  return map;
 }
 
 void WriteSurfelPly(const std::filesystem::path& path, const SurfelPlyData& data) {
@@ -210,24 +214,22 @@ SurfelPlyWriteResult WriteSurfelPly(const std::filesystem::path& path, const Sur
 }
 
 SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
-  std::ifstream file(path, std::ios::binary | std::ios::ate);
-  if (!file) ThrowFileError(path, "cannot open surfel PLY");
-  std::string bytes(static_cast<std::size_t>(file.tellg()), '\0');
-  file.seekg(0);
-  if (!file.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) ThrowFileError(path, "read error");
+  std::error_code ec;
+  const auto file_size = std::filesystem::file_size(path, ec);
+  std::ifstream file(path, std::ios::binary);
+  if (ec || !file) ThrowFileError(path, "cannot open surfel PLY");
 
   // Header: lines up to end_header; comments and obj_info are free, everything else must match exactly.
   SurfelPlyData data;
   std::vector<std::string> lines;  // the non-comment lines after `format`
-  std::size_t pos = 0;
+  std::size_t pos = 0;             // bytes of the header read so far
   int line_number = 0;
   bool ended = false;
+  std::string line;
   while (!ended) {
-    const std::size_t end = bytes.find('\n', pos);
-    if (end == std::string::npos || line_number > 10000)
+    if (line_number > 10000 || !std::getline(file, line) || file.eof())
       ThrowFileError(path, "not a PLY file: no end_header line");
-    std::string line = bytes.substr(pos, end - pos);
-    pos = end + 1;
+    pos += line.size() + 1;
     ++line_number;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line_number == 1) {
@@ -252,10 +254,10 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
         if (!(in >> element >> name >> count) || element != "element" || name != "vertex" || count < 0 || (in >> rest))
           ThrowFileError(path, line_number, "expected 'element vertex N', got '" + line + "'");
         // Before allocating: a corrupt count must not exhaust memory.
-        if (static_cast<unsigned long long>(count) > bytes.size() / kRecordBytes)
+        if (static_cast<unsigned long long>(count) > file_size / kRecordBytes)
           ThrowFileError(path, line_number, fmt::format("truncated: {} vertices need {} bytes, the file has {} in all",
                                                         count, static_cast<unsigned long long>(count) * kRecordBytes,
-                                                        bytes.size()));
+                                                        file_size));
         data.Resize(static_cast<std::size_t>(count));
         continue;
       }
@@ -272,38 +274,46 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
                                                   lines.size(), SurfelPlyPropertyLines(0).size()));
 
   const std::size_t n = data.size();
-  const std::size_t available = bytes.size() - pos;
+  const std::size_t available = file_size - pos;
   if (available != n * kRecordBytes)
     ThrowFileError(path, fmt::format("{}: {} vertices need {} bytes of data, the file has {}",
                                      available < n * kRecordBytes ? "truncated" : "trailing data", n,
                                      n * kRecordBytes, available));
-  const char* in = bytes.data() + pos;
-  for (std::size_t i = 0; i < n; ++i, in += kRecordBytes) {
-    float a[12], c[2];
-    std::uint8_t b[4];
-    std::memcpy(a, in, 48);
-    std::memcpy(b, in + 48, 4);
-    std::memcpy(c, in + 52, 8);
-    std::memcpy(&data.last_seen[i], in + 60, 4);
-    data.x[i] = a[0];
-    data.y[i] = a[1];
-    data.z[i] = a[2];
-    data.nx[i] = a[3];
-    data.ny[i] = a[4];
-    data.nz[i] = a[5];
-    data.radius[i] = a[6];
-    data.weight[i] = a[7];
-    data.color_confidence[i] = a[8];
-    data.radiance_r[i] = a[9];
-    data.radiance_g[i] = a[10];
-    data.radiance_b[i] = a[11];
-    data.red[i] = b[0];
-    data.green[i] = b[1];
-    data.blue[i] = b[2];
-    data.color_state[i] = b[3];
-    if (b[3] > 2) ThrowFileError(path, fmt::format("vertex {}: color_state {} is not 0, 1 or 2", i, b[3]));
-    data.exposure_min_ms[i] = c[0];
-    data.exposure_max_ms[i] = c[1];
+  // The records in chunks, so a large model is not held twice (file bytes and decoded arrays).
+  constexpr std::size_t kChunk = 1 << 16;
+  std::string bytes;
+  for (std::size_t begin = 0; begin < n; begin += kChunk) {
+    const std::size_t count = std::min(kChunk, n - begin);
+    bytes.resize(count * kRecordBytes);
+    if (!file.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) ThrowFileError(path, "read error");
+    const char* in = bytes.data();
+    for (std::size_t i = begin; i < begin + count; ++i, in += kRecordBytes) {
+      float a[12], c[2];
+      std::uint8_t b[4];
+      std::memcpy(a, in, 48);
+      std::memcpy(b, in + 48, 4);
+      std::memcpy(c, in + 52, 8);
+      std::memcpy(&data.last_seen[i], in + 60, 4);
+      data.x[i] = a[0];
+      data.y[i] = a[1];
+      data.z[i] = a[2];
+      data.nx[i] = a[3];
+      data.ny[i] = a[4];
+      data.nz[i] = a[5];
+      data.radius[i] = a[6];
+      data.weight[i] = a[7];
+      data.color_confidence[i] = a[8];
+      data.radiance_r[i] = a[9];
+      data.radiance_g[i] = a[10];
+      data.radiance_b[i] = a[11];
+      data.red[i] = b[0];
+      data.green[i] = b[1];
+      data.blue[i] = b[2];
+      data.color_state[i] = b[3];
+      if (b[3] > 2) ThrowFileError(path, fmt::format("vertex {}: color_state {} is not 0, 1 or 2", i, b[3]));
+      data.exposure_min_ms[i] = c[0];
+      data.exposure_max_ms[i] = c[1];
+    }
   }
   return data;
 }
