@@ -98,6 +98,17 @@ TEST(ReconstructTool, RefusesAnExistingOutputUnlessOverwrite) {
   EXPECT_EQ(ReadJson(out / "report.json")["summary"]["frames"], 3);
 }
 
+TEST(ReconstructTool, AnOutputWithATrailingSlashNamesTheSameDirectory) {
+  TempDir dir;
+  const fs::path seq = Record(dir, "seq");
+  // "-o out/", as the README writes it: the partial output is out.partial beside it, not out/.partial inside.
+  const auto run = RunToolCommand("reconstruct", Quote(seq) + " -o " + Quote(dir.path().string() + "/out/") + " --max-frames 3");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_EQ(ReadJson(dir / "out" / "report.json")["summary"]["frames"], 3);
+  EXPECT_FALSE(fs::exists(dir / "out.partial"));
+  EXPECT_FALSE(fs::exists(dir / "out" / ".partial"));
+}
+
 TEST(ReconstructTool, SkipsUnusableFramesWithAWarning) {
   TempDir dir;
   const fs::path seq = Record(dir, "seq");

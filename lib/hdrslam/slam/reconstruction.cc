@@ -125,9 +125,13 @@ std::string ReconstructionSummary::BriefReport() const {
 ReconstructionSummary Reconstruct(const RgbdStream& stream, const InverseResponse& crf, const VignettingMap& vignetting,
                                   const ReconstructionOptions& options, const fs::path& output_directory,
                                   const std::atomic<bool>* stop) {
-  const fs::path partial = output_directory.string() + ".partial";
+  // "model/" names the directory "model": without the trailing separator, or OUTDIR.partial would be model/.partial,
+  // inside the output, which then exists when it is committed.
+  fs::path output = output_directory.lexically_normal();
+  while (!output.has_filename() && output.has_parent_path() && output != output.root_path()) output = output.parent_path();
+  const fs::path partial = output.string() + ".partial";
   try {
-    return ReconstructInto(stream, crf, vignetting, options, output_directory, partial, stop);
+    return ReconstructInto(stream, crf, vignetting, options, output, partial, stop);
   } catch (...) {
     std::error_code ec;
     fs::remove_all(partial, ec);  // never leave a half-written output behind
