@@ -53,7 +53,11 @@ struct HdrColour {
 
   bool valid() const { return c1 != 0; }
   double confidence() const { return LogCode16::Decode(c1); }  // 0 when invalid
-  Eigen::Vector3f radiance() const;        // valid colours; zero otherwise
+  Eigen::Vector3f radiance() const {       // valid colours; zero otherwise
+    if (!valid()) return Eigen::Vector3f::Zero();
+    return {static_cast<float>(LogCode16::Decode(c2)), static_cast<float>(LogCode16::Decode(c3)),
+            static_cast<float>(LogCode16::Decode(c4))};
+  }
   double shortest_exposure_ms() const;     // invalid colours; 0 otherwise
   double longest_exposure_ms() const;      // invalid colours; 0 otherwise
   bool overexposed() const { return !valid() && c4 == 0 && c2 != 0; }
@@ -61,8 +65,22 @@ struct HdrColour {
   // Never observed: invalid with no exposure recorded.
   bool unobserved() const { return c1 == 0 && c2 == 0 && c3 == 0; }
 
-  static HdrColour Valid(const Eigen::Vector3f& radiance, double confidence);
-  static HdrColour Saturated(ColourState state, double exposure_ms);  // state kUnder or kOver
+  static HdrColour Valid(const Eigen::Vector3f& radiance, double confidence) {
+    HdrColour colour;
+    const std::uint16_t c1 = LogCode16::Encode(confidence);
+    colour.c1 = c1 > 0 ? c1 : 1;  // a valid colour keeps c1 > 0
+    colour.c2 = LogCode16::Encode(radiance.x());
+    colour.c3 = LogCode16::Encode(radiance.y());
+    colour.c4 = LogCode16::Encode(radiance.z());
+    return colour;
+  }
+  static HdrColour Saturated(ColourState state, double exposure_ms) {  // state kUnder or kOver
+    HdrColour colour;
+    const std::uint16_t t = LogCode16::Encode(exposure_ms);
+    colour.c2 = colour.c3 = t > 0 ? t : 1;
+    colour.c4 = state == ColourState::kUnder ? 1 : 0;
+    return colour;
+  }
 };
 static_assert(sizeof(HdrColour) == 8, "the HDR colour is 64 bits, as in the paper");
 
@@ -76,7 +94,34 @@ struct ColourObservation {
 // The four cases of section 4.4. Both invalid: eq. (4), c2 <- min(c2, t), c3 <- max(c3, t); an observation with
 // the other flag than c4 restarts the bounds at t with the new flag. Surfel invalid, input valid: overwrite.
 // Surfel valid, input invalid: keep. Both valid: per-channel average weighted by the confidences, c1 += weight.
-void FuseColour(const ColourObservation& observation, HdrColour* colour);
+// Inline: fusion calls it for every merged pixel.
+inline void FuseColour(const ColourObservation& observation, HdrColour* colour) {
+  const bool input_valid = observation.state == ColourState::kValid;
+  if (!input_valid) {
+    if (colour->valid()) return;  // surfel valid, input invalid: keep
+    const std::uint16_t flag = observation.state == ColourState::kUnder ? 1 : 0;
+    if (colour->unobserved() || colour->c4 != flag) {  // first observation, or the other kind: restart at t
+      *colour = HdrColour::Saturated(observation.state, observation.exposure_ms);
+      return;
+    }
+    const std::uint16_t encoded = LogCode16::Encode(observation.exposure_ms);
+    const std::uint16_t t = encoded > 0 ? encoded : 1;
+    colour->c2 = colour->c2 < t ? colour->c2 : t;  // eq. (4); codes are monotone in the value
+    colour->c3 = colour->c3 > t ? colour->c3 : t;
+    return;
+  }
+  if (!colour->valid()) {  // surfel invalid, input valid: overwrite
+    *colour = HdrColour::Valid(observation.radiance, observation.weight);
+    return;
+  }
+  // Both valid: per-channel weighted average.
+  const double w_surfel = colour->confidence(), w_input = observation.weight;
+  const double total = w_surfel + w_input;
+  const Eigen::Vector3f mean =
+      ((colour->radiance().cast<double>() * w_surfel + observation.radiance.cast<double>() * w_input) / total)
+          .cast<float>();
+  *colour = HdrColour::Valid(mean, total);
+}
 
 // Eq. (5): 0 for a valid colour, +shortest exposure (ms) if always overexposed, -longest if always
 // underexposed; 0 for a colour never observed.
