@@ -233,10 +233,20 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs_override = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--skip-quality")) quality = false;
     else if (!std::strcmp(argv[i], "--skip-throughput")) throughput = false;
-    else if (!std::strcmp(argv[i], "--max-depth") && i + 1 < argc) max_depth_m = std::strtof(argv[++i], nullptr);
-    else if (!std::strcmp(argv[i], "--iterations") && i + 1 < argc) {
+    else if (!std::strcmp(argv[i], "--max-depth") && i + 1 < argc) {
+      max_depth_m = std::strtof(argv[++i], nullptr);
+      if (!(max_depth_m > 0.0f)) {
+        std::fprintf(stderr, "reconstruct_bench: --max-depth needs a depth > 0 in metres, got '%s'\n", argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--iterations") && i + 1 < argc) {
       int fine = 0, mid = 0, coarse = 0;
-      if (std::sscanf(argv[++i], "%d,%d,%d", &fine, &mid, &coarse) == 3) iterations = {fine, mid, coarse};
+      if (std::sscanf(argv[++i], "%d,%d,%d", &fine, &mid, &coarse) != 3 || fine < 0 || mid < 0 || coarse < 0) {
+        std::fprintf(stderr, "reconstruct_bench: --iterations needs FINE,MID,COARSE (three counts >= 0), got '%s'\n",
+                     argv[i]);
+        return 2;
+      }
+      iterations = {fine, mid, coarse};
     }
     else config_path = argv[i];
   }

@@ -24,7 +24,7 @@ SurfelMap ScatteredSurfels(int count, std::uint32_t seed) {
     if (coarse(rng) < 0.05f) z = -z;                    // behind the camera
     Surfel s;
     s.position = {lateral(rng) * z, 0.75f * lateral(rng) * z, z};
-    s.normal = {0, 0, -1};
+    s.normal = Eigen::Vector3f(lateral(rng), lateral(rng), -1.0f).normalized();
     s.radius = 0.01f;
     s.weight = 1.0f + coarse(rng);
     map.Add(s);
@@ -55,9 +55,12 @@ TEST(IndexBlocks, HoldEachPixelsCellWinnersInRasterOrder) {
             }
           for (std::uint32_t e = blocks.Begin(u, v); e < blocks.Begin(u + 1, v); ++e) {
             actual.push_back(blocks.entries[e].surfel);
-            // Camera frame = world frame here: the entry carries the surfel's own position.
-            const Surfel s = map.Get(blocks.entries[e].surfel);
-            if (blocks.entries[e].z != s.position.z() || blocks.entries[e].weight != s.weight) ++mismatches;
+            // Camera frame = world frame here: the entry carries the surfel's own position, normal and weight.
+            const internal::BlockEntry& b = blocks.entries[e];
+            const Surfel s = map.Get(b.surfel);
+            if (b.x != s.position.x() || b.y != s.position.y() || b.z != s.position.z() || b.nx != s.normal.x() ||
+                b.ny != s.normal.y() || b.nz != s.normal.z() || b.weight != s.weight)
+              ++mismatches;
           }
           winners += static_cast<int>(expected.size());
           if (expected != actual) ++mismatches;

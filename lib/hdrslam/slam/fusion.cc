@@ -7,7 +7,7 @@
 //      a pixel whose block has none claims the best unmatched surfel of the neighbouring blocks (the claim nearest
 //      to the surfel's ray wins). At most one pixel merges into a surfel per frame;
 //   3. free-space violations, per surfel of the index map (read-only, before any update);
-//   4. Keller's update of the matched surfels and the four-case colour rule, per row;
+//   4. Keller's update of the matched surfels and the four-case colour rule, per bucket of 1024 surfels;
 //   5. new surfels for the pixels nothing explains, appended in pixel order;
 //   6. removal of unstable surfels that were not updated for unstable_max_age_frames, and of the violations.
 #include "hdrslam/slam/fusion.h"
@@ -36,7 +36,8 @@ struct FusionScratch {
   internal::IndexMapScratch index;
   internal::IndexBlocks blocks;      // the index map, per pixel block
   std::vector<std::int32_t> match;   // per pixel: the matched surfel's index, or kNoData / kExplained / kNew
-  std::vector<std::int32_t> claim;   // per pixel explained by a neighbouring block: that block's best entry, or -1
+  std::vector<std::int32_t> claim;   // per explained pixel: the best entry of the 3x3 blocks around it that (a) left
+                                     // untaken, or -1
   std::vector<std::uint8_t> taken;          // per block entry: matched by its own block's pixel in pass (a)
   std::vector<std::uint64_t> entry_claim;   // per block entry: the best claim (ray distance bits << 32 | pixel), atomic
   std::vector<float> alpha_x, alpha_y;  // Keller's radial weight, separable: alpha(u, v) = alpha_x[u] alpha_y[v]

@@ -127,8 +127,9 @@ ReconstructionSummary Reconstruct(const RgbdStream& stream, const InverseRespons
                                   const std::atomic<bool>* stop) {
   // "model/" names the directory "model": without the trailing separator, or OUTDIR.partial would be model/.partial,
   // inside the output, which then exists when it is committed.
-  fs::path output = output_directory.lexically_normal();
-  while (!output.has_filename() && output.has_parent_path() && output != output.root_path()) output = output.parent_path();
+  // Only trailing separators are stripped (lexical normalisation would also fold "link/.." where link is a symlink).
+  fs::path output = output_directory;
+  while (!output.has_filename() && output.has_relative_path()) output = output.parent_path();
   const fs::path partial = output.string() + ".partial";
   try {
     return ReconstructInto(stream, crf, vignetting, options, output, partial, stop);

@@ -197,7 +197,7 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
                         const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
                         IndexMapScratch* scratch, cv::Mat* cells);
 
-// A cell's winning surfel as fusion's association reads it (32 bytes: two per cache line).
+// A cell's winning surfel as fusion's association reads it (32 bytes).
 struct BlockEntry {
   float x, y, z;     // position, camera frame, metres
   float nx, ny, nz;  // unit normal
