@@ -10,9 +10,12 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include "hdrslam/capture/sources.h"
 #include "hdrslam/io/calibration_files.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/calibration_stack.h"
+#include "hdrslam/sim/virtual_camera.h"
+#include "hdrslam/slam/pipeline.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -107,6 +110,68 @@ TEST(HdrMergeTool, WritesTheExrAndRefusesToOverwrite) {
   EXPECT_THAT(run.output, HasSubstr(out.string()));
   EXPECT_THAT(run.output, HasSubstr("--overwrite"));
   EXPECT_EQ(testing::RunToolCommand("export", args + " --overwrite").exit_code, 0);
+}
+
+
+// Section 1 of the export issue: the merge of a static exposure stack agrees with the model's radiance of the same
+// scene. A static virtual camera in the office (its own CRF, vignetting, sensor noise) shoots a stack and, as a
+// recorded sequence, frames cycling through three exposures that DenseSlam fuses; the model's predicted radiance at
+// that pose is compared with the merge pixel by pixel.
+TEST(HdrMerge, AgreesWithTheModelsRadianceOfTheSameScene) {
+  SyntheticSourceOptions options;
+  options.scene = "office";
+  options.camera.camera = testing::ScaledCamera(160, 120);
+  options.path.kind = PathKind::kStatic;
+  options.path.duration_s = 2.0;
+  options.camera.seed = 9;
+  options.scene_options.cache_texel_m = 0.03;
+  const std::unique_ptr<VirtualCamera> camera = MakeVirtualCamera(options);
+  const CameraInfo& info = camera->options().camera;
+  const InverseResponse crf = camera->response().ToInverseResponse();
+
+  std::vector<cv::Mat> images;
+  std::vector<double> exposures;
+  for (const double t : {1.0, 2.0, 4.0, 8.0, 16.0, 32.0}) {
+    const VirtualShot shot = camera->Capture(0.0, t);
+    images.push_back(shot.rgb);
+    exposures.push_back(shot.exposure_ms);
+  }
+  const HdrMergeResult merge = MergeExposureStack(images, exposures, crf, camera->vignetting());
+
+  DenseSlam slam(info, crf, camera->vignetting(), SlamOptions{});
+  const double cycle[] = {2.0, 8.0, 32.0};
+  for (int i = 0; i < 12; ++i) {
+    const VirtualShot shot = camera->Capture(i / 30.0, cycle[i % 3]);
+    RgbdInput input;
+    input.index = i;
+    input.timestamp = shot.timestamp;
+    input.rgb = shot.rgb;
+    input.depth = shot.depth;
+    input.depth_scale = info.depth_scale;
+    input.exposure_ms = shot.exposure_ms;
+    input.gain = shot.gain;
+    ASSERT_TRUE(slam.ProcessFrame(input).fused) << "frame " << i;
+  }
+  // The prediction follows the last fusion at the (static) tracked pose.
+  const cv::Mat& model = slam.prediction().radiance;
+  ASSERT_EQ(model.size(), merge.radiance.size());
+  std::vector<double> errors, ratios[3];
+  for (int y = 0; y < model.rows; ++y)
+    for (int x = 0; x < model.cols; ++x) {
+      const cv::Vec3f m = model.at<cv::Vec3f>(y, x), h = merge.radiance.at<cv::Vec3f>(y, x);
+      if (!(m[0] > 0 && m[1] > 0 && m[2] > 0 && h[0] > 0 && h[1] > 0 && h[2] > 0)) continue;
+      for (int c = 0; c < 3; ++c) {
+        errors.push_back(std::abs(m[c] / h[c] - 1.0));
+        ratios[c].push_back(m[c] / h[c]);
+      }
+    }
+  // The same map scale (eq. 2 on both sides): no channel is off by a factor.
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(NearestRank(ratios[c], 50.0), 1.0, 0.01) << ChannelName(c);
+  ASSERT_GT(errors.size(), 3u * model.total() / 2);  // most of the view has valid colour in both
+  // Each side averages several noisy observations (~1% each, see above); splatted surfels sample the image a
+  // fraction of a pixel off, which matters only at texture edges, so the median is tight and the tail is not.
+  EXPECT_LT(NearestRank(errors, 50.0), 0.03);  // 2.5% measured
+  EXPECT_LT(NearestRank(errors, 90.0), 0.15);  // 7.5% measured
 }
 
 }  // namespace
