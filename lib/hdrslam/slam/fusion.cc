@@ -345,23 +345,28 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   const std::size_t row_chunks = std::min<std::size_t>(height, 4 * static_cast<std::size_t>(ResolveThreadCount(threads)));
   scratch.new_per_row.assign(height, 0);
   scratch.bucket_cursor.assign(row_chunks * buckets, 0);
-  ParallelFor(
-      0, row_chunks,
-      [&](std::size_t c) {
-        std::uint32_t* count = &scratch.bucket_cursor[c * buckets];
-        for (int v = static_cast<int>(height * c / row_chunks), v_end = static_cast<int>(height * (c + 1) / row_chunks);
-             v < v_end; ++v) {
-          const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
-          int added = 0;
-          for (int u = 0; u < width; ++u) {
-            const std::int32_t id = match_row[u];
-            if (id >= 0) ++count[static_cast<std::uint32_t>(id) >> kBucketShift];
-            added += id == kNew;
-          }
-          scratch.new_per_row[v] = added;
-        }
-      },
-      threads);
+  // body(c, v) for the rows v of row chunk c, chunks in parallel.
+  auto for_each_chunk_row = [&](auto&& body) {
+    ParallelFor(
+        0, row_chunks,
+        [&](std::size_t c) {
+          for (int v = static_cast<int>(height * c / row_chunks), end = static_cast<int>(height * (c + 1) / row_chunks);
+               v < end; ++v)
+            body(c, v);
+        },
+        threads);
+  };
+  for_each_chunk_row([&](std::size_t c, int v) {
+    std::uint32_t* count = &scratch.bucket_cursor[c * buckets];
+    const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+    int added = 0;
+    for (int u = 0; u < width; ++u) {
+      const std::int32_t id = match_row[u];
+      if (id >= 0) ++count[static_cast<std::uint32_t>(id) >> kBucketShift];
+      added += id == kNew;
+    }
+    scratch.new_per_row[v] = added;
+  });
   scratch.bucket_offset.resize(buckets + 1);
   std::uint32_t merges = 0;
   for (std::size_t bucket = 0; bucket < buckets; ++bucket) {
@@ -374,20 +379,14 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   }
   scratch.bucket_offset[buckets] = merges;
   scratch.merge_pixel.resize(merges);
-  ParallelFor(
-      0, row_chunks,
-      [&](std::size_t c) {
-        std::uint32_t* cursor = &scratch.bucket_cursor[c * buckets];
-        for (int v = static_cast<int>(height * c / row_chunks), v_end = static_cast<int>(height * (c + 1) / row_chunks);
-             v < v_end; ++v) {
-          const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
-          for (int u = 0; u < width; ++u)
-            if (match_row[u] >= 0)
-              scratch.merge_pixel[cursor[static_cast<std::uint32_t>(match_row[u]) >> kBucketShift]++] =
-                  static_cast<std::uint32_t>(v) << 16 | static_cast<std::uint32_t>(u);
-        }
-      },
-      threads);
+  for_each_chunk_row([&](std::size_t c, int v) {
+    std::uint32_t* cursor = &scratch.bucket_cursor[c * buckets];
+    const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+    for (int u = 0; u < width; ++u)
+      if (match_row[u] >= 0)
+        scratch.merge_pixel[cursor[static_cast<std::uint32_t>(match_row[u]) >> kBucketShift]++] =
+            static_cast<std::uint32_t>(v) << 16 | static_cast<std::uint32_t>(u);
+  });
   const std::size_t merge_chunks = std::min<std::size_t>(buckets, 64);
   ParallelFor(
       0, merge_chunks,
