@@ -3,7 +3,7 @@
 // the LDR baseline on the fixed-exposure frames. Prints ATE RMSE, valid-colour completeness (on the truth) and
 // the median relative radiance error side by side, then throughput at 640x480 and 320x240 with ms per stage
 // (preloaded frames, medians of repeated runs), bytes per surfel and peak memory.
-// Usage: reconstruct_bench [CONFIG.yaml] [--frames N] [--runs R] [--skip-quality] [--skip-throughput]
+// Usage: reconstruct_bench [CONFIG.yaml] [--frames N] [--runs R] [--skip-quality] [--skip-throughput] [--full-size-only] [--per-frame]
 //                          [--iterations FINE,MID,COARSE]  (the tracking's Gauss-Newton schedule; default TrackingOptions')
 //                          [--max-depth M]  (preprocessing's depth cut in metres; default PreprocessOptions')
 #include <sys/resource.h>
@@ -169,6 +169,8 @@ RunResult RunLive(const std::string& name, const VirtualCamera& camera, const Be
   return run;
 }
 
+bool g_per_frame = false;  // --per-frame: print each frame's report line of the preloaded runs
+
 RunResult RunPreloaded(const std::string& name, const VirtualCamera& camera, const std::vector<RgbdInput>& frames,
                        const SlamOptions& options, const Eigen::Isometry3d& first_pose) {
   DenseSlam slam(camera.options().camera, camera.response().ToInverseResponse(), camera.vignetting(), options);
@@ -179,6 +181,7 @@ RunResult RunPreloaded(const std::string& name, const VirtualCamera& camera, con
     const Timer timer;
     const FrameReport report = slam.ProcessFrame(input);
     Record(report, timer.ElapsedSeconds(), &run);
+    if (g_per_frame) std::printf("%s: %s\n", name.c_str(), report.BriefReport().c_str());
   }
   Collect(slam, &run);
   return run;
@@ -225,7 +228,7 @@ int main(int argc, char** argv) {
   ConfigureLogging(-1);
   std::string config_path = "calib_data/bench/reconstruct_bench.yaml";
   int frames_override = 0, runs_override = 0;
-  bool quality = true, throughput = true;
+  bool quality = true, throughput = true, half_size = true;
   std::vector<int> iterations;  // --iterations FINE,MID,COARSE: the tracking's schedule instead of the default
   float max_depth_m = 0.0f;     // --max-depth M: preprocessing's depth cut instead of the default
   for (int i = 1; i < argc; ++i) {
@@ -233,6 +236,8 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs_override = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--skip-quality")) quality = false;
     else if (!std::strcmp(argv[i], "--skip-throughput")) throughput = false;
+    else if (!std::strcmp(argv[i], "--full-size-only")) half_size = false;
+    else if (!std::strcmp(argv[i], "--per-frame")) g_per_frame = true;
     else if (!std::strcmp(argv[i], "--max-depth") && i + 1 < argc) {
       max_depth_m = std::strtof(argv[++i], nullptr);
       if (!(max_depth_m > 0.0f)) {
@@ -312,6 +317,7 @@ int main(int argc, char** argv) {
     std::printf("%-10s %8s %8s %8s %8s %8s %8s %8s %8s %10s %8s\n", "size", "frames/s", "prep ms", "track ms",
                 "GN iter", "fuse ms", "pred ms", "ctrl ms", "total ms", "surfels", "B/surfel");
     for (const double scale : {1.0, 0.5}) {
+      if (scale != 1.0 && !half_size) continue;
       const CameraInfo info = Camera(static_cast<int>(c.width * scale), static_cast<int>(c.height * scale));
       const auto cam = scale == 1.0 ? nullptr : MakeCamera(c, info);
       const VirtualCamera& source = scale == 1.0 ? *camera : *cam;

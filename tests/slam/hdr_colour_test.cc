@@ -31,6 +31,33 @@ TEST(LogCode16, RelativeErrorBelowAThousandthOverAMillionToOne) {
   EXPECT_LT(LogCode16::Encode(10.0), LogCode16::Encode(10.01));
 }
 
+// The single-precision encoding that fusion uses agrees with the double one except within float rounding of a
+// code's rounding boundary, where it may pick the neighbouring code; its error stays within the bound.
+TEST(LogCode16, FloatEncodingAgreesWithTheDoubleOne) {
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> log10(-9.0, 9.0);
+  int differ = 0;
+  double worst = 0.0;
+  const int n = 200000;
+  for (int i = 0; i < n; ++i) {
+    const float v = static_cast<float>(std::pow(10.0, log10(rng)));
+    const int exact = LogCode16::Encode(v), fast = LogCode16::EncodeFloat(v);
+    ASSERT_LE(std::abs(exact - fast), 1) << v;
+    differ += exact != fast;
+    worst = std::max(worst, std::abs(static_cast<double>(LogCode16::DecodeFloat(LogCode16::EncodeFloat(v))) / v - 1.0));
+    EXPECT_EQ(LogCode16::DecodeFloat(static_cast<std::uint16_t>(exact)), static_cast<float>(LogCode16::Decode(exact)));
+  }
+  // log2f is good to about an ulp of log2 v (<= 2^-18 for |log2 v| < 32), 2e-3 of a code step: the codes may
+  // differ for a few tenths of a percent of the values.
+  EXPECT_LT(differ, n / 100);
+  EXPECT_LE(worst, LogCode16::MaxRelativeError() + 2e-6);
+  EXPECT_EQ(LogCode16::EncodeFloat(0.0f), 0);
+  EXPECT_EQ(LogCode16::EncodeFloat(-1.0f), 0);
+  EXPECT_EQ(LogCode16::EncodeFloat(std::nanf("")), 0);
+  EXPECT_EQ(LogCode16::EncodeFloat(1e38f), LogCode16::kMaxCode);
+  EXPECT_EQ(LogCode16::EncodeFloat(1e-38f), 1);
+}
+
 ColourObservation Valid(float r, float g, float b, double weight) {
   ColourObservation o;
   o.radiance = {r, g, b};

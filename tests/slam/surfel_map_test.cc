@@ -70,6 +70,22 @@ TEST(SurfelMap, CompactKeepsTheFlaggedSurfelsInOrder) {
     EXPECT_EQ(n, j);
 }
 
+// The surfels before the first dropped one stay in place, and a map that drops nothing is unchanged.
+TEST(SurfelMap, CompactKeepsALeadingPrefixAndAllKeptMaps) {
+  for (const int first_dropped : {0, 1, 700, 999, 1000}) {
+    SurfelMap map;
+    for (int i = 0; i < 1000; ++i) map.Add(MakeSurfel(i));
+    std::vector<std::uint8_t> keep(1000, 1);
+    for (int i = first_dropped; i < 1000; i += 2) keep[i] = 0;
+    map.Compact(keep);
+    std::size_t j = 0;
+    for (int i = 0; i < 1000; ++i)
+      if (keep[i]) ExpectSame(map.Get(j++), MakeSurfel(i));
+    EXPECT_EQ(map.size(), j) << "first dropped " << first_dropped;
+    EXPECT_EQ(map.last_seen.size(), j);
+  }
+}
+
 TEST(SurfelMap, RejectsBadIndicesAndFlags) {
   SurfelMap map;
   map.Add(MakeSurfel(1));

@@ -45,6 +45,7 @@ struct FusionScratch {
   std::vector<std::uint32_t> bucket_cursor;  // row chunks x surfel buckets, scratch
   std::vector<std::uint32_t> bucket_offset;  // per bucket of surfels: its first merge
   std::vector<std::uint32_t> merge_pixel;    // the merged pixels (v << 16 | u), by surfel bucket
+  std::vector<std::uint32_t> merge_surfel;   // their surfels
   std::vector<std::uint8_t> keep;
 };
 
@@ -379,13 +380,16 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   }
   scratch.bucket_offset[buckets] = merges;
   scratch.merge_pixel.resize(merges);
+  scratch.merge_surfel.resize(merges);
   for_each_chunk_row([&](std::size_t c, int v) {
     std::uint32_t* cursor = &scratch.bucket_cursor[c * buckets];
     const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
     for (int u = 0; u < width; ++u)
-      if (match_row[u] >= 0)
-        scratch.merge_pixel[cursor[static_cast<std::uint32_t>(match_row[u]) >> kBucketShift]++] =
-            static_cast<std::uint32_t>(v) << 16 | static_cast<std::uint32_t>(u);
+      if (match_row[u] >= 0) {
+        const std::uint32_t m = cursor[static_cast<std::uint32_t>(match_row[u]) >> kBucketShift]++;
+        scratch.merge_pixel[m] = static_cast<std::uint32_t>(v) << 16 | static_cast<std::uint32_t>(u);
+        scratch.merge_surfel[m] = static_cast<std::uint32_t>(match_row[u]);
+      }
   });
   const std::size_t merge_chunks = std::min<std::size_t>(buckets, 64);
   ParallelFor(
@@ -393,10 +397,34 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
       [&](std::size_t c) {
         const std::uint32_t m_begin = scratch.bucket_offset[buckets * c / merge_chunks];
         const std::uint32_t m_end = scratch.bucket_offset[buckets * (c + 1) / merge_chunks];
+        // The merges' pixels lie anywhere in the frame, and their surfels anywhere in their bucket: both are
+        // fetched ahead (inline code: GCC drops a lambda that only prefetches).
+        constexpr std::uint32_t kPixelAhead = 12, kSurfelAhead = 8;
         for (std::uint32_t m = m_begin; m < m_end; ++m) {
+          if (m + kPixelAhead < m_end) {
+            const std::uint32_t ahead = scratch.merge_pixel[m + kPixelAhead];
+            const int av = static_cast<int>(ahead >> 16), au = static_cast<int>(ahead & 0xffffu);
+            __builtin_prefetch(&vertex_map.ptr<cv::Vec3f>(av)[au]);
+            __builtin_prefetch(&normal_map.ptr<cv::Vec3f>(av)[au]);
+            if (hdr) {
+              __builtin_prefetch(&frame.radiance.ptr<cv::Vec3f>(av)[au]);
+              __builtin_prefetch(&frame.state.ptr<std::uint8_t>(av)[au]);
+              __builtin_prefetch(&frame.colour_weight.ptr<float>(av)[au]);
+            } else {
+              __builtin_prefetch(&frame.rgb.ptr<cv::Vec3b>(av)[au]);
+            }
+          }
+          if (m + kSurfelAhead < m_end) {
+            const std::uint32_t a = scratch.merge_surfel[m + kSurfelAhead];
+            for (const float* array : {map->x.data(), map->y.data(), map->z.data(), map->nx.data(), map->ny.data(),
+                                       map->nz.data(), map->radius.data(), map->weight.data()})
+              __builtin_prefetch(array + a, 1);
+            __builtin_prefetch(map->colour.data() + a, 1);
+            __builtin_prefetch(map->last_seen.data() + a, 1);
+          }
           const int v = static_cast<int>(scratch.merge_pixel[m] >> 16), u = static_cast<int>(scratch.merge_pixel[m] & 0xffffu);
           const cv::Vec3f vertex = vertex_map.ptr<cv::Vec3f>(v)[u], measured_normal = normal_map.ptr<cv::Vec3f>(v)[u];
-          const std::size_t s = static_cast<std::size_t>(scratch.match[static_cast<std::size_t>(v) * width + u]);
+          const std::size_t s = scratch.merge_surfel[m];
           const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
           // The arithmetic of main's update, unchanged: the pipeline is sensitive to rounding here (replacing the
           // divisions by reciprocals moved a 60-frame 320x240 run from 109k to 173k surfels).

@@ -12,6 +12,13 @@ const double* LogCode16::BuildDecodeTable() {
   return values.data();
 }
 
+const float* LogCode16::BuildDecodeTableFloat() {
+  static std::vector<float> values(kMaxCode + 1, 0.0f);
+  const double* decode = DecodeTable();
+  for (int code = 0; code <= kMaxCode; ++code) values[code] = static_cast<float>(decode[code]);
+  return values.data();
+}
+
 double LogCode16::MaxRelativeError() { return std::exp2(0.5 * kStep) - 1.0; }
 
 double HdrColour::shortest_exposure_ms() const { return valid() ? 0.0 : LogCode16::Decode(c2); }

@@ -32,6 +32,22 @@ struct LogCode16 {
     return static_cast<std::uint16_t>(static_cast<int>(position) + 1);
   }
   static double Decode(std::uint16_t code) { return DecodeTable()[code]; }  // 0 -> 0
+  // Single-precision forms for the per-pixel kernels: Encode of a float through log2f (the code can differ from
+  // Encode's only for values within ~1e-6 of a code's rounding boundary, by one code, which keeps the error
+  // within MaxRelativeError() + 1e-6), and Decode as float.
+  static std::uint16_t EncodeFloat(float value) {
+    if (!(value > 0.0f)) return 0;
+    constexpr double kInvStep = 1.0 / kStep;
+    const double position = (static_cast<double>(std::log2(value)) - kMinLog2) * kInvStep + 0.5;
+    if (!(position >= 1.0)) return 1;
+    if (!(position < kMaxCode - 1)) return kMaxCode;
+    return static_cast<std::uint16_t>(static_cast<int>(position) + 1);
+  }
+  static float DecodeFloat(std::uint16_t code) { return DecodeTableFloat()[code]; }
+  static const float* DecodeTableFloat() {  // DecodeFloat of every code, for per-pixel decoding
+    static const float* const table = BuildDecodeTableFloat();
+    return table;
+  }
   // The largest relative error of Decode(Encode(v)) for v inside the range: 2^(kStep / 2) - 1.
   static double MaxRelativeError();
 
@@ -42,6 +58,7 @@ struct LogCode16 {
     return table;
   }
   static const double* BuildDecodeTable();
+  static const float* BuildDecodeTableFloat();
 };
 
 // How a pixel's colour was observed (section 4.1): valid iff all three channels lie in the CRF's valid range,
@@ -114,13 +131,15 @@ inline void FuseColour(const ColourObservation& observation, HdrColour* colour) 
     *colour = HdrColour::Valid(observation.radiance, observation.weight);
     return;
   }
-  // Both valid: per-channel weighted average.
-  const double w_surfel = colour->confidence(), w_input = observation.weight;
-  const double total = w_surfel + w_input;
-  const Eigen::Vector3f mean =
-      ((colour->radiance().cast<double>() * w_surfel + observation.radiance.cast<double>() * w_input) / total)
-          .cast<float>();
-  *colour = HdrColour::Valid(mean, total);
+  // Both valid: per-channel weighted average, in single precision (the codes keep 0.034%; float keeps 1e-7).
+  const float w_surfel = LogCode16::DecodeFloat(colour->c1), w_input = static_cast<float>(observation.weight);
+  const float total = w_surfel + w_input;
+  const float a = w_surfel / total, b = w_input / total;
+  const std::uint16_t c1 = LogCode16::EncodeFloat(total);
+  colour->c1 = c1 > 0 ? c1 : 1;  // a valid colour keeps c1 > 0
+  colour->c2 = LogCode16::EncodeFloat(a * LogCode16::DecodeFloat(colour->c2) + b * observation.radiance.x());
+  colour->c3 = LogCode16::EncodeFloat(a * LogCode16::DecodeFloat(colour->c3) + b * observation.radiance.y());
+  colour->c4 = LogCode16::EncodeFloat(a * LogCode16::DecodeFloat(colour->c4) + b * observation.radiance.z());
 }
 
 // Eq. (5): 0 for a valid colour, +shortest exposure (ms) if always overexposed, -longest if always

@@ -1,6 +1,8 @@
 // The surfel map's structure-of-arrays bookkeeping: adding, reading back and compacting surfels.
 #include "hdrslam/slam/surfel_map.h"
 
+#include <algorithm>
+
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/soa.h"
@@ -67,13 +69,16 @@ void SurfelMap::Set(std::size_t i, const Surfel& surfel) {
 
 void SurfelMap::Compact(const std::vector<std::uint8_t>& keep) {
   HDRSLAM_CHECK(keep.size() == size(), "SurfelMap::Compact: {} keep flags for {} surfels", keep.size(), size());
+  // Surfels before the first dropped one stay in place (fusion drops mostly recent surfels, near the end).
+  const std::size_t first = static_cast<std::size_t>(std::find(keep.begin(), keep.end(), 0) - keep.begin());
+  if (first == keep.size()) return;
   // The eleven arrays are independent: compact them in parallel (each in order, so the result is deterministic).
   std::vector<float>* floats[] = {&x, &y, &z, &nx, &ny, &nz, &radius, &weight};
   ParallelFor(0, 11, [&](std::size_t a) {
-    if (a < 8) CompactArray(keep, floats[a]);
-    else if (a == 8) CompactArray(keep, &colour);
-    else if (a == 9) CompactArray(keep, &created);
-    else CompactArray(keep, &last_seen);
+    if (a < 8) CompactArray(keep, floats[a], first);
+    else if (a == 8) CompactArray(keep, &colour, first);
+    else if (a == 9) CompactArray(keep, &created, first);
+    else CompactArray(keep, &last_seen, first);
   });
 }
 

@@ -180,14 +180,6 @@ void ForEachIndexBand(const IndexMapScratch& scratch, int num_threads,
                 [&](int, int first_row, int end_row) { body(first_row, end_row); });
 }
 
-const float* LogCodeTable() {
-  static const std::vector<float> table = [] {
-    std::vector<float> values(LogCode16::kMaxCode + 1);
-    for (int code = 0; code <= LogCode16::kMaxCode; ++code)
-      values[code] = static_cast<float>(LogCode16::Decode(static_cast<std::uint16_t>(code)));
-    return values;
-  }();
-  return table.data();
-}
+const float* LogCodeTable() { return LogCode16::DecodeTableFloat(); }
 
 }  // namespace hdrslam::internal
