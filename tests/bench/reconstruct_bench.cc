@@ -4,6 +4,7 @@
 // the median relative radiance error side by side, then throughput at 640x480 and 320x240 with ms per stage
 // (preloaded frames, medians of repeated runs), bytes per surfel and peak memory.
 // Usage: reconstruct_bench [CONFIG.yaml] [--frames N] [--runs R] [--skip-quality] [--skip-throughput] [--full-size-only] [--per-frame]
+//                          [--repeat-last R]  (the last frame's fusion and prediction R times: min, median)
 //                          [--iterations FINE,MID,COARSE]  (the tracking's Gauss-Newton schedule; default TrackingOptions')
 //                          [--max-depth M]  (preprocessing's depth cut in metres; default PreprocessOptions')
 #include <sys/resource.h>
@@ -170,6 +171,34 @@ RunResult RunLive(const std::string& name, const VirtualCamera& camera, const Be
 }
 
 bool g_per_frame = false;  // --per-frame: print each frame's report line of the preloaded runs
+int g_repeat_last = 0;     // --repeat-last R: repeat the last frame's fusion and prediction R times
+
+// The last frame's FuseFrame (on copies of the map before it) and PredictView (on the map after it), each
+// repeated g_repeat_last times at the frame's pose: the minimum is the figure of a machine nobody else is using,
+// on a map as large, and as much out of view, as the sequence made it.
+void RepeatLastFrame(const DenseSlam& slam, const SurfelMap& before, const RgbdInput& input,
+                     const VirtualCamera& camera) {
+  const SlamOptions& options = slam.options();
+  Preprocessor preprocessor(camera.options().camera, camera.response().ToInverseResponse(), camera.vignetting(),
+                            options.preprocess);
+  const Frame frame = preprocessor.Process(input);
+  std::vector<double> fuse_ms, predict_ms;
+  ModelPrediction prediction;
+  for (int r = 0; r < g_repeat_last; ++r) {
+    SurfelMap map = before;
+    Timer timer;
+    FuseFrame(frame, slam.world_from_camera(), frame.index, options.fusion, &map);
+    fuse_ms.push_back(timer.ElapsedSeconds() * 1e3);
+    timer.Restart();
+    PredictView(slam.map(), slam.world_from_camera(), slam.intrinsics(), frame.index, options.prediction, &prediction);
+    predict_ms.push_back(timer.ElapsedSeconds() * 1e3);
+  }
+  std::printf("last frame (%zu surfels, %d in view) repeated %d times: FuseFrame min %.2f ms, median %.2f ms; "
+              "PredictView min %.2f ms, median %.2f ms\n",
+              slam.map().size(), prediction.surfels_in_view, g_repeat_last,
+              *std::min_element(fuse_ms.begin(), fuse_ms.end()), Median(fuse_ms),
+              *std::min_element(predict_ms.begin(), predict_ms.end()), Median(predict_ms));
+}
 
 RunResult RunPreloaded(const std::string& name, const VirtualCamera& camera, const std::vector<RgbdInput>& frames,
                        const SlamOptions& options, const Eigen::Isometry3d& first_pose) {
@@ -177,12 +206,15 @@ RunResult RunPreloaded(const std::string& name, const VirtualCamera& camera, con
   slam.SetFirstPose(first_pose);
   RunResult run;
   run.name = name;
+  SurfelMap before_last;
   for (const RgbdInput& input : frames) {
+    if (g_repeat_last > 0 && &input == &frames.back()) before_last = slam.map();
     const Timer timer;
     const FrameReport report = slam.ProcessFrame(input);
     Record(report, timer.ElapsedSeconds(), &run);
     if (g_per_frame) std::printf("%s: %s\n", name.c_str(), report.BriefReport().c_str());
   }
+  if (g_repeat_last > 0 && !frames.empty()) RepeatLastFrame(slam, before_last, frames.back(), camera);
   Collect(slam, &run);
   return run;
 }
@@ -238,6 +270,13 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--skip-throughput")) throughput = false;
     else if (!std::strcmp(argv[i], "--full-size-only")) half_size = false;
     else if (!std::strcmp(argv[i], "--per-frame")) g_per_frame = true;
+    else if (!std::strcmp(argv[i], "--repeat-last") && i + 1 < argc) {
+      g_repeat_last = std::atoi(argv[++i]);
+      if (g_repeat_last <= 0) {
+        std::fprintf(stderr, "reconstruct_bench: --repeat-last needs a count > 0, got '%s'\n", argv[i]);
+        return 2;
+      }
+    }
     else if (!std::strcmp(argv[i], "--max-depth") && i + 1 < argc) {
       max_depth_m = std::strtof(argv[++i], nullptr);
       if (!(max_depth_m > 0.0f)) {
