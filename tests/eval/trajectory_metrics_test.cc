@@ -140,7 +140,24 @@ TEST(TrajectoryMetrics, RpeSeesADriftThatAteAlignsAway) {
   EXPECT_NEAR(m.rpe_deg.median, drift_deg, 1e-6);
   EXPECT_NEAR(m.rpe_deg.max, drift_deg, 1e-6);
   options.rpe_delta_frames = 10;
-  EXPECT_NEAR(EvaluateTrajectory(estimate, truth, options).rpe_deg.median, 10 * drift_deg, 0.3 * drift_deg);
+  const TrajectoryMetrics ten_frames = EvaluateTrajectory(estimate, truth, options);
+  EXPECT_NEAR(ten_frames.rpe_deg.median, 10 * drift_deg, 0.3 * drift_deg);
+  EXPECT_EQ(ten_frames.rpe_deg.count, 190u);
+  // The same interval in seconds (10 frames at 30 Hz) pairs the same poses.
+  options.rpe_delta_s = 10.0 / 30.0;
+  const TrajectoryMetrics third_second = EvaluateTrajectory(estimate, truth, options);
+  EXPECT_EQ(third_second.rpe_deg.count, 190u);
+  EXPECT_DOUBLE_EQ(third_second.rpe_deg.median, ten_frames.rpe_deg.median);
+  EXPECT_DOUBLE_EQ(third_second.rpe_m.rmse, ten_frames.rpe_m.rmse);
+  // A gap of 1 s in the estimate: the pairs across it are skipped, not matched to poses 1 s too late.
+  std::vector<StampedPose> gapped;
+  for (std::size_t i = 0; i < estimate.size(); ++i)
+    if (i < 100 || i >= 130) gapped.push_back(estimate[i]);
+  EXPECT_EQ(EvaluateTrajectory(gapped, truth, options).rpe_deg.count, 190u - 40u);
+  options.rpe_delta_s = -1.0;
+  EXPECT_THAT(testing::ErrorOf([&] { EvaluateTrajectory(estimate, truth, options); }),
+              ::testing::HasSubstr("rpe_delta_s"));
+  options.rpe_delta_s = 0.0;
   options.rpe_delta_frames = 0;
   EXPECT_THAT(testing::ErrorOf([&] { EvaluateTrajectory(estimate, truth, options); }),
               ::testing::HasSubstr("rpe_delta_frames"));

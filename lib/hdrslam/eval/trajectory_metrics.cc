@@ -16,6 +16,8 @@ bool TrajectoryMetricsOptions::Check() const {
                 "TrajectoryMetricsOptions.max_time_difference_s must be finite and >= 0, got {}",
                 max_time_difference_s);
   HDRSLAM_CHECK(std::isfinite(time_offset_s), "TrajectoryMetricsOptions.time_offset_s must be finite");
+  HDRSLAM_CHECK(std::isfinite(rpe_delta_s) && rpe_delta_s >= 0.0,
+                "TrajectoryMetricsOptions.rpe_delta_s must be finite and >= 0, got {}", rpe_delta_s);
   HDRSLAM_CHECK(rpe_delta_frames >= 1, "TrajectoryMetricsOptions.rpe_delta_frames must be >= 1, got {}",
                 rpe_delta_frames);
   return true;
@@ -38,6 +40,19 @@ ErrorStatistics ErrorStatistics::Of(std::vector<double> errors) {
   s.median = errors[half];
   if (errors.size() % 2 == 0) s.median = 0.5 * (s.median + *std::max_element(errors.begin(), errors.begin() + half));
   return s;
+}
+
+nlohmann::json ErrorStatistics::ToJson() const {
+  return {{"count", count}, {"rmse", rmse}, {"mean", mean}, {"median", median}, {"max", max}};
+}
+
+nlohmann::json TrajectoryMetrics::ToJson() const {
+  nlohmann::json transform = nlohmann::json::array();
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) transform.push_back(truth_from_estimate.matrix()(r, c));
+  return {{"estimated", num_estimated}, {"truth", num_truth},     {"associated", num_associated},
+          {"ok", ok()},                 {"truth_from_estimate", transform}, {"ate_m", ate_m.ToJson()},
+          {"rpe_m", rpe_m.ToJson()},    {"rpe_deg", rpe_deg.ToJson()}};
 }
 
 std::string TrajectoryMetrics::BriefReport() const {
@@ -135,21 +150,36 @@ TrajectoryMetrics EvaluateTrajectory(const std::vector<StampedPose>& estimate, c
     m.ate_errors_m.push_back((true_positions[i] - m.truth_from_estimate * estimated_positions[i]).norm());
   m.ate_m = ErrorStatistics::Of(m.ate_errors_m);
 
-  // RPE (TUM): E_i = (Q_i^-1 Q_{i+d})^-1 (P_i^-1 P_{i+d}); independent of the world alignment.
-  std::vector<double> rpe_m, rpe_deg;
-  const std::size_t delta = static_cast<std::size_t>(options.rpe_delta_frames);
-  for (std::size_t i = 0; i + delta < matches.size(); ++i) {
+  // RPE (TUM): E_i = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j), j = i + delta frames or the pose nearest t_i + delta seconds;
+  // independent of the world alignment.
+  std::vector<double> times(matches.size());
+  for (std::size_t i = 0; i < matches.size(); ++i) times[i] = estimate[matches[i].first].timestamp;
+  auto partner = [&](std::size_t i) -> std::size_t {  // matches.size(): none
+    if (options.rpe_delta_s <= 0.0) {
+      const std::size_t j = i + static_cast<std::size_t>(options.rpe_delta_frames);
+      return j < matches.size() ? j : matches.size();
+    }
+    const double target = times[i] + options.rpe_delta_s;
+    std::size_t j = static_cast<std::size_t>(std::lower_bound(times.begin(), times.end(), target) - times.begin());
+    if (j == matches.size() || (j > i + 1 && target - times[j - 1] < times[j] - target)) --j;
+    if (j <= i || std::abs(times[j] - target) > options.max_time_difference_s) return matches.size();
+    return j;
+  };
+  for (std::size_t i = 0; i < matches.size(); ++i) {
+    const std::size_t j = partner(i);
+    if (j == matches.size()) continue;
     const Eigen::Isometry3d true_motion =
-        truth[matches[i].second].world_from_camera.inverse() * truth[matches[i + delta].second].world_from_camera;
-    const Eigen::Isometry3d estimated_motion = estimate[matches[i].first].world_from_camera.inverse() *
-                                               estimate[matches[i + delta].first].world_from_camera;
+        truth[matches[i].second].world_from_camera.inverse() * truth[matches[j].second].world_from_camera;
+    const Eigen::Isometry3d estimated_motion =
+        estimate[matches[i].first].world_from_camera.inverse() * estimate[matches[j].first].world_from_camera;
     const Eigen::Isometry3d error = true_motion.inverse() * estimated_motion;
-    rpe_m.push_back(error.translation().norm());
+    m.rpe_errors_m.push_back(error.translation().norm());
     // The angle of the rotation via its quaternion (acos of the trace loses precision near 0).
-    rpe_deg.push_back(Eigen::AngleAxisd(Eigen::Quaterniond(error.linear())).angle() * 180.0 / M_PI);
+    m.rpe_errors_deg.push_back(Eigen::AngleAxisd(Eigen::Quaterniond(error.linear())).angle() * 180.0 / M_PI);
   }
-  m.rpe_m = ErrorStatistics::Of(std::move(rpe_m));
-  m.rpe_deg = ErrorStatistics::Of(std::move(rpe_deg));
+  m.rpe_m = ErrorStatistics::Of(m.rpe_errors_m);
+  m.rpe_deg = ErrorStatistics::Of(m.rpe_errors_deg);
+  m.matches = matches;
   return m;
 }
 
