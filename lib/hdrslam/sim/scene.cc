@@ -906,6 +906,10 @@ bool Scene::Occluded(const Eigen::Vector3d& from, const Eigen::Vector3d& to) con
 
 Eigen::Vector3d Scene::Radiance(const RayHit& hit) const { return impl_->Radiance(hit); }
 
+bool Scene::NearestSurface(const Eigen::Vector3d& point_world, double max_distance_m, RayHit* hit) const {
+  return impl_->NearestSurface(point_world, max_distance_m, hit);
+}
+
 std::optional<Eigen::Vector3d> Scene::RadianceAt(const Eigen::Vector3d& point_world, double tolerance_m) const {
   RayHit hit;
   if (!impl_->NearestSurface(point_world, tolerance_m, &hit)) return std::nullopt;

@@ -165,6 +165,8 @@ class Scene {
   // that a lamp's bulb does not shadow its own point light; this one sees every surface.
   bool Occluded(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const;
 
+  // The nearest surface point within max_distance_m of a point (hit->distance: how far), if there is one.
+  bool NearestSurface(const Eigen::Vector3d& point_world, double max_distance_m, RayHit* hit) const;
   // Radiance (map scale, RGB) of a hit: emission + albedo x texture x cached irradiance / pi.
   Eigen::Vector3d Radiance(const RayHit& hit) const;
   // Ground truth at a 3D point: the radiance of the nearest surface point, if one lies within tolerance_m.
