@@ -10,7 +10,6 @@
 #include <random>
 
 #include "hdrslam/geometry/pinhole.h"
-#include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
 #include "support/test_support.h"
 
@@ -19,15 +18,6 @@ namespace {
 
 // 4:3 cameras of the 640x480 one's field of view.
 CameraInfo Camera(int width, int height) { return testing::ScaledCamera(width, height); }
-
-std::vector<Eigen::Isometry3d> OfficePoses(const Scene& scene, int frames) {
-  PathOptions path_options;
-  path_options.duration_s = 2.0;
-  const Trajectory path = MakeCameraPath(scene.description().path, path_options);
-  std::vector<Eigen::Isometry3d> poses;
-  for (int i = 0; i < frames; ++i) poses.push_back(path.At(path.start_time() + 2.0 * i / frames));
-  return poses;
-}
 
 // Every rendered surface point (every `step`-th pixel from `first`) of the views, with its rendered radiance
 // and world normal: samples of the exact truth.
@@ -65,7 +55,7 @@ Scene OfficeScene() {
 
 TEST(Completeness, ExactTruthSamplesAreComplete) {
   const Scene scene = OfficeScene();
-  const std::vector<Eigen::Isometry3d> poses = OfficePoses(scene, 8);
+  const std::vector<Eigen::Isometry3d> poses = testing::ScenePathPoses(scene, 8);
   SeenSurfaceOptions options;
   options.pixel_stride = 2;  // 320x240 samples of a 640x480 camera: 7.6 mm at 2 m, under the 1 cm voxel
   const SeenSurface seen = SampleSeenSurface(scene, Camera(640, 480), poses, options);
@@ -206,7 +196,7 @@ class RadianceErrorTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     scene_ = new Scene(OfficeScene());
-    const std::vector<Eigen::Isometry3d> poses = OfficePoses(*scene_, 3);
+    const std::vector<Eigen::Isometry3d> poses = testing::ScenePathPoses(*scene_, 3);
     samples_ = new TruthSamples(SampleViews(*scene_, Camera(160, 120), poses, 1, 0));
   }
   static void TearDownTestSuite() {

@@ -13,6 +13,8 @@
 
 #include <spdlog/fmt/fmt.h>
 
+#include "hdrslam/sim/camera_path.h"
+
 namespace hdrslam::testing {
 namespace fs = std::filesystem;
 
@@ -52,6 +54,15 @@ CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
   const int status = ::pclose(pipe);
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return result;
+}
+
+std::vector<Eigen::Isometry3d> ScenePathPoses(const Scene& scene, int frames) {
+  PathOptions path_options;
+  path_options.duration_s = 2.0;
+  const Trajectory path = MakeCameraPath(scene.description().path, path_options);
+  std::vector<Eigen::Isometry3d> poses;
+  for (int i = 0; i < frames; ++i) poses.push_back(path.At(path.start_time() + 2.0 * i / frames));
+  return poses;
 }
 
 std::string Loc(const fs::path& file, int line) { return fmt::format("{}:{}:", file.string(), line); }

@@ -6,7 +6,10 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include "hdrslam/io/camera.h"
+#include "hdrslam/sim/scene.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam::testing {
@@ -52,6 +55,9 @@ std::string ErrorOf(F&& f) {
 // The default 640x480 camera (f = 525 px) scaled to `width` x `height` (smaller images keep tests fast); pixel
 // centres stay consistent: c = size / 2 - 0.5.
 CameraInfo ScaledCamera(int width, int height);
+
+// `frames` poses evenly spread over the first 2 s of the scene's camera path (MakeCameraPath's defaults).
+std::vector<Eigen::Isometry3d> ScenePathPoses(const Scene& scene, int frames);
 
 // "FILE:LINE:", the prefix of a message that names a line of a file.
 std::string Loc(const std::filesystem::path& file, int line);

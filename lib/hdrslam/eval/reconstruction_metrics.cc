@@ -43,7 +43,8 @@ std::uint64_t OffsetKey(std::uint64_t key, int dx, int dy, int dz) {
   return static_cast<std::uint64_t>(static_cast<std::int64_t>(key) + d);
 }
 
-// Nearest-rank percentile of an unsorted copy.
+}  // namespace
+
 double Percentile(std::vector<float> values, double percent) {
   if (values.empty()) return 0.0;
   const std::size_t rank = std::min(
@@ -51,6 +52,8 @@ double Percentile(std::vector<float> values, double percent) {
   std::nth_element(values.begin(), values.begin() + rank, values.end());
   return values[rank];
 }
+
+namespace {
 
 double Median(std::vector<double>* values) {
   if (values->empty()) return std::numeric_limits<double>::quiet_NaN();
@@ -223,6 +226,11 @@ std::string CompletenessResult::BriefReport() const {
                      100.0 * completeness, covered_area_m2, seen_area_m2, covered_voxels, seen_voxels, model_valid);
 }
 
+nlohmann::json CompletenessResult::ToJson() const {
+  return {{"completeness", completeness},   {"seen_area_m2", seen_area_m2},   {"covered_area_m2", covered_area_m2},
+          {"seen_voxels", seen_voxels},     {"covered_voxels", covered_voxels}, {"model_samples", model_valid}};
+}
+
 CompletenessResult ValidColourCompleteness(const SeenSurface& seen, const ModelSamples& model, double radius_m,
                                            int num_threads) {
   HDRSLAM_CHECK(std::isfinite(radius_m) && radius_m > 0.0, "ValidColourCompleteness: radius_m must be > 0, got {}",
@@ -299,7 +307,18 @@ std::string RadianceErrorResult::BriefReport() const {
                      channel_scale.z(), no_surface, black);
 }
 
-RadianceErrorResult RadianceError(const Scene& scene, const ModelSamples& model, const RadianceErrorOptions& options) {
+nlohmann::json RadianceErrorResult::ToJson() const {
+  return {{"evaluated", evaluated},
+          {"no_surface", no_surface},
+          {"black", black},
+          {"channel_scale", {channel_scale.x(), channel_scale.y(), channel_scale.z()}},
+          {"median", median},
+          {"p90", p90},
+          {"mean", mean}};
+}
+
+std::vector<Eigen::Vector3d> TrueRadiance(const Scene& scene, const ModelSamples& model,
+                                          const RadianceErrorOptions& options) {
   options.Check();
   std::vector<Eigen::Vector3d> points;
   std::vector<std::size_t> which;
@@ -312,10 +331,15 @@ RadianceErrorResult RadianceError(const Scene& scene, const ModelSamples& model,
   const std::vector<Eigen::Vector3d> found = scene.RadianceAt(points, options.surface_tolerance_m);
   std::vector<Eigen::Vector3d> truth(model.size(), Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN()));
   for (std::size_t k = 0; k < which.size(); ++k) truth[which[k]] = found[k];
-  return RadianceError(truth, model);
+  return truth;
 }
 
-RadianceErrorResult RadianceError(const std::vector<Eigen::Vector3d>& truth, const ModelSamples& model) {
+RadianceErrorResult RadianceError(const Scene& scene, const ModelSamples& model, const RadianceErrorOptions& options) {
+  return RadianceError(TrueRadiance(scene, model, options), model);
+}
+
+RadianceErrorResult RadianceError(const std::vector<Eigen::Vector3d>& truth, const ModelSamples& model,
+                                  ScaleFit fit) {
   const std::size_t n = model.size();
   HDRSLAM_CHECK(model.valid_colour.size() == n && model.radiance.size() == n && truth.size() == n,
                 "RadianceError: {} positions, {} valid flags, {} radiances and {} truths", n, model.valid_colour.size(),
@@ -338,9 +362,16 @@ RadianceErrorResult RadianceError(const std::vector<Eigen::Vector3d>& truth, con
       if (truth[i][c] > 0.0 && model.radiance[i][c] > 0.0) ratios[c].push_back(truth[i][c] / model.radiance[i][c]);
   }
   // A CRF fixes each channel only up to scale: truth_c ~ scale_c estimate_c, scale_c = median(truth / estimate).
-  for (int c = 0; c < 3; ++c) {
-    const double m = Median(&ratios[c]);
-    result.channel_scale[c] = std::isfinite(m) ? m : 1.0;
+  if (fit == ScaleFit::kPerChannel) {
+    for (int c = 0; c < 3; ++c) {
+      const double m = Median(&ratios[c]);
+      result.channel_scale[c] = std::isfinite(m) ? m : 1.0;
+    }
+  } else {
+    std::vector<double> pooled;
+    for (const auto& r : ratios) pooled.insert(pooled.end(), r.begin(), r.end());
+    const double m = Median(&pooled);
+    result.channel_scale.setConstant(std::isfinite(m) ? m : 1.0);
   }
   result.evaluated = evaluated.size();
   result.errors.resize(evaluated.size());

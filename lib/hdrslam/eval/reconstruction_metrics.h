@@ -11,6 +11,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 
 #include "hdrslam/io/camera.h"
 #include "hdrslam/sim/scene.h"
@@ -73,12 +74,16 @@ struct CompletenessResult {
   std::size_t seen_voxels = 0, covered_voxels = 0;
   std::size_t model_valid = 0;  // valid-colour samples of the model
   std::string BriefReport() const;
+  nlohmann::json ToJson() const;
 };
 
 // The fraction of the seen area (area-weighted voxels) whose centroid has a valid-colour model sample within
 // radius_m (a hash grid of cell radius_m over the valid samples).
 CompletenessResult ValidColourCompleteness(const SeenSurface& seen, const ModelSamples& model,
                                            double radius_m = 0.01, int num_threads = 0);
+
+// Nearest-rank percentile (percent in [0, 100]) of an unsorted copy; 0 for no values.
+double Percentile(std::vector<float> values, double percent);
 
 // -------------------------------------------------------------------------------------- radiance error
 struct RadianceErrorOptions {
@@ -97,12 +102,22 @@ struct RadianceErrorResult {
   double median = 0.0, p90 = 0.0, mean = 0.0;    // of the per-surfel error
   std::vector<float> errors;  // per evaluated surfel, in model order
   std::string BriefReport() const;
+  nlohmann::json ToJson() const;  // all but `errors`
 };
+
+// How the estimate is scaled onto the truth: one factor per channel (a CRF fixes each channel only up to
+// scale), or one factor for all three (the median of the pooled per-channel ratios; then the error also sees
+// a wrong white balance).
+enum class ScaleFit { kPerChannel, kGlobal };
 
 // Per valid surfel: max over channels c (with truth_c > 0) of |scale_c estimate_c - truth_c| / truth_c.
 RadianceErrorResult RadianceError(const Scene& scene, const ModelSamples& model,
                                   const RadianceErrorOptions& options = {});
-// The same against truths already looked up (truth[i] NaN: no surface; the per-channel fit and the error).
-RadianceErrorResult RadianceError(const std::vector<Eigen::Vector3d>& truth, const ModelSamples& model);
+// The same against truths already looked up (truth[i] NaN: no surface; the scale fit and the error).
+RadianceErrorResult RadianceError(const std::vector<Eigen::Vector3d>& truth, const ModelSamples& model,
+                                  ScaleFit fit = ScaleFit::kPerChannel);
+// Scene::RadianceAt of the valid samples, in model order (NaN where invalid or no surface within the tolerance).
+std::vector<Eigen::Vector3d> TrueRadiance(const Scene& scene, const ModelSamples& model,
+                                          const RadianceErrorOptions& options = {});
 
 }  // namespace hdrslam
