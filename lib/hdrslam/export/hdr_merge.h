@@ -3,10 +3,12 @@
 // variance of eq. 2's radiance, frame.h), so a merged image and a fused model are at the same map scale.
 #pragma once
 
+#include <array>
 #include <filesystem>
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "hdrslam/radiometry/response.h"
@@ -38,6 +40,36 @@ HdrMergeResult MergeExposureStack(const std::vector<cv::Mat>& images, const std:
 // optional vignetting map (empty path: none). Errors name the file.
 HdrMergeResult MergeExposureStackFiles(const std::filesystem::path& stack, const std::filesystem::path& crf,
                                        const std::filesystem::path& vignetting, const HdrMergeOptions& options = {});
+
+// Consistency of a static exposure stack without ground truth: radiance recovered by eq. (2) from neighbouring
+// exposures (sorted by time) must agree where both images are valid. A CRF of the wrong shape (or a moving
+// scene) shows up as a median ratio off 1 and as differences well above the sensor noise.
+struct ExposurePairConsistency {
+  double exposure_ms = 0.0, next_exposure_ms = 0.0;
+  std::size_t pixels = 0;                // valid in both images
+  std::array<double, 3> median_ratio{};  // per channel, median of L_next / L
+  double median = 0.0, p90 = 0.0;        // of the per-pixel difference (below)
+};
+struct StackConsistencyResult {
+  std::vector<ExposurePairConsistency> pairs;
+  std::size_t pixels = 0;            // compared pixels over all pairs
+  double median = 0.0, p90 = 0.0;    // over all pairs' pixels
+  double worst_ratio_deviation = 0.0;  // max over pairs and channels of |median_ratio - 1|
+  std::vector<float> differences;    // per compared pixel, all pairs (histograms)
+  std::string BriefReport() const;
+  nlohmann::json ToJson() const;     // all but `differences`
+};
+
+// Per pixel valid in both: max over channels of |L_next - L| / ((L_next + L) / 2), L by the Preprocessor as
+// in MergeExposureStack. Needs >= 2 images.
+StackConsistencyResult ExposureStackConsistency(const std::vector<cv::Mat>& images,
+                                                const std::vector<double>& exposures_ms, const InverseResponse& crf,
+                                                const VignettingMap& vignetting, const HdrMergeOptions& options = {});
+// The same from the files of MergeExposureStackFiles.
+StackConsistencyResult ExposureStackConsistencyFiles(const std::filesystem::path& stack,
+                                                     const std::filesystem::path& crf,
+                                                     const std::filesystem::path& vignetting,
+                                                     const HdrMergeOptions& options = {});
 
 // EXR with channels R, G, B (float), confidence, saturation (docs/formats.md "HDR merge"). Atomic.
 void WriteHdrMergeExr(const std::filesystem::path& path, const HdrMergeResult& merge);
