@@ -1,5 +1,6 @@
 // Whitespace-separated text files with '#' comments: the common ground of every list, index and
-// trajectory format in docs/formats.md. Parse errors name the file and line.
+// trajectory format in docs/formats.md. Parse errors name the file and line. And the other direction: aligned
+// tables for people (the tools' summaries on stdout).
 #pragma once
 
 #include <filesystem>
@@ -33,5 +34,10 @@ TextTable ReadTextTable(const std::filesystem::path& path);
 // Drops the last row with a warning if the file was torn (unterminated last line with fewer than
 // `expected_fields` fields). Returns true if a row was dropped.
 bool DropTornLastRow(TextTable& table, std::size_t expected_fields);
+
+// Columns padded to their widest cell (the first left-aligned, the others right-aligned), a rule under the
+// header, one line per row; rows shorter than the header are padded with empty cells. Ends with a newline.
+std::string FormatTextTable(const std::vector<std::string>& header,
+                            const std::vector<std::vector<std::string>>& rows);
 
 }  // namespace hdrslam

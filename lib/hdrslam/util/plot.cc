@@ -132,4 +132,31 @@ cv::Mat RenderPlot(const std::vector<PlotPanel>& panels, int panel_width, int pa
   return canvas;
 }
 
+PlotSeries HistogramSeries(const std::vector<double>& values, int bins, double max_value, const std::string& label,
+                           cv::Scalar colour) {
+  bins = std::max(1, bins);
+  std::size_t count = 0;
+  if (max_value <= 0.0)
+    for (double v : values)
+      if (std::isfinite(v)) max_value = std::max(max_value, v);
+  if (!(max_value > 0.0)) max_value = 1.0;
+  std::vector<double> fraction(bins, 0.0);
+  for (double v : values) {
+    if (!std::isfinite(v)) continue;
+    const int bin = std::clamp(static_cast<int>(v / max_value * bins), 0, bins - 1);
+    fraction[bin] += 1.0;
+    ++count;
+  }
+  PlotSeries series;
+  series.label = label;
+  series.colour = colour;
+  const double width = max_value / bins;
+  for (int b = 0; b < bins; ++b) {  // the bin's top edge, left to right
+    const double f = count ? fraction[b] / count : 0.0;
+    series.x.insert(series.x.end(), {b * width, (b + 1) * width});
+    series.y.insert(series.y.end(), {f, f});
+  }
+  return series;
+}
+
 }  // namespace hdrslam

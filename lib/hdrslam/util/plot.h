@@ -29,6 +29,11 @@ struct PlotPanel {
 // Panels side by side, each panel_width x panel_height pixels; returns CV_8UC3 (RGB).
 cv::Mat RenderPlot(const std::vector<PlotPanel>& panels, int panel_width = 640, int panel_height = 480);
 
+// A histogram as a step line: `bins` equal bins over [0, max_value] (values beyond go into the last bin;
+// max_value <= 0: the largest value), y the fraction of the values per bin. NaNs are skipped.
+PlotSeries HistogramSeries(const std::vector<double>& values, int bins, double max_value, const std::string& label,
+                           cv::Scalar colour = {0, 0, 0});
+
 // The usual channel colours for R, G, B curves.
 cv::Scalar ChannelColour(int channel);
 
