@@ -187,5 +187,15 @@ TEST(ParallelFor, ResolveThreadCount) {
   EXPECT_GE(ResolveThreadCount(-2), 1);
 }
 
+TEST(HistogramSeries, StepsOverEqualBinsWithTheOverflowInTheLast) {
+  // Values 0.5, 1.5, 1.6 and 9 (beyond the range) in 2 bins over [0, 2]; NaN skipped.
+  const PlotSeries series = HistogramSeries({0.5, 1.5, 1.6, 9.0, std::nan("")}, 2, 2.0, "h");
+  ASSERT_EQ(series.x.size(), 4u);
+  EXPECT_EQ(series.x, (std::vector<double>{0.0, 1.0, 1.0, 2.0}));
+  EXPECT_EQ(series.y, (std::vector<double>{0.25, 0.25, 0.75, 0.75}));
+  // max_value <= 0: the range ends at the largest value.
+  EXPECT_EQ(HistogramSeries({1.0, 4.0}, 4, 0.0, "h").x.back(), 4.0);
+}
+
 }  // namespace
 }  // namespace hdrslam

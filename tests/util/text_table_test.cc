@@ -1,5 +1,5 @@
 // The text-table reader under every list and index format: comments, blank lines, CRLF, line numbers in
-// errors, and the torn-last-line rule of docs/formats.md.
+// errors, and the torn-last-line rule of docs/formats.md; and FormatTextTable, the tools' printed tables.
 #include "hdrslam/io/text_table.h"
 
 #include <gmock/gmock.h>
@@ -110,6 +110,17 @@ TEST(TextTable, TornLastLineIsDroppedOnlyWhenUnterminatedAndShort) {
   TextTable empty;
   empty.last_line_unterminated = true;
   EXPECT_FALSE(DropTornLastRow(empty, 2));
+}
+
+TEST(FormatTextTable, AlignsColumnsUnderTheHeader) {
+  // The first column left-aligned, the others right-aligned; short rows padded, trailing blanks dropped.
+  const std::string table = FormatTextTable({"channel", "rms", "max"}, {{"R", "0.123%", "1.5%"}, {"green", "12%"}});
+  EXPECT_EQ(table,
+            "channel     rms   max\n"
+            "---------------------\n"
+            "R        0.123%  1.5%\n"
+            "green       12%\n");
+  EXPECT_EQ(FormatTextTable({"a"}, {}), "a\n-\n");
 }
 
 }  // namespace
