@@ -25,9 +25,22 @@ constexpr int kBins = 40;
 std::string Percent(double fraction, int decimals = 2) { return fmt::format("{:.{}f}%", 100.0 * fraction, decimals); }
 std::string Number(double value, int decimals = 4) { return fmt::format("{:.{}f}", value, decimals); }
 
+constexpr const char* kNotAvailable = "n/a";
+
+// Statistics of no errors are "n/a" cells, not zeros.
 std::vector<std::string> StatisticsCells(const ErrorStatistics& s, double unit, int decimals) {
+  if (s.count == 0) return std::vector<std::string>(4, kNotAvailable);
   return {Number(s.rmse * unit, decimals), Number(s.mean * unit, decimals), Number(s.median * unit, decimals),
           Number(s.max * unit, decimals)};
+}
+
+// A radiance error's statistics as JSON: null (and no channel scale) where nothing was measured.
+nlohmann::json RadianceJson(const RadianceErrorResult& r, bool measured) {
+  nlohmann::json json = r.ToJson();
+  if (!measured)
+    for (const char* key : {"median", "p90", "mean", "channel_scale"})
+      if (json.contains(key)) json[key] = nullptr;
+  return json;
 }
 
 // The x range ends at the 99th percentile, so that a few outliers do not squeeze the rest into one bin; the
@@ -149,8 +162,8 @@ EvaluationReport RpeReport(const std::vector<std::pair<RpeDelta, TrajectoryMetri
     report.json["deltas"].push_back({{"delta", delta.value},
                                      {"unit", delta.seconds ? "s" : "frames"},
                                      {"pairs", m.rpe_m.count},
-                                     {"translation_m", m.rpe_m.ToJson()},
-                                     {"rotation_deg", m.rpe_deg.ToJson()}});
+                                     {"translation_m", m.rpe_m.count ? m.rpe_m.ToJson() : nlohmann::json(nullptr)},
+                                     {"rotation_deg", m.rpe_deg.count ? m.rpe_deg.ToJson() : nlohmann::json(nullptr)}});
     std::vector<double> mm;
     for (double e : m.rpe_errors_m) mm.push_back(1e3 * e);
     const cv::Scalar colour = ChannelColour(static_cast<int>(k % 3));
@@ -164,20 +177,42 @@ EvaluationReport RpeReport(const std::vector<std::pair<RpeDelta, TrajectoryMetri
   return report;
 }
 
+bool RadianceMeasured(const RadianceErrorResult& r) {
+  const std::size_t looked_up = r.evaluated + r.no_surface + r.black;
+  return r.evaluated > 0 && 2 * r.no_surface <= looked_up;
+}
+
+std::string ColourEmptyReason(const ModelEvaluation& e, double tolerance_m) {
+  if (RadianceMeasured(e.radiance)) return {};
+  if (e.surfels == 0) return "the model has no surfels: nothing to evaluate";
+  const std::size_t looked_up = e.radiance.evaluated + e.radiance.no_surface + e.radiance.black;
+  if (looked_up == 0)
+    return fmt::format("none of its {} surfels has a valid colour (all always under- or overexposed): nothing to "
+                       "evaluate",
+                       e.surfels);
+  return fmt::format("{} of its {} valid surfels have no true surface within {:g} m ({} evaluated, {} black): the "
+                     "model is not in the truth's world frame; was it reconstructed with --world groundtruth?",
+                     e.radiance.no_surface, looked_up, tolerance_m, e.radiance.evaluated, e.radiance.black);
+}
+
 EvaluationReport ColourReport(const ModelEvaluation& e) {
   EvaluationReport report;
   auto na = [&](const std::string& value) { return e.has_seen_surface ? value : std::string("n/a (no poses)"); };
+  const bool measured = RadianceMeasured(e.radiance), measured_global = RadianceMeasured(e.radiance_global);
+  auto measured_or_na = [](bool ok, const std::string& value) { return ok ? value : std::string(kNotAvailable); };
   const auto& s = e.radiance.channel_scale;
   std::vector<std::vector<std::string>> rows = {
       {"surfels", fmt::format("{} ({} valid, {} under-, {} overexposed)", e.surfels, e.valid, e.underexposed,
                               e.overexposed)},
       {"saturated (color_state != 0)", Percent(e.saturated_fraction)},
-      {"radiance error median / p90", Percent(e.radiance.median) + " / " + Percent(e.radiance.p90)},
-      {"  per-channel scales R G B", fmt::format("{:.4g} {:.4g} {:.4g}", s.x(), s.y(), s.z())},
+      {"radiance error median / p90",
+       measured_or_na(measured, Percent(e.radiance.median) + " / " + Percent(e.radiance.p90))},
+      {"  per-channel scales R G B", measured_or_na(measured, fmt::format("{:.4g} {:.4g} {:.4g}", s.x(), s.y(), s.z()))},
       {"  evaluated / no surface / black",
        fmt::format("{} / {} / {}", e.radiance.evaluated, e.radiance.no_surface, e.radiance.black)},
-      {"radiance error, one global scale", Percent(e.radiance_global.median) + " / " + Percent(e.radiance_global.p90) +
-                                               fmt::format(" (scale {:.4g})", e.radiance_global.channel_scale.x())},
+      {"radiance error, one global scale",
+       measured_or_na(measured_global, Percent(e.radiance_global.median) + " / " + Percent(e.radiance_global.p90) +
+                                           fmt::format(" (scale {:.4g})", e.radiance_global.channel_scale.x()))},
       {"valid-colour completeness", na(Percent(e.colour_completeness.completeness) +
                                        fmt::format(" of {:.3f} m^2", e.colour_completeness.seen_area_m2))},
       {"geometric completeness", na(Percent(e.geometry_completeness.completeness))},
@@ -194,11 +229,17 @@ EvaluationReport ColourReport(const ModelEvaluation& e) {
                        std::isfinite(c.max_luminance) ? fmt::format("[{:.4g}, {:.4g})", c.min_luminance, c.max_luminance)
                                                       : fmt::format(">= {:.4g}", c.min_luminance),
                        na(Number(c.seen_area_m2, 3)), na(Percent(c.completeness)), std::to_string(c.radiance.evaluated),
-                       Percent(c.radiance.median), Percent(c.radiance.p90)});
+                       measured_or_na(c.radiance.evaluated > 0, Percent(c.radiance.median)),
+                       measured_or_na(c.radiance.evaluated > 0, Percent(c.radiance.p90))});
   report.table += "\nby true luminance (terciles of the " + e.class_basis + ")\n" +
                   FormatTextTable({"class", "luminance", "seen m^2", "completeness", "surfels", "median err", "p90 err"},
                                   classes);
   report.json = e.ToJson();
+  report.json["radiance_error"] = RadianceJson(e.radiance, measured);
+  report.json["radiance_error_global_scale"] = RadianceJson(e.radiance_global, measured_global);
+  for (std::size_t c = 0; c < e.classes.size(); ++c)
+    report.json["classes"][c]["radiance_error"] =
+        RadianceJson(e.classes[c].radiance, e.classes[c].radiance.evaluated > 0);
   std::vector<double> errors(e.radiance.errors.begin(), e.radiance.errors.end());
   for (double& v : errors) v *= 100.0;
   report.plots.emplace_back("colour_error_histogram.png",
@@ -248,14 +289,22 @@ EvaluationReport StackReport(const StackConsistencyResult& result) {
   EvaluationReport report;
   report.table = "radiance from neighbouring exposures: |L_next - L| / mean, max over channels, pixels valid in both\n";
   std::vector<std::vector<std::string>> rows;
-  for (const ExposurePairConsistency& p : result.pairs)
-    rows.push_back({fmt::format("{:g} -> {:g}", p.exposure_ms, p.next_exposure_ms), std::to_string(p.pixels),
-                    fmt::format("{:.4f} {:.4f} {:.4f}", p.median_ratio[0], p.median_ratio[1], p.median_ratio[2]),
-                    Percent(p.median), Percent(p.p90)});
+  for (const ExposurePairConsistency& p : result.pairs) {
+    const std::string pair = fmt::format("{:g} -> {:g}", p.exposure_ms, p.next_exposure_ms);
+    if (p.pixels == 0)  // no pixel valid in both: nothing measured
+      rows.push_back({pair, "0", kNotAvailable, kNotAvailable, kNotAvailable});
+    else
+      rows.push_back({pair, std::to_string(p.pixels),
+                      fmt::format("{:.4f} {:.4f} {:.4f}", p.median_ratio[0], p.median_ratio[1], p.median_ratio[2]),
+                      Percent(p.median), Percent(p.p90)});
+  }
   rows.push_back({"all", std::to_string(result.pixels), fmt::format("max |ratio - 1| {}", Percent(result.worst_ratio_deviation)),
                   Percent(result.median), Percent(result.p90)});
   report.table += FormatTextTable({"exposures [ms]", "pixels", "median ratio R G B", "median", "p90"}, rows);
   report.json = result.ToJson();
+  for (std::size_t k = 0; k < result.pairs.size(); ++k)
+    if (result.pairs[k].pixels == 0)
+      for (const char* key : {"median_ratio", "median", "p90"}) report.json["pairs"][k][key] = nullptr;
   std::vector<double> percent(result.differences.begin(), result.differences.end());
   for (double& v : percent) v *= 100.0;
   report.plots.emplace_back("stack_histogram.png",

@@ -43,6 +43,12 @@ EvaluationReport AteReport(const TrajectoryMetrics& metrics, const std::vector<S
 // One evaluation per delta, in order.
 EvaluationReport RpeReport(const std::vector<std::pair<RpeDelta, TrajectoryMetrics>>& metrics,
                            const TrajectoryMetricsOptions& options);
+// Whether a radiance error measured anything: some surfel evaluated, and most valid surfels had a true surface
+// within the tolerance (else the model is not in the truth's world frame).
+bool RadianceMeasured(const RadianceErrorResult& radiance);
+// Why the evaluation as a whole is empty (no surfel evaluated, the model far from the truth), or "" if it is not.
+std::string ColourEmptyReason(const ModelEvaluation& evaluation, double tolerance_m);
+// Rows with nothing to measure print "n/a" and are null in the JSON.
 EvaluationReport ColourReport(const ModelEvaluation& evaluation);
 EvaluationReport CrfReport(const CrfError& error, const InverseResponse& candidate, const InverseResponse& truth,
                            const std::string& truth_label);

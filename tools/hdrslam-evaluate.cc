@@ -1,5 +1,6 @@
 // hdrslam-evaluate: trajectories (ATE, RPE), surfel models against the simulator's truth, and calibrations
 // against truth files or (exposure stacks) against themselves; a table, --json and --plot (docs/evaluate.md).
+#include <algorithm>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
@@ -155,6 +156,15 @@ int main(int argc, char** argv) {
           else options.rpe_delta_frames = static_cast<int>(delta.value);
           runs.emplace_back(delta, EvaluateTrajectory(estimate, truth_poses, options));
         }
+        if (std::all_of(runs.begin(), runs.end(), [](const auto& run) { return run.second.rpe_m.count == 0; })) {
+          std::string list;
+          for (const auto& run : runs) list += (list.empty() ? "" : ", ") + run.first.ToString();
+          const double span = m.num_associated ? estimate[m.matches.back().first].timestamp -
+                                                     estimate[m.matches.front().first].timestamp
+                                               : 0.0;
+          ThrowFileError(second, fmt::format("no RPE pair for --delta {}: its {} associated poses span {:g} s",
+                                             list, m.num_associated, span));
+        }
         report = RpeReport(runs, trajectory);
       }
     } else if (colour->parsed()) {
@@ -174,7 +184,10 @@ int main(int argc, char** argv) {
         seen = SampleSeenSurface(scene, ReadCameraYaml(camera_yaml), world_from_camera, seen_options);
       }
       const SurfelPlyData model = ReadSurfelPly(first);
-      report = ColourReport(EvaluateModel(scene, model, seen ? &*seen : nullptr, model_options));
+      const ModelEvaluation evaluation = EvaluateModel(scene, model, seen ? &*seen : nullptr, model_options);
+      const std::string empty = ColourEmptyReason(evaluation, model_options.radiance.surface_tolerance_m);
+      if (!empty.empty()) ThrowFileError(first, empty);
+      report = ColourReport(evaluation);
       report.json["model"] = first.string();
     } else if (crf->parsed()) {
       const InverseResponse candidate = ReadInverseResponse(first), true_response = ReadInverseResponse(second);
@@ -185,7 +198,12 @@ int main(int argc, char** argv) {
       const VignettingMap candidate = ReadVignetting(first, cv::Size(true_map.width(), true_map.height()));
       report = VignettingReport(NamingInput(first, [&] { return CompareVignetting(candidate, true_map); }));
     } else {
-      report = StackReport(ExposureStackConsistencyFiles(first, stack_crf, stack_vignetting));
+      const StackConsistencyResult result = ExposureStackConsistencyFiles(first, stack_crf, stack_vignetting);
+      if (result.pixels == 0)
+        ThrowFileError(first, fmt::format("no pixel is valid in both images of any of the {} neighbouring exposure "
+                                          "pairs: nothing to compare",
+                                          result.pairs.size()));
+      report = StackReport(result);
     }
     report.json["inputs"] = nlohmann::json::array();
     for (const fs::path& input : {first, second})

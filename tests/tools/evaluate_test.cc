@@ -128,6 +128,28 @@ TEST_F(EvaluateTrajectory, RpePerFrameAndPerSecondIsTheNoiseOfTwoPoses) {
   }
 }
 
+TEST_F(EvaluateTrajectory, RpeWithNoPairIsNotApplicableAndWithNoneAtAllAnError) {
+  // 100 s on a 20 s trajectory: no pair. Beside 1f the row is n/a (null in the JSON), not zeros.
+  auto run = RunToolCommand("evaluate", "rpe " + Quote(dir_ / "groundtruth.txt") + " " + Quote(dir_ / "estimate.txt") +
+                                            " --delta 1f --delta 100s --json " + Quote(dir_ / "rpe.json"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_THAT(run.output, HasSubstr("n/a"));
+  const nlohmann::json json = ReadJson(dir_ / "rpe.json");
+  ASSERT_EQ(json["deltas"].size(), 2u);
+  EXPECT_EQ(json["deltas"][0]["pairs"], kPoses - 1);
+  EXPECT_EQ(json["deltas"][1]["pairs"], 0);
+  EXPECT_TRUE(json["deltas"][1]["translation_m"].is_null());
+  EXPECT_TRUE(json["deltas"][1]["rotation_deg"].is_null());
+  // Only 100 s: nothing measured at all, one message naming the estimate, exit 1, nothing written.
+  const fs::path out = dir_ / "none.json";
+  run = RunToolCommand("evaluate", "rpe " + Quote(dir_ / "groundtruth.txt") + " " + Quote(dir_ / "estimate.txt") +
+                                       " --delta 100s --json " + Quote(out));
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_THAT(run.output, HasSubstr((dir_ / "estimate.txt").string()));
+  EXPECT_THAT(run.output, HasSubstr("no RPE pair"));
+  EXPECT_FALSE(fs::exists(out));
+}
+
 TEST_F(EvaluateTrajectory, JsonOnStdoutLeavesTheTableOnStderr) {
   const fs::path out = dir_ / "stdout.json", err = dir_ / "stderr.txt";
   const std::string command =
@@ -383,6 +405,25 @@ TEST(EvaluateColour, ARecordingsModelGetsTheLibrarysNumbers) {
   run = RunToolCommand("evaluate", "colour " + Quote(model) + " --truth builtin:nowhere");
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_THAT(run.output, HasSubstr("nowhere"));
+
+  // The model moved by 1 m (diagonally, so that floor and walls all leave their planes): not in the truth's
+  // world frame, so most valid surfels have no true surface within the tolerance. No zeros: exit 1, one message
+  // naming the model with the hint, nothing written.
+  SurfelPlyData moved = ReadSurfelPly(model);
+  const Eigen::Vector3f shift = Eigen::Vector3f(1.0f, 1.0f, 1.0f).normalized();
+  for (std::size_t i = 0; i < moved.x.size(); ++i) {
+    moved.x[i] += shift.x();
+    moved.y[i] += shift.y();
+    moved.z[i] += shift.z();
+  }
+  const fs::path moved_model = dir / "moved.ply", moved_json = dir / "moved.json";
+  WriteSurfelPly(moved_model, moved);
+  run = RunToolCommand("evaluate", "colour " + Quote(moved_model) + " --truth " + Quote(seq / "truth" / "scene.yaml") +
+                                       " --texel 0.03 --json " + Quote(moved_json));
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_THAT(run.output, HasSubstr(moved_model.string()));
+  EXPECT_THAT(run.output, HasSubstr("was it reconstructed with --world groundtruth?"));
+  EXPECT_FALSE(fs::exists(moved_json));
 }
 
 }  // namespace
