@@ -204,7 +204,7 @@ EvaluationReport ColourReport(const ModelEvaluation& e) {
   std::vector<std::vector<std::string>> rows = {
       {"surfels", fmt::format("{} ({} valid, {} under-, {} overexposed)", e.surfels, e.valid, e.underexposed,
                               e.overexposed)},
-      {"saturated (color_state != 0)", Percent(e.saturated_fraction)},
+      {"never valid (always under- or overexposed)", Percent(e.never_valid_fraction)},
       {"radiance error median / p90",
        measured_or_na(measured, Percent(e.radiance.median) + " / " + Percent(e.radiance.p90))},
       {"  per-channel scales R G B", measured_or_na(measured, fmt::format("{:.4g} {:.4g} {:.4g}", s.x(), s.y(), s.z()))},

@@ -1,6 +1,6 @@
 // EvaluateModel on models made of exact truth samples of the office: zero error and full coverage; surfels moved
 // a known distance off the surface measure that distance; per-channel scales are fitted away but not by the
-// global fit; saturated surfels count by color_state; the radiance classes split at the truth's terciles.
+// global fit; never-valid surfels count by color_state; the radiance classes split at the truth's terciles.
 #include "hdrslam/eval/model_evaluation.h"
 
 #include <gmock/gmock.h>
@@ -76,7 +76,7 @@ TEST_F(ModelEvaluationTest, ExactTruthSamplesHaveNoErrorAndCoverTheSeenSurface) 
   const ModelEvaluation e = EvaluateModel(*scene_, *model_, seen_);
   EXPECT_EQ(e.surfels, model_->size());
   EXPECT_EQ(e.valid, model_->size());
-  EXPECT_EQ(e.saturated_fraction, 0.0);
+  EXPECT_EQ(e.never_valid_fraction, 0.0);
   // As RadianceError(scene, model), the benchmark's call, computes it.
   const RadianceErrorResult direct = RadianceError(*scene_, ModelSamplesFromPly(*model_));
   EXPECT_EQ(e.radiance.median, direct.median);
@@ -148,7 +148,7 @@ TEST_F(ModelEvaluationTest, ChannelScalesAreFittedPerChannelNotGlobally) {
   EXPECT_NEAR(e.radiance_global.median, 1.0, 1e-4) << e.BriefReport();
 }
 
-TEST_F(ModelEvaluationTest, SaturatedSurfelsCountByColourState) {
+TEST_F(ModelEvaluationTest, NeverValidSurfelsCountByColourState) {
   SurfelPlyData model = *model_;
   std::mt19937 rng(3);
   std::size_t under = 0, over = 0;
@@ -161,12 +161,12 @@ TEST_F(ModelEvaluationTest, SaturatedSurfelsCountByColourState) {
   const ModelEvaluation e = EvaluateModel(*scene_, model, seen_);
   EXPECT_EQ(e.underexposed, under);
   EXPECT_EQ(e.overexposed, over);
-  EXPECT_DOUBLE_EQ(e.saturated_fraction, static_cast<double>(under + over) / model.size());
+  EXPECT_DOUBLE_EQ(e.never_valid_fraction, static_cast<double>(under + over) / model.size());
   EXPECT_EQ(e.radiance.evaluated + e.radiance.black, model.size() - under - over);
-  // The saturated fifth leaves the rest covering the surface in colour, and all of it in geometry.
+  // The never-valid fifth leaves the rest covering the surface in colour, and all of it in geometry.
   EXPECT_GT(e.colour_completeness.completeness, 0.97);
   EXPECT_GE(e.geometry_completeness.completeness, e.colour_completeness.completeness);
-  EXPECT_THAT(e.ToJson().dump(), ::testing::HasSubstr("\"saturated_fraction\""));
+  EXPECT_THAT(e.ToJson().dump(), ::testing::HasSubstr("\"never_valid_fraction\""));
 }
 
 TEST(ModelEvaluationOptions, AreChecked) {

@@ -388,8 +388,8 @@ TEST(EvaluateColour, ARecordingsModelGetsTheLibrarysNumbers) {
   EXPECT_DOUBLE_EQ(json["radiance_error"]["median"].get<double>(), error.median);
   EXPECT_DOUBLE_EQ(json["radiance_error"]["p90"].get<double>(), error.p90);
   EXPECT_DOUBLE_EQ(json["colour_completeness"]["completeness"].get<double>(), completeness.completeness);
-  // A fixed 8 ms exposure of the office: the window is overexposed, so some surfels are saturated.
-  EXPECT_GT(json["saturated_fraction"].get<double>(), 0.0);
+  // A fixed 8 ms exposure of the office: the window is always overexposed, so some surfels are never valid.
+  EXPECT_GT(json["never_valid_fraction"].get<double>(), 0.0);
   EXPECT_LT(json["surface_distance_m"]["median"].get<double>(), 0.01);
   EXPECT_EQ(json["classes"].size(), 3u);
   for (const char* plot : {"colour_error_histogram.png", "surface_distance_histogram.png"})

@@ -63,9 +63,9 @@ nlohmann::json RadianceClassResult::ToJson() const {
 
 std::string ModelEvaluation::BriefReport() const {
   std::string report = fmt::format(
-      "{} surfels ({} valid, {:.1f}% saturated); radiance error median {:.2f}%, p90 {:.2f}% (global scale {:.2f}%, "
+      "{} surfels ({} valid, {:.1f}% never valid); radiance error median {:.2f}%, p90 {:.2f}% (global scale {:.2f}%, "
       "{:.2f}%); surface distance RMSE {:.2f} mm ({} outliers)",
-      surfels, valid, 100.0 * saturated_fraction, 100.0 * radiance.median, 100.0 * radiance.p90,
+      surfels, valid, 100.0 * never_valid_fraction, 100.0 * radiance.median, 100.0 * radiance.p90,
       100.0 * radiance_global.median, 100.0 * radiance_global.p90, 1e3 * surface_distance_m.rmse, surface_outliers);
   if (has_seen_surface)
     report += fmt::format("; completeness {:.2f}% valid colour, {:.2f}% geometry",
@@ -78,7 +78,7 @@ nlohmann::json ModelEvaluation::ToJson() const {
                          {"valid", valid},
                          {"underexposed", underexposed},
                          {"overexposed", overexposed},
-                         {"saturated_fraction", saturated_fraction},
+                         {"never_valid_fraction", never_valid_fraction},
                          {"radiance_error", radiance.ToJson()},
                          {"radiance_error_global_scale", radiance_global.ToJson()},
                          {"surface_distance_m", surface_distance_m.ToJson()},
@@ -104,7 +104,7 @@ ModelEvaluation EvaluateModel(const Scene& scene, const SurfelPlyData& ply, cons
     result.underexposed += state == static_cast<std::uint8_t>(SurfelPlyColourState::kUnderexposed);
     result.overexposed += state == static_cast<std::uint8_t>(SurfelPlyColourState::kOverexposed);
   }
-  result.saturated_fraction =
+  result.never_valid_fraction =
       result.surfels ? static_cast<double>(result.surfels - result.valid) / result.surfels : 0.0;
 
   // Radiance error: the truth looked up once, then both scale fits (RadianceError(scene, ...) does the same).

@@ -1,7 +1,7 @@
 // A surfel model against the simulator's truth in one call (hdrslam-evaluate colour): the radiance error of
 // the benchmark (per-channel scales) and with one global scale, valid-colour and geometric completeness on the
-// seen surface, the fraction of saturated surfels, the distance of surfels to the true surface, and all of it
-// per class of true radiance (dark / mid / bright), the paper's claims as numbers.
+// seen surface, the fraction of never-valid surfels (always under- or overexposed), the distance of surfels to
+// the true surface, and all of it per class of true radiance (dark / mid / bright), the paper's claims as numbers.
 #pragma once
 
 #include <array>
@@ -42,7 +42,9 @@ struct RadianceClassResult {
 
 struct ModelEvaluation {
   std::size_t surfels = 0, valid = 0, underexposed = 0, overexposed = 0;  // by the PLY's color_state
-  double saturated_fraction = 0.0;     // (underexposed + overexposed) / surfels: color_state != 0
+  // (underexposed + overexposed) / surfels: color_state != 0, which the PLY sets only for surfels ALWAYS under-
+  // or overexposed; a surfel saturated in some frames but valid in others is valid, so "ever saturated" is unknown.
+  double never_valid_fraction = 0.0;
   RadianceErrorResult radiance;        // per-channel scale fit: what reconstruct_bench prints
   RadianceErrorResult radiance_global; // one scale for all channels
   bool has_seen_surface = false;       // the completeness figures below need ground-truth poses
