@@ -202,18 +202,45 @@ std::string QuadraticCrf(const std::array<double, 3>& scale, int raised_level = 
   return text;
 }
 
-TEST(EvaluateCalibration, CrfAgainstItselfScaledIsZeroAndABumpIsItsSize) {
+// U(I) = I^2 up to level 200, then 200^2 + k_c (I^2 - 200^2) per channel, with valid_range 1 254.
+std::string KinkedQuadraticCrf(const std::array<double, 3>& k) {
+  std::string text = "valid_range 1 254\n";
+  for (int c = 0; c < 3; ++c)
+    for (int i = 0; i < 256; ++i) {
+      const double u = i <= 200 ? i * i : 200.0 * 200.0 + k[c] * (i * i - 200.0 * 200.0);
+      text += fmt::format("{}{}", u, i < 255 ? " " : "\n");
+    }
+  return text;
+}
+
+TEST(EvaluateCalibration, CrfScaledPerChannelIsZeroAndABumpIsItsSize) {
   TempDir dir;
-  WriteText(dir / "truth.txt", QuadraticCrf({1.0, 1.0, 1.0}));
-  WriteText(dir / "scaled.txt", QuadraticCrf({0.5, 3.0, 7.0}));
+  // The reader divides each row by its value at HI, so a scale written into a row does not survive; one that
+  // does: the truth valid 1..200 (U = I^2 / 200^2 there), the candidate valid 1..254 with rows that differ per
+  // channel above 200 only, so that on the common levels 1..200 it reads I^2 / U_c(254), with
+  // U_c(254) = 200^2 + k_c (254^2 - 200^2). The least-squares scale onto the truth is then exactly
+  // U_c(254) / 200^2 and the error 0.
+  std::string truth_text = QuadraticCrf({1.0, 1.0, 1.0});
+  truth_text.replace(0, truth_text.find('\n'), "valid_range 1 200");
+  WriteText(dir / "truth.txt", truth_text);
+  const std::array<double, 3> k = {0.5, 3.0, 7.0};
+  WriteText(dir / "scaled.txt", KinkedQuadraticCrf(k));
   auto run = RunToolCommand("evaluate", "crf " + Quote(dir / "scaled.txt") + " " + Quote(dir / "truth.txt") +
                                             " --json " + Quote(dir / "crf.json") + " --plot " + Quote(dir / "plots"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   nlohmann::json json = ReadJson(dir / "crf.json");
-  for (int c = 0; c < 3; ++c) EXPECT_LT(json["max_relative"][c].get<double>(), 1e-12);
   EXPECT_EQ(json["levels"][0], 1);
-  EXPECT_EQ(json["levels"][1], 254);
+  EXPECT_EQ(json["levels"][1], 200);
+  // k = 0.5, 3, 7: U(254) = 40000 + k 24516 = 52258, 113548, 211612; scales 1.30645, 2.8387, 5.2903.
+  const std::array<double, 3> scales = {52258.0 / 40000.0, 113548.0 / 40000.0, 211612.0 / 40000.0};
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(json["scale"][c].get<double>(), scales[c], 1e-12 * scales[c]) << c;
+    EXPECT_LT(json["max_relative"][c].get<double>(), 1e-12) << c;
+    EXPECT_LT(json["rms_relative"][c].get<double>(), 1e-12) << c;
+  }
+  EXPECT_THAT(run.output, HasSubstr("2.8387"));
   EXPECT_TRUE(fs::exists(dir / "plots" / "crf.png"));
+  WriteText(dir / "truth.txt", QuadraticCrf({1.0, 1.0, 1.0}));
   // G at level 100 raised by 101^2 - 100^2 = 201, 0.31% of the true range U(254) - U(1): the max error is
   // that (the scale fit moves the other levels by ~1e-5 of the range), R and B stay exact.
   WriteText(dir / "bump.txt", QuadraticCrf({1.0, 1.0, 1.0}, 100));
