@@ -134,7 +134,8 @@ int main(int argc, char** argv) {
                                                 "radiance from neighbouring exposures must agree");
   stack->add_option("LIST", first, "Exposure stack: list file ('path exposure_ms' lines) or sequence directory")->required();
   stack->add_option("--crf", stack_crf, "Inverse response (CRF) file")->required();
-  stack->add_option("--vignetting", stack_vignetting, "Vignetting map (EXR) [default: none]");
+  stack->add_option("--vignetting", stack_vignetting,
+                    "Vignetting map: EXR, radical .vgn or TUM vignette.png [default: none]");
   outputs(stack, true);
 
   return RunTool(app, context, argc, argv, [&] {
