@@ -128,6 +128,28 @@ TEST_F(EvaluateTrajectory, RpePerFrameAndPerSecondIsTheNoiseOfTwoPoses) {
   }
 }
 
+TEST_F(EvaluateTrajectory, RpeWithNoPairIsNotApplicableAndWithNoneAtAllAnError) {
+  // 100 s on a 20 s trajectory: no pair. Beside 1f the row is n/a (null in the JSON), not zeros.
+  auto run = RunToolCommand("evaluate", "rpe " + Quote(dir_ / "groundtruth.txt") + " " + Quote(dir_ / "estimate.txt") +
+                                            " --delta 1f --delta 100s --json " + Quote(dir_ / "rpe.json"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_THAT(run.output, HasSubstr("n/a"));
+  const nlohmann::json json = ReadJson(dir_ / "rpe.json");
+  ASSERT_EQ(json["deltas"].size(), 2u);
+  EXPECT_EQ(json["deltas"][0]["pairs"], kPoses - 1);
+  EXPECT_EQ(json["deltas"][1]["pairs"], 0);
+  EXPECT_TRUE(json["deltas"][1]["translation_m"].is_null());
+  EXPECT_TRUE(json["deltas"][1]["rotation_deg"].is_null());
+  // Only 100 s: nothing measured at all, one message naming the estimate, exit 1, nothing written.
+  const fs::path out = dir_ / "none.json";
+  run = RunToolCommand("evaluate", "rpe " + Quote(dir_ / "groundtruth.txt") + " " + Quote(dir_ / "estimate.txt") +
+                                       " --delta 100s --json " + Quote(out));
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_THAT(run.output, HasSubstr((dir_ / "estimate.txt").string()));
+  EXPECT_THAT(run.output, HasSubstr("no RPE pair"));
+  EXPECT_FALSE(fs::exists(out));
+}
+
 TEST_F(EvaluateTrajectory, JsonOnStdoutLeavesTheTableOnStderr) {
   const fs::path out = dir_ / "stdout.json", err = dir_ / "stderr.txt";
   const std::string command =
@@ -180,18 +202,45 @@ std::string QuadraticCrf(const std::array<double, 3>& scale, int raised_level = 
   return text;
 }
 
-TEST(EvaluateCalibration, CrfAgainstItselfScaledIsZeroAndABumpIsItsSize) {
+// U(I) = I^2 up to level 200, then 200^2 + k_c (I^2 - 200^2) per channel, with valid_range 1 254.
+std::string KinkedQuadraticCrf(const std::array<double, 3>& k) {
+  std::string text = "valid_range 1 254\n";
+  for (int c = 0; c < 3; ++c)
+    for (int i = 0; i < 256; ++i) {
+      const double u = i <= 200 ? i * i : 200.0 * 200.0 + k[c] * (i * i - 200.0 * 200.0);
+      text += fmt::format("{}{}", u, i < 255 ? " " : "\n");
+    }
+  return text;
+}
+
+TEST(EvaluateCalibration, CrfScaledPerChannelIsZeroAndABumpIsItsSize) {
   TempDir dir;
-  WriteText(dir / "truth.txt", QuadraticCrf({1.0, 1.0, 1.0}));
-  WriteText(dir / "scaled.txt", QuadraticCrf({0.5, 3.0, 7.0}));
+  // The reader divides each row by its value at HI, so a scale written into a row does not survive; one that
+  // does: the truth valid 1..200 (U = I^2 / 200^2 there), the candidate valid 1..254 with rows that differ per
+  // channel above 200 only, so that on the common levels 1..200 it reads I^2 / U_c(254), with
+  // U_c(254) = 200^2 + k_c (254^2 - 200^2). The least-squares scale onto the truth is then exactly
+  // U_c(254) / 200^2 and the error 0.
+  std::string truth_text = QuadraticCrf({1.0, 1.0, 1.0});
+  truth_text.replace(0, truth_text.find('\n'), "valid_range 1 200");
+  WriteText(dir / "truth.txt", truth_text);
+  const std::array<double, 3> k = {0.5, 3.0, 7.0};
+  WriteText(dir / "scaled.txt", KinkedQuadraticCrf(k));
   auto run = RunToolCommand("evaluate", "crf " + Quote(dir / "scaled.txt") + " " + Quote(dir / "truth.txt") +
                                             " --json " + Quote(dir / "crf.json") + " --plot " + Quote(dir / "plots"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   nlohmann::json json = ReadJson(dir / "crf.json");
-  for (int c = 0; c < 3; ++c) EXPECT_LT(json["max_relative"][c].get<double>(), 1e-12);
   EXPECT_EQ(json["levels"][0], 1);
-  EXPECT_EQ(json["levels"][1], 254);
+  EXPECT_EQ(json["levels"][1], 200);
+  // k = 0.5, 3, 7: U(254) = 40000 + k 24516 = 52258, 113548, 211612; scales 1.30645, 2.8387, 5.2903.
+  const std::array<double, 3> scales = {52258.0 / 40000.0, 113548.0 / 40000.0, 211612.0 / 40000.0};
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(json["scale"][c].get<double>(), scales[c], 1e-12 * scales[c]) << c;
+    EXPECT_LT(json["max_relative"][c].get<double>(), 1e-12) << c;
+    EXPECT_LT(json["rms_relative"][c].get<double>(), 1e-12) << c;
+  }
+  EXPECT_THAT(run.output, HasSubstr("2.8387"));
   EXPECT_TRUE(fs::exists(dir / "plots" / "crf.png"));
+  WriteText(dir / "truth.txt", QuadraticCrf({1.0, 1.0, 1.0}));
   // G at level 100 raised by 101^2 - 100^2 = 201, 0.31% of the true range U(254) - U(1): the max error is
   // that (the scale fit moves the other levels by ~1e-5 of the range), R and B stay exact.
   WriteText(dir / "bump.txt", QuadraticCrf({1.0, 1.0, 1.0}, 100));
@@ -366,8 +415,8 @@ TEST(EvaluateColour, ARecordingsModelGetsTheLibrarysNumbers) {
   EXPECT_DOUBLE_EQ(json["radiance_error"]["median"].get<double>(), error.median);
   EXPECT_DOUBLE_EQ(json["radiance_error"]["p90"].get<double>(), error.p90);
   EXPECT_DOUBLE_EQ(json["colour_completeness"]["completeness"].get<double>(), completeness.completeness);
-  // A fixed 8 ms exposure of the office: the window is overexposed, so some surfels are saturated.
-  EXPECT_GT(json["saturated_fraction"].get<double>(), 0.0);
+  // A fixed 8 ms exposure of the office: the window is always overexposed, so some surfels are never valid.
+  EXPECT_GT(json["never_valid_fraction"].get<double>(), 0.0);
   EXPECT_LT(json["surface_distance_m"]["median"].get<double>(), 0.01);
   EXPECT_EQ(json["classes"].size(), 3u);
   for (const char* plot : {"colour_error_histogram.png", "surface_distance_histogram.png"})
@@ -383,6 +432,25 @@ TEST(EvaluateColour, ARecordingsModelGetsTheLibrarysNumbers) {
   run = RunToolCommand("evaluate", "colour " + Quote(model) + " --truth builtin:nowhere");
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_THAT(run.output, HasSubstr("nowhere"));
+
+  // The model moved by 1 m (diagonally, so that floor and walls all leave their planes): not in the truth's
+  // world frame, so most valid surfels have no true surface within the tolerance. No zeros: exit 1, one message
+  // naming the model with the hint, nothing written.
+  SurfelPlyData moved = ReadSurfelPly(model);
+  const Eigen::Vector3f shift = Eigen::Vector3f(1.0f, 1.0f, 1.0f).normalized();
+  for (std::size_t i = 0; i < moved.x.size(); ++i) {
+    moved.x[i] += shift.x();
+    moved.y[i] += shift.y();
+    moved.z[i] += shift.z();
+  }
+  const fs::path moved_model = dir / "moved.ply", moved_json = dir / "moved.json";
+  WriteSurfelPly(moved_model, moved);
+  run = RunToolCommand("evaluate", "colour " + Quote(moved_model) + " --truth " + Quote(seq / "truth" / "scene.yaml") +
+                                       " --texel 0.03 --json " + Quote(moved_json));
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_THAT(run.output, HasSubstr(moved_model.string()));
+  EXPECT_THAT(run.output, HasSubstr("was it reconstructed with --world groundtruth?"));
+  EXPECT_FALSE(fs::exists(moved_json));
 }
 
 }  // namespace
