@@ -43,6 +43,8 @@ fs::path SourceDir() {
   return dir ? fs::path(dir) : fs::path(".");
 }
 
+std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
+
 CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
   const std::string command = fmt::format("'{}' {} 2>&1", (ToolsDir() / ("hdrslam-" + tool)).string(), args);
   CommandResult result;

@@ -33,6 +33,9 @@ struct CommandResult {
   std::string output;  // stdout and stderr together
 };
 
+// `path` in single quotes, for RunToolCommand's argument strings (the test directories hold no quote).
+std::string Quote(const std::filesystem::path& path);
+
 // Runs tools/hdrslam-<tool> with `args` (a shell-quoted string) from the build tree.
 CommandResult RunToolCommand(const std::string& tool, const std::string& args);
 

@@ -20,12 +20,11 @@ namespace {
 namespace fs = std::filesystem;
 
 using testing::ListFiles;
+using testing::Quote;
 using testing::ReadText;
 using testing::RunToolCommand;
 using testing::TempDir;
 using testing::WriteText;
-
-std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
 
 struct StackFixture {
   TempDir dir;

@@ -24,12 +24,11 @@ extern char** environ;
 namespace hdrslam {
 namespace {
 namespace fs = std::filesystem;
+using testing::Quote;
 using testing::ReadText;
 using testing::RunToolCommand;
 using testing::TempDir;
 using testing::WriteText;
-
-std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
 
 // A camera.yaml of a smaller camera (the tests' speed), intrinsics scaled with it.
 fs::path SmallCamera(const TempDir& dir, int width, int height) {

@@ -26,12 +26,12 @@ namespace hdrslam {
 namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using testing::Quote;
 using testing::ReadText;
 using testing::RunToolCommand;
 using testing::TempDir;
 using testing::WriteText;
 
-std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
 nlohmann::json ReadJson(const fs::path& path) { return nlohmann::json::parse(ReadText(path)); }
 
 // A helix of 3 turns in 20 s at 30 Hz, the camera looking at its axis (metres, seconds).

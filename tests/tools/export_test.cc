@@ -17,12 +17,11 @@ namespace hdrslam {
 namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using testing::Quote;
 using testing::ReadText;
 using testing::RunToolCommand;
 using testing::TempDir;
 using testing::WriteText;
-
-std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
 
 // One recording and model for every test in this file (recording and reconstructing take seconds).
 class ExportTool : public ::testing::Test {

@@ -17,12 +17,11 @@
 namespace hdrslam {
 namespace {
 namespace fs = std::filesystem;
+using testing::Quote;
 using testing::ReadText;
 using testing::RunToolCommand;
 using testing::TempDir;
 using testing::WriteText;
-
-std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
 
 fs::path SmallCamera(const TempDir& dir) {
   const fs::path path = dir / "camera_small.yaml";
