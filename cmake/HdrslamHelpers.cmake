@@ -9,7 +9,7 @@ function(hdrslam_set_warnings target)
     target_compile_options(${target} PRIVATE -Wno-restrict)
   endif()
   # HDRSLAM_SANITIZE (docs/hardening.md): ASan + UBSan, any UB report aborts the process (so a test fails);
-  # no -Werror there, since the sanitizers make GCC emit extra warnings about code that is fine.
+  # no -Werror there: the instrumentation changes what GCC's optimiser-dependent warnings see.
   if(HDRSLAM_SANITIZE)
     set(sanitize_flags -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
     target_compile_options(${target} PRIVATE ${sanitize_flags})
