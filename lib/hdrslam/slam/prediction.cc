@@ -241,7 +241,7 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
   level0.intensity.create(height, width, CV_32F);
   prediction->radiance.create(height, width, CV_32FC3);
   prediction->saturation.create(height, width, CV_32F);
-  const float* decode = internal::LogCodeTable();
+  const float* decode = LogCode16::DecodeTableFloat();
   const float nan = std::numeric_limits<float>::quiet_NaN();
   ParallelFor(
       0, static_cast<std::size_t>(height),

@@ -180,6 +180,4 @@ void ForEachIndexBand(const IndexMapScratch& scratch, int num_threads,
                 [&](int, int first_row, int end_row) { body(first_row, end_row); });
 }
 
-const float* LogCodeTable() { return LogCode16::DecodeTableFloat(); }
-
 }  // namespace hdrslam::internal

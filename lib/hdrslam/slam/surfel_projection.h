@@ -226,7 +226,4 @@ void RenderIndexBlocks(const SurfelMap& map, const Eigen::Isometry3d& world_from
 void ForEachIndexBand(const IndexMapScratch& scratch, int num_threads,
                       const std::function<void(int first_row, int end_row)>& body);
 
-// Decoded LogCode16 values for all 65536 codes (LogCode16::Decode, as float), for per-pixel colour decoding.
-const float* LogCodeTable();
-
 }  // namespace hdrslam::internal
