@@ -7,13 +7,17 @@
 //                          [--repeat-last R]  (the last frame's fusion and prediction R times: min, median)
 //                          [--iterations FINE,MID,COARSE]  (the tracking's Gauss-Newton schedule; default TrackingOptions')
 //                          [--max-depth M]  (preprocessing's depth cut in metres; default PreprocessOptions')
+//                          [--explain-completeness]  (where the seen area that completeness misses lies)
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -107,6 +111,8 @@ struct RunResult {
   std::string name;
   std::vector<StampedPose> trajectory;
   ModelSamples model;  // stable surfels (as model.ply writes them)
+  std::vector<Eigen::Vector3f> all_positions;  // every surfel, stable or not (--explain-completeness)
+  std::vector<std::uint8_t> all_valid;
   std::size_t surfels = 0;
   int rejected = 0;
   double seconds = 0.0;  // ProcessFrame only
@@ -119,6 +125,8 @@ void Collect(const DenseSlam& slam, RunResult* run) {
   const SurfelMap& map = slam.map();
   run->surfels = map.size();
   for (std::size_t i = 0; i < map.size(); ++i) {
+    run->all_positions.emplace_back(map.x[i], map.y[i], map.z[i]);
+    run->all_valid.push_back(map.colour[i].valid() ? 1 : 0);
     if (map.weight[i] < slam.options().fusion.stable_weight) continue;
     run->model.positions.emplace_back(map.x[i], map.y[i], map.z[i]);
     run->model.valid_colour.push_back(map.colour[i].valid() ? 1 : 0);
@@ -248,6 +256,104 @@ SeenSurface SampleSeen(const VirtualCamera& camera, const CameraInfo& info, cons
   return SampleSeenSurface(camera.scene(), info, poses, options);
 }
 
+// The nearest of a point set to a query within one cell edge (a hash grid of that edge), or +inf.
+struct NearestGrid {
+  explicit NearestGrid(const std::vector<Eigen::Vector3f>& points, double cell_m) : inverse(1.0 / cell_m) {
+    for (const auto& p : points) cells[Key(p)].push_back(p);
+  }
+  std::int64_t Key(const Eigen::Vector3f& p, int dx = 0, int dy = 0, int dz = 0) const {
+    const std::int64_t x = static_cast<std::int64_t>(std::floor(p.x() * inverse)) + dx;
+    const std::int64_t y = static_cast<std::int64_t>(std::floor(p.y() * inverse)) + dy;
+    const std::int64_t z = static_cast<std::int64_t>(std::floor(p.z() * inverse)) + dz;
+    return (x & 0x1fffff) | ((y & 0x1fffff) << 21) | ((z & 0x1fffff) << 42);
+  }
+  double Nearest(const Eigen::Vector3f& p, Eigen::Vector3f* at = nullptr) const {  // within one cell edge at least
+    double best = std::numeric_limits<double>::infinity();
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const auto it = cells.find(Key(p, dx, dy, dz));
+          if (it == cells.end()) continue;
+          for (const auto& q : it->second) {
+            const double d = (q - p).norm();
+            if (d < best) {
+              best = d;
+              if (at) *at = q;
+            }
+          }
+        }
+    return best;
+  }
+  double inverse;
+  std::unordered_map<std::int64_t, std::vector<Eigen::Vector3f>> cells;
+};
+
+// --explain-completeness: where the seen area that completeness misses lies.
+void ExplainCompleteness(const SeenSurface& seen, const RunResult& run, const Scene& scene,
+                         const std::vector<Eigen::Isometry3d>& poses) {
+  std::vector<double> h_offset(6, 0.0), h_range(6, 0.0), h_incidence(6, 0.0);
+  std::vector<Eigen::Vector3f> valid_stable, stable, valid_any;
+  for (std::size_t i = 0; i < run.model.size(); ++i) {
+    stable.push_back(run.model.positions[i]);
+    if (run.model.valid_colour[i]) valid_stable.push_back(run.model.positions[i]);
+  }
+  for (std::size_t i = 0; i < run.all_positions.size(); ++i)
+    if (run.all_valid[i]) valid_any.push_back(run.all_positions[i]);
+  const NearestGrid g_valid(valid_stable, 0.05), g_stable(stable, 0.05), g_any(run.all_positions, 0.05),
+      g_valid_any(valid_any, 0.05);
+  double total = 0, missed = 0;
+  double a_near = 0, a_mid = 0, a_far = 0;    // nearest valid stable: 1-2 cm, 2-5 cm, > 5 cm
+  double a_geom = 0, a_unstable = 0, a_unstable_valid = 0;  // stable within 1 cm (invalid colour); any surfel; any valid
+  double a_offsurface = 0;                    // the centroid lies > 5 mm from the true surface
+  double a_few = 0;                           // seen in < 10 frames
+  for (std::size_t v = 0; v < seen.centroid.size(); ++v) {
+    total += seen.area_m2[v];
+    Eigen::Vector3f at;
+    const double d = g_valid.Nearest(seen.centroid[v], &at);
+    if (d <= 0.01) continue;
+    const double a = seen.area_m2[v];
+    if (d <= 0.02) {
+      RayHit s_hit;
+      const double offset = scene.NearestSurface(at.cast<double>(), 0.05, &s_hit) ? s_hit.distance : 1.0;
+      h_offset[offset < 0.0025 ? 0 : offset < 0.005 ? 1 : offset < 0.0075 ? 2 : offset < 0.01 ? 3 : offset < 0.02 ? 4 : 5] += a;
+      double range = 1e9, cos_incidence = 0;
+      RayHit c_hit;
+      const bool on = scene.NearestSurface(seen.centroid[v].cast<double>(), 0.01, &c_hit);
+      for (const auto& pose : poses) {
+        const Eigen::Vector3d ray = seen.centroid[v].cast<double>() - pose.translation();
+        if (ray.norm() < range) {
+          range = ray.norm();
+          cos_incidence = on ? std::abs(ray.normalized().dot(c_hit.normal)) : 0.0;
+        }
+      }
+      h_range[range < 1 ? 0 : range < 2 ? 1 : range < 3 ? 2 : range < 3.5 ? 3 : range < 4 ? 4 : 5] += a;
+      const double deg = std::acos(std::min(1.0, cos_incidence)) * 180.0 / M_PI;
+      h_incidence[deg < 30 ? 0 : deg < 45 ? 1 : deg < 60 ? 2 : deg < 70 ? 3 : deg < 80 ? 4 : 5] += a;
+    }
+    missed += a;
+    (d <= 0.02 ? a_near : d <= 0.05 ? a_mid : a_far) += a;
+    if (g_stable.Nearest(seen.centroid[v]) <= 0.01) a_geom += a;
+    if (g_any.Nearest(seen.centroid[v]) <= 0.01) a_unstable += a;
+    if (g_valid_any.Nearest(seen.centroid[v]) <= 0.01) a_unstable_valid += a;
+    RayHit hit;
+    if (!scene.NearestSurface(seen.centroid[v].cast<double>(), 0.005, &hit)) a_offsurface += a;
+    if (seen.frames[v] < 10) a_few += a;
+  }
+  auto pct = [&](double a) { return 100.0 * a / total; };
+  std::printf("  %s: missed %.3f%% of the seen area; nearest valid stable surfel 1-2 cm %.3f%%, 2-5 cm %.3f%%, "
+              "none within 5 cm %.3f%%; a stable surfel (invalid colour) within 1 cm %.3f%%; any surfel within 1 cm "
+              "%.3f%% (valid %.3f%%); centroid > 5 mm off the surface %.3f%%; seen in < 10 frames %.3f%%\n",
+              run.name.c_str(), pct(missed), pct(a_near), pct(a_mid), pct(a_far), pct(a_geom), pct(a_unstable),
+              pct(a_unstable_valid), pct(a_offsurface), pct(a_few));
+  std::printf("    near misses (1-2 cm): nearest surfel off the surface <2.5/5/7.5/10/20/more mm:");
+  for (double a : h_offset) std::printf(" %.3f%%", pct(a));
+  std::printf("\n    nearest camera <1/2/3/3.5/4/more m:");
+  for (double a : h_range) std::printf(" %.3f%%", pct(a));
+  std::printf("\n    incidence from nearest camera <30/45/60/70/80/more deg:");
+  for (double a : h_incidence) std::printf(" %.3f%%", pct(a));
+  std::printf("\n");
+}
+
 double PeakMemoryMib() {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
@@ -260,7 +366,7 @@ int main(int argc, char** argv) {
   ConfigureLogging(-1);
   std::string config_path = "calib_data/bench/reconstruct_bench.yaml";
   int frames_override = 0, runs_override = 0;
-  bool quality = true, throughput = true, half_size = true;
+  bool quality = true, throughput = true, half_size = true, explain = false;
   std::vector<int> iterations;  // --iterations FINE,MID,COARSE: the tracking's schedule instead of the default
   float max_depth_m = 0.0f;     // --max-depth M: preprocessing's depth cut instead of the default
   for (int i = 1; i < argc; ++i) {
@@ -270,6 +376,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--skip-throughput")) throughput = false;
     else if (!std::strcmp(argv[i], "--full-size-only")) half_size = false;
     else if (!std::strcmp(argv[i], "--per-frame")) g_per_frame = true;
+    else if (!std::strcmp(argv[i], "--explain-completeness")) explain = true;
     else if (!std::strcmp(argv[i], "--repeat-last") && i + 1 < argc) {
       g_repeat_last = std::atoi(argv[++i]);
       if (g_repeat_last <= 0) {
@@ -348,6 +455,8 @@ int main(int argc, char** argv) {
                   100.0 * error.p90, run.surfels, *std::min_element(run.exposures_ms.begin(), run.exposures_ms.end()),
                   *std::max_element(run.exposures_ms.begin(), run.exposures_ms.end()));
     }
+    if (explain)
+      for (const RunResult& run : runs) ExplainCompleteness(seen, run, camera->scene(), truth_poses);
     std::printf("(bars: ATE <= 1 cm; completeness >= 99%% with the map controller; radiance error <= 3%%. The LDR\n"
                 " baseline's 8-bit colour is treated as linear radiance, after the same per-channel scale fit.)\n\n");
   }
