@@ -1,8 +1,17 @@
 # Benchmark programs: each prints its figures with any baseline run side by side in the same run.
 file(GLOB HDRSLAM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
+# stage_bench is a Google Benchmark program (Debian's libbenchmark-dev); without it the others still build.
+find_package(benchmark QUIET)
+if(NOT benchmark_FOUND)
+  message(STATUS "Google Benchmark not found: stage_bench is not built")
+  list(FILTER HDRSLAM_BENCH_SOURCES EXCLUDE REGEX "/stage_bench\\.cc$")
+endif()
 foreach(source ${HDRSLAM_BENCH_SOURCES})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE hdrslam HdrslamOpenCV::photo Ceres::ceres)
   hdrslam_set_warnings(${name})
 endforeach()
+if(TARGET stage_bench)
+  target_link_libraries(stage_bench PRIVATE benchmark::benchmark)
+endif()

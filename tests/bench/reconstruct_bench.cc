@@ -22,6 +22,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "bench_office.h"
 #include "hdrslam/capture/controller.h"
 #include "hdrslam/capture/sources.h"
 #include "hdrslam/eval/reconstruction_metrics.h"
@@ -32,75 +33,8 @@
 
 namespace {
 using namespace hdrslam;
-
-struct BenchConfig {
-  std::string scene = "office", response = "gamma-knee", vignetting = "builtin";
-  int width = 640, height = 480, frames = 300, seed = 7, runs = 3;
-  double fps = 30, texel_m = 0.01, min_exposure_ms = 0.1, max_exposure_ms = 33, fixed_exposure_ms = 8;
-};
-
-BenchConfig ReadConfig(const std::string& path) {
-  BenchConfig c;
-  cv::FileStorage fs(path, cv::FileStorage::READ);
-  if (!fs.isOpened()) {
-    std::fprintf(stderr, "%s: cannot read the benchmark configuration\n", path.c_str());
-    std::exit(1);
-  }
-  fs["scene"] >> c.scene;
-  fs["response"] >> c.response;
-  fs["vignetting"] >> c.vignetting;
-  c.width = static_cast<int>(fs["width"]);
-  c.height = static_cast<int>(fs["height"]);
-  c.frames = static_cast<int>(fs["frames"]);
-  c.seed = static_cast<int>(fs["path_seed"]);
-  c.runs = static_cast<int>(fs["throughput_runs"]);
-  c.fps = static_cast<double>(fs["fps"]);
-  c.texel_m = static_cast<double>(fs["texel_m"]);
-  c.min_exposure_ms = static_cast<double>(fs["min_exposure_ms"]);
-  c.max_exposure_ms = static_cast<double>(fs["max_exposure_ms"]);
-  c.fixed_exposure_ms = static_cast<double>(fs["fixed_exposure_ms"]);
-  return c;
-}
-
-CameraInfo Camera(int width, int height) {
-  CameraInfo camera;
-  const double s = width / 640.0;
-  camera.width = width;
-  camera.height = height;
-  camera.fx = camera.fy = 525.0 * s;
-  camera.cx = width / 2.0 - 0.5;
-  camera.cy = height / 2.0 - 0.5;
-  return camera;
-}
-
-std::unique_ptr<VirtualCamera> MakeCamera(const BenchConfig& c, const CameraInfo& camera) {
-  SyntheticSourceOptions options;
-  options.scene = c.scene;
-  options.response = c.response;
-  options.vignetting = c.vignetting;
-  options.camera.camera = camera;
-  options.camera.seed = static_cast<std::uint64_t>(c.seed);
-  options.camera.limits.min_exposure_ms = c.min_exposure_ms;
-  options.camera.limits.max_exposure_ms = c.max_exposure_ms;
-  options.path.kind = PathKind::kHandheld;
-  options.path.seed = static_cast<std::uint64_t>(c.seed);
-  options.path.duration_s = (c.frames + 1) / c.fps;
-  options.frame_rate_hz = c.fps;
-  options.scene_options.cache_texel_m = c.texel_m;
-  return MakeVirtualCamera(options);
-}
-
-RgbdInput ToInput(const VirtualShot& shot, int index, const CameraInfo& camera) {
-  RgbdInput input;
-  input.index = index;
-  input.timestamp = shot.timestamp;
-  input.rgb = shot.rgb;
-  input.depth = shot.depth;
-  input.depth_scale = camera.depth_scale;
-  input.exposure_ms = shot.exposure_ms;
-  input.gain = shot.gain;
-  return input;
-}
+using bench::BenchConfig;
+using bench::ToInput;
 
 double Median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -401,14 +335,14 @@ int main(int argc, char** argv) {
     }
     else config_path = argv[i];
   }
-  BenchConfig c = ReadConfig(config_path);
+  BenchConfig c = bench::ReadBenchConfig(config_path);
   if (frames_override > 0) c.frames = frames_override;
   if (runs_override > 0) c.runs = runs_override;
   std::printf("reconstruction benchmark: %s, %dx%d, %d frames at %.0f Hz, hand-held path (seed %d), response %s\n",
               c.scene.c_str(), c.width, c.height, c.frames, c.fps, c.seed, c.response.c_str());
 
-  const CameraInfo full = Camera(c.width, c.height);
-  const auto camera = MakeCamera(c, full);
+  const CameraInfo full = bench::BenchCamera(c.width, c.height);
+  const auto camera = bench::MakeBenchCamera(c, full);
   std::vector<StampedPose> truth;
   std::vector<Eigen::Isometry3d> truth_poses;
   for (int i = 0; i < c.frames; ++i) {
@@ -466,8 +400,8 @@ int main(int argc, char** argv) {
                 "GN iter", "fuse ms", "pred ms", "ctrl ms", "total ms", "surfels", "B/surfel");
     for (const double scale : {1.0, 0.5}) {
       if (scale != 1.0 && !half_size) continue;
-      const CameraInfo info = Camera(static_cast<int>(c.width * scale), static_cast<int>(c.height * scale));
-      const auto cam = scale == 1.0 ? nullptr : MakeCamera(c, info);
+      const CameraInfo info = bench::BenchCamera(static_cast<int>(c.width * scale), static_cast<int>(c.height * scale));
+      const auto cam = scale == 1.0 ? nullptr : bench::MakeBenchCamera(c, info);
       const VirtualCamera& source = scale == 1.0 ? *camera : *cam;
       const std::vector<RgbdInput> frames = Preload(source, c, c.fixed_exposure_ms);
       std::vector<double> fps;
