@@ -3,6 +3,7 @@
 // the LDR baseline on the fixed-exposure frames. Prints ATE RMSE, valid-colour completeness (on the truth) and
 // the median relative radiance error side by side, then throughput at 640x480 and 320x240 with ms per stage
 // (preloaded frames, medians of repeated runs), bytes per surfel and peak memory.
+// Runs: map controller, fixed, auto, auto with the exposures withheld (estimated), LDR baseline.
 // Usage: reconstruct_bench [CONFIG.yaml] [--frames N] [--runs R] [--skip-quality] [--skip-throughput] [--full-size-only] [--per-frame]
 //                          [--repeat-last R]  (the last frame's fusion and prediction R times: min, median)
 //                          [--iterations FINE,MID,COARSE]  (the tracking's Gauss-Newton schedule; default TrackingOptions')
@@ -78,8 +79,11 @@ void Record(const FrameReport& report, double seconds, RunResult* run) {
 }
 
 // A live run: each frame is rendered at the exposure the controller asks for.
+// hide_exposure: the frames reach the pipeline without their exposure (a camera with auto exposure that does not
+// report it), so the pipeline estimates it against the model (docs/reconstruct.md).
 RunResult RunLive(const std::string& name, const VirtualCamera& camera, const BenchConfig& c,
-                  ExposureController* controller, const SlamOptions& options, const Eigen::Isometry3d& first_pose) {
+                  ExposureController* controller, const SlamOptions& options, const Eigen::Isometry3d& first_pose,
+                  bool hide_exposure = false) {
   const CameraInfo& info = camera.options().camera;
   DenseSlam slam(info, camera.response().ToInverseResponse(), camera.vignetting(), options);
   slam.SetFirstPose(first_pose);
@@ -93,8 +97,10 @@ RunResult RunLive(const std::string& name, const VirtualCamera& camera, const Be
   run.name = name;
   for (int i = 0; i < c.frames; ++i) {
     const VirtualShot shot = camera.Capture(i / c.fps, exposure);
+    RgbdInput input = ToInput(shot, i, info);
+    if (hide_exposure) input.exposure_ms.reset();
     const Timer timer;
-    const FrameReport report = slam.ProcessFrame(ToInput(shot, i, info));
+    const FrameReport report = slam.ProcessFrame(input);
     Record(report, timer.ElapsedSeconds(), &run);
     if (controller) {
       CapturedFrame frame;
@@ -374,25 +380,32 @@ int main(int argc, char** argv) {
     auto_options.max_exposure_ms = c.max_exposure_ms;
     const auto automatic = MakeAutoController(auto_options);
     runs.push_back(RunLive("hdr, auto exposure", *camera, c, automatic.get(), options, truth_poses[0]));
+    const auto automatic_hidden = MakeAutoController(auto_options);
+    runs.push_back(RunLive("hdr, auto, exposure estimated", *camera, c, automatic_hidden.get(), options,
+                           truth_poses[0], /*hide_exposure=*/true));
     SlamOptions ldr = options;
     ldr.fusion.colour = ColourMode::kLdr;
     runs.push_back(RunPreloaded("ldr baseline, fixed exposure", *camera, fixed, ldr, truth_poses[0]));
 
-    std::printf("%-30s %10s %9s %13s %14s %9s %10s %9s\n", "run", "ATE [cm]", "rejected", "completeness",
-                "radiance err", "p90 err", "surfels", "exposure");
+    std::printf("%-30s %10s %9s %13s %14s %9s %10s %9s %9s\n", "run", "ATE [cm]", "rejected", "completeness",
+                "radiance err", "p90 err", "surfels", "exposure", "frames/s");
     for (const RunResult& run : runs) {
       const TrajectoryMetrics ate = EvaluateTrajectory(run.trajectory, truth);
       const CompletenessResult completeness = ValidColourCompleteness(seen, run.model);
       const RadianceErrorResult error = RadianceError(camera->scene(), run.model);
-      std::printf("%-30s %10.3f %9d %12.2f%% %13.2f%% %8.2f%% %10zu %4.1f-%4.1f\n", run.name.c_str(),
+      std::printf("%-30s %10.3f %9d %12.2f%% %13.2f%% %8.2f%% %10zu %4.1f-%4.1f %9.1f\n", run.name.c_str(),
                   100.0 * ate.ate_m.rmse, run.rejected, 100.0 * completeness.completeness, 100.0 * error.median,
                   100.0 * error.p90, run.surfels, *std::min_element(run.exposures_ms.begin(), run.exposures_ms.end()),
-                  *std::max_element(run.exposures_ms.begin(), run.exposures_ms.end()));
+                  *std::max_element(run.exposures_ms.begin(), run.exposures_ms.end()),
+                  run.seconds > 0 ? run.timings.size() / run.seconds : 0.0);
     }
     if (explain)
       for (const RunResult& run : runs) ExplainCompleteness(seen, run, camera->scene(), truth_poses);
     std::printf("(bars: ATE <= 1 cm; completeness >= 99%% with the map controller; radiance error <= 3%%. The LDR\n"
-                " baseline's 8-bit colour is treated as linear radiance, after the same per-channel scale fit.)\n\n");
+                " baseline's 8-bit colour is treated as linear radiance, after the same per-channel scale fit. The\n"
+                " estimated-exposure run sees the auto run's camera without its exposures; its exposure column is the\n"
+                " pipeline's estimate, in units of the first frame's exposure. frames/s: ProcessFrame only, one run,\n"
+                " while the frames are rendered in between; the throughput table below is the speed figure.)\n\n");
   }
 
   if (throughput) {
