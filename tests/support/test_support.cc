@@ -45,8 +45,8 @@ fs::path SourceDir() {
 
 std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
 
-CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
-  const std::string command = fmt::format("'{}' {} 2>&1", (ToolsDir() / ("hdrslam-" + tool)).string(), args);
+CommandResult RunCommand(const std::string& command_line) {
+  const std::string command = "(" + command_line + ") 2>&1";
   CommandResult result;
   FILE* pipe = ::popen(command.c_str(), "r");
   if (!pipe) return result;
@@ -56,6 +56,10 @@ CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
   const int status = ::pclose(pipe);
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return result;
+}
+
+CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
+  return RunCommand(fmt::format("'{}' {}", (ToolsDir() / ("hdrslam-" + tool)).string(), args));
 }
 
 std::vector<Eigen::Isometry3d> ScenePathPoses(const Scene& scene, int frames) {

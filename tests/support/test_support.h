@@ -36,6 +36,9 @@ struct CommandResult {
 // `path` in single quotes, for RunToolCommand's argument strings (the test directories hold no quote).
 std::string Quote(const std::filesystem::path& path);
 
+// Runs a shell command line, stdout and stderr together.
+CommandResult RunCommand(const std::string& command);
+
 // Runs tools/hdrslam-<tool> with `args` (a shell-quoted string) from the build tree.
 CommandResult RunToolCommand(const std::string& tool, const std::string& args);
 
