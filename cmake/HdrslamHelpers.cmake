@@ -10,7 +10,13 @@ function(hdrslam_set_warnings target)
   endif()
   # HDRSLAM_SANITIZE (docs/hardening.md): ASan + UBSan, any UB report aborts the process (so a test fails);
   # no -Werror there: the instrumentation changes what GCC's optimiser-dependent warnings see.
-  if(HDRSLAM_SANITIZE)
+  # HDRSLAM_FUZZ (clang): every object gets libFuzzer's coverage instrumentation and ASan + UBSan; only the
+  # fuzz executables link libFuzzer itself (-fsanitize=fuzzer, tests/fuzz/CMakeLists.txt).
+  if(HDRSLAM_FUZZ)
+    set(fuzz_flags -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    target_compile_options(${target} PRIVATE ${fuzz_flags})
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  elseif(HDRSLAM_SANITIZE)
     set(sanitize_flags -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
     target_compile_options(${target} PRIVATE ${sanitize_flags})
     target_link_options(${target} PRIVATE ${sanitize_flags})

@@ -1,7 +1,24 @@
 # The one shared library every tool links. Sources are picked up per module directory.
 file(GLOB_RECURSE HDRSLAM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/*.cc)
 file(GLOB_RECURSE HDRSLAM_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/*.h)
-add_library(hdrslam SHARED ${HDRSLAM_SOURCES} ${HDRSLAM_HEADERS})
+
+# The file readers and what they need, compiled once as an object library: the shared library takes its objects,
+# and the fuzz targets and their replay tests (tests/fuzz/) link them alone, so that a sanitizer or libFuzzer
+# build of the parsers takes minutes instead of building the whole library (docs/hardening.md "Fuzzing").
+set(HDRSLAM_PARSER_SOURCES
+  io/calibration_files.cc io/camera.cc io/image_io.cc io/klg.cc io/ply.cc io/sequence.cc io/text_table.cc
+  io/trajectory.cc radiometry/response.cc radiometry/vignetting.cc sim/builtin_scenes.cc sim/scene_description.cc
+  util/atomic_file.cc util/error.cc)
+list(TRANSFORM HDRSLAM_PARSER_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/)
+list(REMOVE_ITEM HDRSLAM_SOURCES ${HDRSLAM_PARSER_SOURCES})
+add_library(hdrslam_parsers OBJECT ${HDRSLAM_PARSER_SOURCES})
+target_include_directories(hdrslam_parsers PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
+target_link_libraries(hdrslam_parsers
+  PUBLIC Eigen3::Eigen HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR ZLIB::ZLIB)
+hdrslam_set_warnings(hdrslam_parsers)
+
+add_library(hdrslam SHARED ${HDRSLAM_SOURCES} ${HDRSLAM_HEADERS} $<TARGET_OBJECTS:hdrslam_parsers>)
 add_library(hdrslam::hdrslam ALIAS hdrslam)
 target_include_directories(hdrslam PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
