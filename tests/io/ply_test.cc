@@ -121,5 +121,34 @@ TEST(Ply, ErrorsNameTheFileAndTheLine) {
   EXPECT_FALSE(std::filesystem::exists(dir / "out.ply"));
 }
 
+// Found by fuzzing (tests/fuzz/regression/ply/): sizes and indices that do not fit are errors, never a huge
+// allocation, a loop over nothing, or an out-of-range conversion.
+TEST(Ply, ImplausibleCountsAndIndicesAreErrors) {
+  TempDir dir;
+  const auto file = dir / "bad.ply";
+  const std::string binary = "ply\nformat binary_little_endian 1.0\n";
+  WriteText(file, binary + "element vertex 4000000000000\nproperty float x\nproperty float y\nproperty float z\n"
+                           "end_header\n" + std::string(24, '\0'));
+  EXPECT_THAT(ErrorOf([&] { ReadPlyMesh(file); }),
+              HasSubstr("element 'vertex' declares 4000000000000 instances, more than the 24 bytes"));
+  WriteText(file, binary + "element junk 4000000000000000\nelement vertex 0\nproperty float x\nproperty float y\n"
+                           "property float z\nend_header\n");
+  EXPECT_THAT(ErrorOf([&] { ReadPlyMesh(file); }), HasSubstr("element 'junk' has 4000000000000000 instances but no"));
+  std::string data = binary + "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                              "element face 1\nproperty list uchar uint vertex_indices\nend_header\n";
+  data += std::string(36, '\0');
+  data += '\3';
+  for (std::uint32_t index : {0u, 1u, 4000000000u}) data.append(reinterpret_cast<const char*>(&index), 4);
+  WriteText(file, data);
+  EXPECT_THAT(ErrorOf([&] { ReadPlyMesh(file); }), HasSubstr("face 0 has a vertex index 4000000000 beyond the int"));
+  const std::string ascii = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                            "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                            "0 0 0\n1 0 0\n0 1 0\n";
+  WriteText(file, ascii + "3 0 1 1e300\n");
+  EXPECT_THAT(ErrorOf([&] { ReadPlyMesh(file); }), HasSubstr(Loc(file, 13) + " '1e300' is out of range"));
+  WriteText(file, ascii + "300 0 1 2\n");
+  EXPECT_THAT(ErrorOf([&] { ReadPlyMesh(file); }), HasSubstr(Loc(file, 13) + " '300' is out of range"));
+}
+
 }  // namespace
 }  // namespace hdrslam

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -39,6 +40,29 @@ bool ParseType(const std::string& name, PlyType* type) {
 }
 
 bool IsInteger(PlyType type) { return type != PlyType::kFloat32 && type != PlyType::kFloat64; }
+
+std::size_t SizeOf(PlyType type) {
+  switch (type) {
+    case PlyType::kInt8: case PlyType::kUint8: return 1;
+    case PlyType::kInt16: case PlyType::kUint16: return 2;
+    case PlyType::kInt32: case PlyType::kUint32: case PlyType::kFloat32: return 4;
+    case PlyType::kFloat64: return 8;
+  }
+  return 1;
+}
+
+// The range of an integer type; an ascii value outside it is as wrong as a binary file could not hold it.
+std::pair<double, double> RangeOf(PlyType type) {
+  switch (type) {
+    case PlyType::kInt8: return {-128.0, 127.0};
+    case PlyType::kUint8: return {0.0, 255.0};
+    case PlyType::kInt16: return {-32768.0, 32767.0};
+    case PlyType::kUint16: return {0.0, 65535.0};
+    case PlyType::kInt32: return {-2147483648.0, 2147483647.0};
+    case PlyType::kUint32: return {0.0, 4294967295.0};
+    default: return {-HUGE_VAL, HUGE_VAL};
+  }
+}
 
 struct PlyProperty {
   std::string name;
@@ -89,12 +113,15 @@ class ValueReader {
     const double value = std::strtod(token.c_str(), &end);
     if (end == token.c_str() || *end != '\0') Fail(fmt::format("'{}' is not a number", token));
     if (IsInteger(type) && value != std::floor(value)) Fail(fmt::format("'{}' is not an integer", token));
+    if (IsInteger(type) && (value < RangeOf(type).first || value > RangeOf(type).second))
+      Fail(fmt::format("'{}' is out of range for its integer type", token));
     return type == PlyType::kFloat32 ? static_cast<float>(value) : value;  // the value a binary file would hold
   }
 
   [[noreturn]] void Fail(const std::string& message) const {
     ThrowFileError(path_, binary_ ? 0 : line_, message);
   }
+  std::size_t remaining() const { return data_.size() - std::min(pos_, data_.size()); }
 
  private:
   template <typename T>
@@ -216,9 +243,21 @@ PlyMesh ReadPlyMesh(const fs::path& path) {
     }
     const bool is_vertex = element.name == "vertex";
     const bool is_face = element.name == "face";
+    // The declared count is checked against the bytes that follow before anything is allocated or looped over:
+    // a binary instance takes at least the sizes of its scalars and list counts, an ascii one a line.
+    std::size_t min_bytes = 0;
+    for (const PlyProperty& property : element.properties)
+      min_bytes += SizeOf(property.is_list ? property.count_type : property.type);
+    if (element.count > 0 && min_bytes == 0 && binary)
+      ThrowFileError(path, fmt::format("element '{}' has {} instances but no properties", element.name, element.count));
+    if (!binary) min_bytes = 2;  // a value and a newline (the last line may lack it)
+    if (static_cast<std::uint64_t>(element.count) > (reader.remaining() + 1) / std::max<std::size_t>(min_bytes, 1))
+      ThrowFileError(path, fmt::format("element '{}' declares {} instances, more than the {} bytes after the header "
+                                       "can hold (truncated file?)",
+                                       element.name, element.count, reader.remaining()));
     if (is_vertex) {
       if (xyz[0] < 0 || xyz[1] < 0 || xyz[2] < 0) ThrowFileError(path, "element 'vertex' lacks x, y or z");
-      mesh.vertices.reserve(element.count);
+      mesh.vertices.reserve(static_cast<std::size_t>(element.count));
       have_vertices = true;
     }
     if (is_face && indices < 0) ThrowFileError(path, "element 'face' has no 'vertex_indices' list");
@@ -239,11 +278,17 @@ PlyMesh ReadPlyMesh(const fs::path& path) {
         const double count = reader.Read(property.count_type);
         if (count < 0) reader.Fail("negative list length");
         polygon.clear();
-        for (int k = 0; k < static_cast<int>(count); ++k) polygon.push_back(static_cast<int>(reader.Read(property.type)));
+        const bool keep = is_face && p == indices;  // the values of other lists are read and dropped
+        for (double k = 0; k < count; ++k) {
+          const double value = reader.Read(property.type);
+          if (!keep) continue;
+          if (value < 0) reader.Fail(fmt::format("face {} has a negative vertex index {}", i, value));
+          if (value > std::numeric_limits<int>::max())  // the mesh's index type
+            reader.Fail(fmt::format("face {} has a vertex index {} beyond the int range", i, value));
+          polygon.push_back(static_cast<int>(value));
+        }
         if (is_face && p == indices) {
           if (polygon.size() < 3) reader.Fail(fmt::format("face {} has {} vertices (at least 3 needed)", i, polygon.size()));
-          for (int index : polygon)
-            if (index < 0) reader.Fail(fmt::format("face {} has a negative vertex index {}", i, index));
           for (std::size_t k = 1; k + 1 < polygon.size(); ++k)
             mesh.triangles.push_back({polygon[0], polygon[k], polygon[k + 1]});
         }
