@@ -97,6 +97,20 @@ TEST(CameraYaml, RejectsMissingKeyNamingFileAndKey) {
   EXPECT_THAT(message, HasSubstr("depth_scale"));
 }
 
+// Found by fuzzing (tests/fuzz/regression/camera_yaml/, tests/fuzz/regression/scene/): a document that is no map,
+// and input on which OpenCV's parser throws std::length_error, are errors naming the file.
+TEST(CameraYaml, RejectsDocumentsThatAreNoMapAndWhatOpenCvCannotParse) {
+  TempDir dir;
+  const fs::path file = dir / "camera.yaml";
+  WriteText(file, "%YAML:1.0\n-%YAML:1.0\n-\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(file.string() + ": the YAML document must be a map"));
+  WriteText(file, "- 1\n- 2\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr("must be a map"));
+  const fs::path opencv_length_error = testing::SourceDir() / "tests/fuzz/regression/scene/opencv_length_error.yaml";
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(opencv_length_error); }),
+              HasSubstr(opencv_length_error.string() + ": not valid OpenCV FileStorage YAML"));
+}
+
 TEST(CameraYaml, RejectsBadValues) {
   TempDir dir;
   const fs::path file = dir / "camera.yaml";

@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 #include <sstream>
 
+#include "hdrslam/io/yaml_file.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 
@@ -68,23 +69,7 @@ bool CameraInfo::Check() const {
 }
 
 CameraInfo ReadCameraYaml(const fs::path& path) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) ThrowFileError(path, "file not found");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) ThrowFileError(path, "cannot open for reading");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  std::string text = buffer.str();
-  // OpenCV's parser insists on the %YAML directive; plain YAML without it is accepted too.
-  if (text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n" + text;
-  cv::FileStorage storage;
-  try {
-    if (!storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML))
-      ThrowFileError(path, "cannot open as OpenCV FileStorage YAML");
-  } catch (const cv::Exception& e) {
-    ThrowFileError(path, std::string("not valid OpenCV FileStorage YAML: ") + e.what());
-  }
-
+  const cv::FileStorage storage = OpenYamlFile(path);
   CameraInfo camera;
   camera.width = ReadInt(path, storage, "width");
   camera.height = ReadInt(path, storage, "height");

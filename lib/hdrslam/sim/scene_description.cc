@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "hdrslam/io/ply.h"
+#include "hdrslam/io/yaml_file.h"
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
@@ -322,22 +323,7 @@ bool SceneDescription::Check() const {
 }
 
 SceneDescription ReadSceneYaml(const fs::path& path) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) ThrowFileError(path, "file not found");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) ThrowFileError(path, "cannot open for reading");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  std::string text = buffer.str();
-  if (text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n" + text;
-  cv::FileStorage storage;
-  try {
-    if (!storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML))
-      ThrowFileError(path, "cannot open as OpenCV FileStorage YAML");
-  } catch (const cv::Exception& e) {
-    ThrowFileError(path, std::string("not valid OpenCV FileStorage YAML: ") + e.what());
-  }
-
+  const cv::FileStorage storage = OpenYamlFile(path);
   const MapReader top(path, storage.root(), "", {"name", "ambient", "path", "shapes", "point_lights", "area_lights"});
   SceneDescription scene;
   scene.name = top.Has("name") ? top.String("name") : path.stem().string();
