@@ -280,5 +280,23 @@ TEST_F(KlgMalformed, CorruptPayloadsFailInNextWithTheFrame) {
   EXPECT_THAT(message, HasSubstr("wrong resolution"));
 }
 
+// Found by fuzzing (tests/fuzz/regression/klg/): a log rejected by the constructor's header walk used to keep its
+// file open (no destructor runs after a throwing constructor).
+TEST(Klg, RejectedLogsDoNotLeakFileDescriptors) {
+  testing::TempDir dir;
+  std::string log(4 + 16, '\0');
+  const std::int32_t count = 1, bad_depth_size = -5;
+  std::memcpy(log.data(), &count, 4);
+  std::memcpy(log.data() + 12, &bad_depth_size, 4);
+  testing::WriteText(dir / "bad.klg", log);
+  auto open_descriptors = [] {
+    return std::distance(std::filesystem::directory_iterator("/proc/self/fd"), std::filesystem::directory_iterator{});
+  };
+  const auto before = open_descriptors();
+  for (int i = 0; i < 50; ++i)
+    EXPECT_THAT(testing::ErrorOf([&] { KlgReader reader(dir / "bad.klg"); }), HasSubstr("bad depth size -5"));
+  EXPECT_EQ(open_descriptors(), before);
+}
+
 }  // namespace
 }  // namespace hdrslam

@@ -58,7 +58,18 @@ KlgReader::KlgReader(const std::filesystem::path& path, const KlgOptions& option
   if (ec) ThrowFileError(path_, "cannot open .klg log: " + ec.message());
   file_ = std::fopen(path_.c_str(), "rb");
   if (!file_) ThrowFileError(path_, "cannot open .klg log for reading");
-  const std::int64_t size = static_cast<std::int64_t>(file_bytes);
+  // A constructor that throws gets no destructor call: close the file here, or every rejected log leaks a
+  // descriptor (found by fuzzing: libFuzzer saw the FILE outlive each execution).
+  try {
+    IndexFrames(static_cast<std::int64_t>(file_bytes));
+  } catch (...) {
+    std::fclose(file_);
+    file_ = nullptr;
+    throw;
+  }
+}
+
+void KlgReader::IndexFrames(std::int64_t size) {
 
   std::int32_t count = 0;
   if (size < 4 || std::fread(&count, 4, 1, file_) != 1)
@@ -169,8 +180,11 @@ bool KlgReader::Next(KlgFrame* frame) {
       Fail(index, fmt::format("JPEG colour is {}x{} with {} channels, expected {}x{} RGB", spec.width, spec.height,
                               spec.nchannels, w, h));
     frame->rgb.create(h, w, CV_8UC3);
-    if (!input->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, frame->rgb.data))
-      Fail(index, "corrupt JPEG colour: " + input->geterror());
+    // Row by row: read_image() goes through a 64 MB scratch buffer per call (OpenImageIO 2.4's read_scanlines
+    // chunk), a cost per frame that decoding into the frame's own rows avoids.
+    for (int y = 0; y < h; ++y)
+      if (!input->read_scanline(y, 0, OIIO::TypeDesc::UINT8, frame->rgb.ptr(y)))
+        Fail(index, "corrupt JPEG colour: " + input->geterror());
     if (options_.jpeg_channels_swapped) cv::cvtColor(frame->rgb, frame->rgb, cv::COLOR_BGR2RGB);
   }
   ++next_;

@@ -61,6 +61,7 @@ class KlgReader {
     std::int64_t payload_offset = 0;  // bytes from the start of the file to the depth payload
   };
   [[noreturn]] void Fail(int frame, const std::string& message) const;
+  void IndexFrames(std::int64_t file_bytes);  // the header walk of the constructor
 
   std::filesystem::path path_;
   KlgOptions options_;
