@@ -504,6 +504,21 @@ TEST(RadicalVgn, RejectsBadFiles) {
   EXPECT_THAT(ErrorOf([&] { ReadVignetting(dir / "magic.vgn"); }), HasSubstr("magic"));
 }
 
+// Sizes in headers are checked before anything is allocated (tests/fuzz/regression/crf/): a header may claim any
+// size, the reader must not try to allocate it.
+TEST(RadicalFiles, ImplausibleHeaderSizesAreErrorsBeforeAllocating) {
+  TempDir dir;
+  const std::vector<float> some(64, 0.5f);
+  WriteBytes(dir / "huge.crf", RadicalMat(21, 65536, 65536, some.data(), some.size() * sizeof(float)));
+  EXPECT_THAT(ErrorOf([&] { ReadInverseResponse(dir / "huge.crf"); }),
+              HasSubstr("truncated radical cv::Mat: 256 data bytes for 65536x65536"));
+  std::vector<double> data(5 * 3, 0.0);
+  WriteBytes(dir / "huge.vgn", "PolynomialVignettingModel 3 2000000000 2000000000\n" +
+                                   RadicalMat(22, 1, 5, data.data(), data.size() * sizeof(double)));
+  EXPECT_THAT(ErrorOf([&] { ReadVignetting(dir / "huge.vgn"); }),
+              HasSubstr("polynomial .vgn header declares an implausible size 2000000000x2000000000"));
+}
+
 TEST(TumVignette, Imports16And8BitGreyImages) {
   TempDir dir;
   const int w = 24, h = 16;

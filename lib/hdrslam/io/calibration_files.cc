@@ -32,6 +32,16 @@ constexpr int kDefaultValidMax = 254;
 constexpr std::uint32_t kRadicalMagic = 0xC4A1FDD9u;
 constexpr unsigned char kExrMagic[4] = {0x76, 0x2f, 0x31, 0x01};
 constexpr float kUnitMaxTolerance = 1e-5f;
+// Map sizes a header may declare: checked before allocating, so that a corrupt header is an error, not an
+// attempt to allocate gigabytes (found by fuzzing). 8K video is 7680x4320 = 33.2M pixels.
+constexpr std::int64_t kMaxMapSide = 16384;
+constexpr std::int64_t kMaxMapPixels = std::int64_t{1} << 25;
+
+void CheckMapSize(const fs::path& path, std::int64_t width, std::int64_t height, const char* what) {
+  if (width < 1 || height < 1 || width > kMaxMapSide || height > kMaxMapSide || width * height > kMaxMapPixels)
+    ThrowFileError(path, fmt::format("{} declares an implausible size {}x{} (at most {} per side and {} pixels)",
+                                     what, width, height, kMaxMapSide, kMaxMapPixels));
+}
 
 std::string ReadPrefix(const fs::path& path, std::size_t count) {
   std::error_code ec;
@@ -74,14 +84,16 @@ cv::Mat ParseRadicalMat(const fs::path& path, const std::string& bytes, std::siz
   if (dims > 2) ThrowFileError(path, fmt::format("radical cv::Mat has {} dimensions (expected 1 or 2)", dims));
   if (rows == 0 || cols == 0 || rows > 65536 || cols > 65536)
     ThrowFileError(path, fmt::format("radical cv::Mat has an implausible size {}x{}", cols, rows));
-  cv::Mat mat(static_cast<int>(rows), static_cast<int>(cols), static_cast<int>(type));
-  const std::size_t data_bytes = mat.elemSize() * mat.total();
+  // The size is checked against the bytes present before allocating: a 65536x65536 CV_32FC3 header made the reader
+  // ask for 48 GiB (seen while fuzzing; tests/fuzz/regression/crf/radical_huge_header.crf).
+  const std::size_t data_bytes = static_cast<std::size_t>(CV_ELEM_SIZE(type)) * rows * cols;
   const std::size_t available = bytes.size() - offset - kHeaderBytes;
   if (available < data_bytes)
     ThrowFileError(path, fmt::format("truncated radical cv::Mat: {} data bytes for {}x{}, expected {}", available, cols,
                                      rows, data_bytes));
   if (available > data_bytes)
     spdlog::warn("{}: {} trailing bytes after the radical cv::Mat ignored", path.string(), available - data_bytes);
+  cv::Mat mat(static_cast<int>(rows), static_cast<int>(cols), static_cast<int>(type));
   std::memcpy(mat.data, bytes.data() + offset + kHeaderBytes, data_bytes);  // x86/ARM: little-endian as stored
   return mat;
 }
@@ -253,6 +265,7 @@ VignettingMap ReadRadicalVgn(const fs::path& path, std::optional<cv::Size> size)
     int degree = 0, width = 0, height = 0;
     if (!(header >> degree >> width >> height) || degree != 3 || width <= 0 || height <= 0)
       ThrowFileError(path, 1, "expected header 'PolynomialVignettingModel 3 W H'");
+    CheckMapSize(path, width, height, "polynomial .vgn header");
     if (mat.type() != CV_64FC3 || mat.total() != 5)
       ThrowFileError(path, fmt::format("polynomial .vgn coefficients must be 5 CV_64FC3 values (type {}), found "
                                        "{}x{} of type {}",
@@ -280,8 +293,14 @@ VignettingMap ReadExr(const fs::path& path, std::optional<cv::Size> size) {
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i window = file.header().dataWindow();
-    const int width = window.max.x - window.min.x + 1;
-    const int height = window.max.y - window.min.y + 1;
+    // In 64 bits: the window's corners are any int32 values in a corrupt file.
+    const std::int64_t wide_width = std::int64_t{window.max.x} - window.min.x + 1;
+    const std::int64_t wide_height = std::int64_t{window.max.y} - window.min.y + 1;
+    CheckMapSize(path, wide_width, wide_height, "OpenEXR data window");
+    const int width = static_cast<int>(wide_width), height = static_cast<int>(wide_height);
+    if (size && cv::Size(width, height) != *size)
+      ThrowFileError(path, fmt::format("vignetting map is {}x{}, expected the colour image size {}x{}", width, height,
+                                       size->width, size->height));
     for (const char* name : {"R", "G", "B"})
       if (file.header().channels().findChannel(name) == nullptr)
         ThrowFileError(path, fmt::format("OpenEXR vignetting map has no channel {}", name));
@@ -300,9 +319,6 @@ VignettingMap ReadExr(const fs::path& path, std::optional<cv::Size> size) {
   } catch (const std::exception& e) {
     ThrowFileError(path, std::string("cannot read OpenEXR: ") + e.what());
   }
-  if (size && rgb.size() != *size)
-    ThrowFileError(path, fmt::format("vignetting map is {}x{}, expected the colour image size {}x{}", rgb.cols,
-                                     rgb.rows, size->width, size->height));
   const std::string problem = VignettingMap::Validate(rgb);
   if (!problem.empty()) ThrowFileError(path, problem);
   std::vector<cv::Mat> planes;

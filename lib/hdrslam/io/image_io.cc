@@ -2,12 +2,16 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <cstdint>
+
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
 namespace {
+
+constexpr std::uint64_t kMaxImageBytes = std::uint64_t{1} << 30;
 
 std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
   std::error_code ec;
@@ -52,8 +56,25 @@ cv::Mat ReadImage(const fs::path& path) {
   if (spec.width <= 0 || spec.height <= 0 || spec.nchannels < 1 || spec.nchannels > 4)
     ThrowFileError(path, fmt::format("unsupported image layout {}x{}x{}", spec.width, spec.height, spec.nchannels));
   const int depth = CvDepth(spec.format);
+  // The header's size is checked before the pixels are allocated: a corrupt or hostile header must not make us
+  // ask for terabytes (found by fuzzing). 1 GiB is far beyond any frame or map hdrslam works with.
+  const std::uint64_t bytes = static_cast<std::uint64_t>(spec.width) * static_cast<std::uint64_t>(spec.height) *
+                              static_cast<std::uint64_t>(spec.nchannels) * CV_ELEM_SIZE1(depth);
+  if (bytes > kMaxImageBytes)
+    ThrowFileError(path, fmt::format("image header declares {}x{}x{} pixels ({} bytes), more than the {} bytes "
+                                     "hdrslam reads (corrupt header?)",
+                                     spec.width, spec.height, spec.nchannels, bytes, kMaxImageBytes));
   cv::Mat image(spec.height, spec.width, CV_MAKETYPE(depth, spec.nchannels));
-  if (!input->read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data)) {
+  // Scanline files row by row into the image: read_image() goes through a 64 MB scratch buffer per call
+  // (OpenImageIO 2.4's read_scanlines chunk), whatever the image size. Tiled files take read_image().
+  bool ok = true;
+  if (spec.tile_width == 0) {
+    for (int y = 0; y < spec.height && ok; ++y)
+      ok = input->read_scanline(spec.y + y, spec.z, OiioType(depth), image.ptr(y));
+  } else {
+    ok = input->read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data);
+  }
+  if (!ok) {
     // Take every pending error, so OpenImageIO does not print them again when the reader is destroyed.
     std::string why = input->geterror();
     while (input->has_error()) input->geterror();
