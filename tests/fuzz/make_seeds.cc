@@ -234,7 +234,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    const fs::path out = argv[1];
+    const fs::path out = fs::absolute(argv[1]);  // camera.yaml paths are written relative to the yaml
     const fs::path work = fuzz::Scratch::Dir() / "seeds";
     for (const std::string& name : fuzz::FixtureImages()) fuzz::WriteFile(work / name, "");
     for (const char* target : {"crf", "vignetting", "camera_yaml", "trajectory", "sequence", "bracketed",

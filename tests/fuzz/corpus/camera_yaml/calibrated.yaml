@@ -7,5 +7,5 @@ fy: 5.3920000000000005e+02
 cx: 3.2010000000000002e+02
 cy: 2.4759999999999999e+02
 depth_scale: 5000.
-crf: "tests/fuzz/corpus/camera_yaml/response.txt"
-vignetting: "tests/fuzz/corpus/camera_yaml/vignetting.exr"
+crf: "response.txt"
+vignetting: "vignetting.exr"
