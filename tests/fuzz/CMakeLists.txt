@@ -24,9 +24,11 @@ if(HDRSLAM_FUZZ)
 endif()
 
 add_custom_target(hdrslam_fuzz_replay_all)
+add_library(hdrslam_fuzz_replay_main OBJECT replay_main.cc)
+hdrslam_set_warnings(hdrslam_fuzz_replay_main)
 foreach(name ${HDRSLAM_FUZZ_TARGETS})
-  add_executable(replay_${name} fuzz_${name}.cc fuzz_support.h replay_main.cc)
-  target_link_libraries(replay_${name} PRIVATE hdrslam_parsers)
+  add_executable(replay_${name} fuzz_${name}.cc fuzz_support.h)
+  target_link_libraries(replay_${name} PRIVATE hdrslam_parsers hdrslam_fuzz_replay_main)
   hdrslam_set_warnings(replay_${name})
   add_dependencies(hdrslam_fuzz_replay_all replay_${name})
   add_test(NAME fuzz/replay_${name}
