@@ -13,6 +13,7 @@
 
 #include "hdrslam/capture/sources.h"
 #include "hdrslam/slam/frame.h"
+#include "hdrslam/slam/pipeline.h"
 
 namespace hdrslam::bench {
 
@@ -85,6 +86,17 @@ inline RgbdInput ToInput(const VirtualShot& shot, int index, const CameraInfo& c
   input.exposure_ms = shot.exposure_ms;
   input.gain = shot.gain;
   return input;
+}
+
+// The pipeline with default options for `camera` (its true CRF and vignetting), starting at the path's first pose
+// and the configuration's fixed exposure.
+inline std::unique_ptr<DenseSlam> MakeBenchSlam(const BenchConfig& c, const VirtualCamera& camera) {
+  SlamOptions options;
+  options.initial_exposure_ms = c.fixed_exposure_ms;
+  auto slam = std::make_unique<DenseSlam>(camera.options().camera, camera.response().ToInverseResponse(),
+                                          camera.vignetting(), options);
+  slam->SetFirstPose(camera.path().At(0.0));
+  return slam;
 }
 
 }  // namespace hdrslam::bench

@@ -54,10 +54,8 @@ void MapGrowth(const bench::BenchConfig& config, int frames, int repeat) {
   c.frames = frames + 1;
   const CameraInfo info = bench::BenchCamera(c.width / 2, c.height / 2);
   const auto camera = bench::MakeBenchCamera(c, info);
-  SlamOptions options;
-  options.initial_exposure_ms = c.fixed_exposure_ms;
-  DenseSlam slam(info, camera->response().ToInverseResponse(), camera->vignetting(), options);
-  slam.SetFirstPose(camera->path().At(0.0));
+  const auto slam_owner = bench::MakeBenchSlam(c, *camera);
+  DenseSlam& slam = *slam_owner;
   for (int i = 0; i < frames; ++i)
     slam.ProcessFrame(bench::ToInput(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info));
   const RgbdInput next = bench::ToInput(camera->Capture(frames / c.fps, c.fixed_exposure_ms), frames, info);
@@ -100,10 +98,8 @@ void Revisits(const bench::BenchConfig& config, int frames, int every) {
   c.frames = frames;
   const CameraInfo info = bench::BenchCamera(c.width / 2, c.height / 2);
   const auto camera = bench::MakeBenchCamera(c, info);
-  SlamOptions options;
-  options.initial_exposure_ms = c.fixed_exposure_ms;
-  DenseSlam slam(info, camera->response().ToInverseResponse(), camera->vignetting(), options);
-  slam.SetFirstPose(camera->path().At(0.0));
+  const auto slam_owner = bench::MakeBenchSlam(c, *camera);
+  DenseSlam& slam = *slam_owner;
   std::printf("2. revisits at %dx%d: %d frames (%.0f s) of the hand-held path around one spot in the office\n",
               info.width, info.height, frames, frames / c.fps);
   std::printf("%8s %12s %14s %10s %9s %12s\n", "frames", "surfels", "added/frame", "frames/s", "rejected",

@@ -52,10 +52,7 @@ const StageState& State(int width) {
   const int height = c.height * width / c.width;
   const CameraInfo info = bench::BenchCamera(width, height);
   const auto camera = bench::MakeBenchCamera(c, info);
-  SlamOptions options;
-  options.initial_exposure_ms = c.fixed_exposure_ms;
-  state->slam = std::make_unique<DenseSlam>(info, camera->response().ToInverseResponse(), camera->vignetting(), options);
-  state->slam->SetFirstPose(camera->path().At(0.0));
+  state->slam = bench::MakeBenchSlam(c, *camera);
   for (int i = 0; i < g_frames; ++i)
     state->slam->ProcessFrame(bench::ToInput(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info));
   state->next = bench::ToInput(camera->Capture(g_frames / c.fps, c.fixed_exposure_ms), g_frames, info);
