@@ -116,8 +116,6 @@ int main(int argc, char** argv) {
   colour->add_option("--max-incidence", seen_options.max_incidence_deg,
                      "Seen surface: the depth sensor's largest angle between ray and normal, degrees")
       ->capture_default_str()->check(CLI::Range(0.0, 90.0));
-  colour->add_option("--threads", model_options.num_threads, "Worker threads (0 = all cores)")
-      ->capture_default_str()->check(CLI::Range(0, 1024));
   outputs(colour, true);
 
   CLI::App* crf = app.add_subcommand("crf", "A CRF file against the truth: max and RMS error over the levels valid "
@@ -181,7 +179,6 @@ int main(int argc, char** argv) {
       if (!poses.empty()) {
         std::vector<Eigen::Isometry3d> world_from_camera;
         for (const StampedPose& p : ReadTumTrajectory(poses)) world_from_camera.push_back(p.world_from_camera);
-        seen_options.num_threads = model_options.num_threads;
         seen = SampleSeenSurface(scene, ReadCameraYaml(camera_yaml), world_from_camera, seen_options);
       }
       const SurfelPlyData model = ReadSurfelPly(first);

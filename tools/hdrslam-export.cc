@@ -73,8 +73,6 @@ int main(int argc, char** argv) {
   app.add_option("--compare", options.compare_model,
                  "A second model of the scene (e.g. --color ldr): view_NNN_ldr_hdr.png shows it beside MODEL")
       ->check(CLI::ExistingFile);
-  app.add_option("--threads", options.render.num_threads, "Worker threads (0 = all cores)")
-      ->capture_default_str()->check(CLI::Range(0, 1024));
 
   app.require_subcommand(0, 1);
   CLI::App* merge = app.add_subcommand(

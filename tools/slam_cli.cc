@@ -41,8 +41,6 @@ void AddSlamOptions(CLI::App& app, SlamCli& cli) {
   app.add_option("--unstable-age", o.fusion.unstable_max_age_frames,
                  "Unstable surfels not seen for this many frames are removed")
       ->capture_default_str()->check(CLI::PositiveNumber)->group(fusion);
-  app.add_option("--threads", o.preprocess.num_threads, "Worker threads (0 = all cores)")
-      ->capture_default_str()->check(CLI::Range(0, 1024));
   AddMapControlOptions(app, cli);
 }
 
@@ -70,8 +68,6 @@ SlamOptions FinishSlamOptions(const SlamCli& cli) {
   for (int l = 0; l < kPyramidLevels; ++l) options.tracking.iterations[l] = cli.iterations.at(l);
   options.tracking.use_photometric = !cli.no_photometric;
   options.prediction.stable_weight = options.fusion.stable_weight;
-  const int threads = options.preprocess.num_threads;
-  options.fusion.num_threads = options.prediction.num_threads = options.tracking.num_threads = threads;
   options.Check();
   return options;
 }

@@ -1,9 +1,12 @@
 #include "tool_common.h"
 
+#include <cstdlib>
+
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/logging.h"
+#include "hdrslam/util/parallel.h"
 #include "hdrslam/version.h"
 
 namespace hdrslam {
@@ -18,6 +21,10 @@ void AddCommonOptions(CLI::App& app, ToolContext& context) {
       "More log output on stderr (-v debug, -vv trace)");
   app.add_flag_function(
       "-q,--quiet", [&context](std::int64_t) { context.verbosity = -1; }, "Only warnings and errors on stderr");
+  app.add_option("--threads", context.threads,
+                 "Worker threads of the parallel loops and fits (0 = the environment variable HDRSLAM_THREADS if set, "
+                 "else all cores); the outputs are the same for any count, only the speed differs")
+      ->capture_default_str()->check(CLI::Range(0, 4096));
   app.footer("Exit status: 0 success, 1 failure (bad input, failed fit), 2 usage error.");
 }
 
@@ -37,6 +44,16 @@ int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const st
     return code == 0 ? 0 : 2;
   }
   ConfigureLogging(context.verbosity);
+  // An unusable HDRSLAM_THREADS is a usage error here (the library silently falls back to all cores).
+  if (const char* env = std::getenv("HDRSLAM_THREADS"); env != nullptr && *env != '\0') {
+    char* end = nullptr;
+    const long value = std::strtol(env, &end, 10);
+    if (*end != '\0' || value < 1 || value > 4096) {
+      spdlog::error("HDRSLAM_THREADS='{}' must be a whole number of threads in [1, 4096] (or unset)", env);
+      return 2;
+    }
+  }
+  SetDefaultThreadCount(context.threads);
   try {
     return run();
   } catch (const CLI::Error& e) {  // a usage error only found after parsing (e.g. two flags that conflict)

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "hdrslam/util/error.h"
+
 #include <atomic>
 #include <cstdint>
 #include <stdexcept>
@@ -123,6 +125,30 @@ TEST(ParallelPool, CallersOnSeveralThreadsAtOnceAreAllServed) {
   for (auto& thread : threads) thread.join();
   for (int c = 0; c < callers; ++c)
     for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(out[c][i], Mix(i) + 29u) << c << " " << i;
+}
+
+TEST(ParallelPool, TheDefaultThreadCountStandsForZero) {
+  SetDefaultThreadCount(3);
+  EXPECT_EQ(DefaultThreadCount(), 3);
+  EXPECT_EQ(ResolveThreadCount(0), 3);
+  EXPECT_EQ(ResolveThreadCount(2), 2);  // an explicit count wins
+  // "0 = all cores" now runs three chunks: count the distinct first indices of the chunks through exceptions.
+  std::atomic<int> chunks{0};
+  std::vector<int> seen(9, 0);
+  ParallelFor(0, 9, [&](std::size_t i) { seen[i] = 1; });
+  for (int s : seen) EXPECT_EQ(s, 1);
+  try {
+    ParallelFor(0, 9, [&](std::size_t i) {
+      if (i % 3 == 0) ++chunks;
+      throw std::runtime_error(std::to_string(i));
+    });
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "0");
+  }
+  EXPECT_EQ(chunks.load(), 3);  // chunks [0, 3), [3, 6), [6, 9): each ran its first index only
+  EXPECT_THROW(SetDefaultThreadCount(-1), Error);
+  SetDefaultThreadCount(0);  // back to HDRSLAM_THREADS or the hardware
+  EXPECT_GE(DefaultThreadCount(), 1);
 }
 
 }  // namespace

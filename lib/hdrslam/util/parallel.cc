@@ -5,9 +5,12 @@
 #include <atomic>
 #include <cstdint>
 #include <condition_variable>
+#include <cstdlib>
 #include <exception>
 #include <mutex>
 #include <vector>
+
+#include "hdrslam/util/error.h"
 
 namespace hdrslam {
 namespace {
@@ -61,7 +64,8 @@ class Pool {
   static Pool& Instance() {
     // Never destroyed, so that a ParallelFor from another static object's destructor still finds it; the
     // sleeping workers end with the process.
-    static Pool* const pool = new Pool(static_cast<int>(ResolveThreadCount(0)) - 1);
+    static Pool* const pool =
+        new Pool(static_cast<int>(std::max(1u, std::thread::hardware_concurrency())) - 1);
     return *pool;
   }
 
@@ -116,6 +120,36 @@ class Pool {
 }  // namespace
 
 bool InParallelFor() { return in_parallel_for; }
+
+namespace {
+std::atomic<int> default_thread_count{0};  // 0: not set
+
+int EnvironmentOrHardwareThreads() {
+  // Read once: the environment does not change under a running process's feet.
+  static const int threads = [] {
+    const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const char* value = std::getenv("HDRSLAM_THREADS");
+    if (value == nullptr || *value == '\0') return hardware;
+    char* end = nullptr;
+    const long parsed = std::strtol(value, &end, 10);
+    // An unusable value is not fatal here (a library call has no user to tell): the hardware count is used,
+    // and the tools check the variable up front (tool_common.cc) to report it.
+    if (*end != '\0' || parsed < 1 || parsed > 4096) return hardware;
+    return static_cast<int>(parsed);
+  }();
+  return threads;
+}
+}  // namespace
+
+int DefaultThreadCount() {
+  const int set = default_thread_count.load(std::memory_order_relaxed);
+  return set > 0 ? set : EnvironmentOrHardwareThreads();
+}
+
+void SetDefaultThreadCount(int threads) {
+  HDRSLAM_CHECK(threads >= 0, "thread count {} must be >= 0 (0 = HDRSLAM_THREADS or all cores)", threads);
+  default_thread_count.store(threads, std::memory_order_relaxed);
+}
 
 void ParallelFor(std::size_t begin, std::size_t end, const std::function<void(std::size_t)>& body, int num_threads) {
   if (end <= begin) return;

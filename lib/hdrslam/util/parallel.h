@@ -16,10 +16,18 @@
 
 namespace hdrslam {
 
-// Number of worker threads to use: `requested` if > 0, else the hardware concurrency (at least 1).
+// The thread count that "0 = all cores" stands for: the value of SetDefaultThreadCount if > 0 (the tools'
+// --threads), else the environment variable HDRSLAM_THREADS if it holds a positive integer, else the hardware
+// concurrency (at least 1). Results never depend on it (see ParallelFor); only the speed does.
+int DefaultThreadCount();
+// Sets the default for this process (0 = back to HDRSLAM_THREADS or the hardware). Throws hdrslam::Error for
+// a negative count. Call it before parallel work starts (e.g. right after parsing the command line).
+void SetDefaultThreadCount(int threads);
+
+// Number of worker threads to use: `requested` if > 0, else DefaultThreadCount().
 inline int ResolveThreadCount(int requested) {
   if (requested > 0) return requested;
-  return std::max(1u, std::thread::hardware_concurrency());
+  return DefaultThreadCount();
 }
 
 // Calls body(i) for i in [begin, end) in min(ResolveThreadCount(num_threads), end - begin) contiguous chunks
