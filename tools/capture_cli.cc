@@ -1,6 +1,9 @@
 #include "capture_cli.h"
 
+#include <cmath>
 #include <fstream>
+#include <tuple>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -47,7 +50,45 @@ void AddSyntheticOptions(CLI::App& app, CaptureCli& cli) {
       ->capture_default_str()->group(group);
   app.add_option("--texel", s.scene_options.cache_texel_m, "Spacing of the baked lighting samples, metres")
       ->capture_default_str()->check(CLI::Range(0.001, 1.0))->group(group);
+  const std::string perturbations = "Perturbations (synthetic source; for tracking-loss tests)";
+  app.add_option("--blackout", cli.blackouts,
+                 "START_S:DURATION_S: colour and depth all zero for the frames from START_S seconds after the first "
+                 "frame for DURATION_S seconds (the camera still reports its exposure); repeatable")
+      ->group(perturbations);
+  app.add_option("--whip-pan", cli.whip_pan,
+                 "START_S:DURATION_S: a whip pan inserted into the built-in path, a fast yaw about world up out by "
+                 "--whip-angle and back over DURATION_S seconds from START_S seconds after the first frame (mean yaw "
+                 "rate 2 x angle / duration)")
+      ->group(perturbations);
+  app.add_option("--whip-angle", s.path.whip_angle_deg, "Peak yaw of the whip pan, degrees (positive: to the left)")
+      ->capture_default_str()->check(CLI::Range(-180.0, 180.0))->group(perturbations);
 }
+
+namespace {
+
+// "START_S:DURATION_S" -> (start, duration), both finite, start >= 0, duration > 0; a usage error otherwise.
+std::pair<double, double> ParseSpan(const std::string& flag, const std::string& text) {
+  const auto fail = [&] {
+    throw CLI::ValidationError(flag, "'" + text + "' is not START_S:DURATION_S (seconds, start >= 0, duration > 0)");
+  };
+  const std::size_t colon = text.find(':');
+  if (colon == std::string::npos) fail();
+  double values[2];
+  const std::string parts[2] = {text.substr(0, colon), text.substr(colon + 1)};
+  for (int k = 0; k < 2; ++k) {
+    std::size_t used = 0;
+    try {
+      values[k] = std::stod(parts[k], &used);
+    } catch (const std::exception&) {
+      fail();
+    }
+    if (used != parts[k].size() || !std::isfinite(values[k])) fail();
+  }
+  if (values[0] < 0.0 || values[1] <= 0.0) fail();
+  return {values[0], values[1]};
+}
+
+}  // namespace
 
 void AddControllerOptions(CLI::App& app, CaptureCli& cli) {
   const std::string group = "Exposure control";
@@ -85,6 +126,14 @@ SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli) {
   if (cli.camera_yaml) options.camera.camera = ReadCameraYaml(*cli.camera_yaml);
   options.path.kind = PathKindFromString(cli.path_kind);
   options.path.seed = options.camera.seed;
+  for (const std::string& text : cli.blackouts) {
+    const auto [start_s, duration_s] = ParseSpan("--blackout", text);
+    options.camera.blackouts.push_back({start_s, duration_s});
+  }
+  if (!cli.whip_pan.empty()) {
+    if (options.trajectory) throw CLI::ValidationError("--whip-pan", "applies to the built-in paths, not --trajectory");
+    std::tie(options.path.whip_start_s, options.path.whip_duration_s) = ParseSpan("--whip-pan", cli.whip_pan);
+  }
   if (cli.no_noise) {
     options.camera.noise.enabled = false;
     options.camera.depth.enabled = false;

@@ -5,6 +5,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -19,6 +20,8 @@ struct CaptureCli {
   std::optional<std::filesystem::path> camera_yaml;  // intrinsics of the virtual camera
   std::string path_kind = "handheld";
   bool no_noise = false;
+  std::vector<std::string> blackouts;  // --blackout START_S:DURATION_S, repeatable
+  std::string whip_pan;                // --whip-pan START_S:DURATION_S
   std::string controller = "auto";
   FixedControllerOptions fixed;
   ScheduleControllerOptions schedule;
@@ -29,7 +32,7 @@ struct CaptureCli {
 };
 
 // "Synthetic source" flags: --response, --vignetting, --camera, --trajectory, --path, --duration, --fps, --seed,
-// --motion-blur, --no-noise, exposure limits.
+// --motion-blur, --no-noise, exposure limits, and the perturbations --blackout, --whip-pan, --whip-angle.
 void AddSyntheticOptions(CLI::App& app, CaptureCli& cli);
 // "Exposure control" flags: --controller, --exposure, --gain, --target, --metering, --damping.
 void AddControllerOptions(CLI::App& app, CaptureCli& cli);

@@ -200,6 +200,19 @@ bool PathOptions::Check() const {
                 jitter_m);
   HDRSLAM_CHECK(std::isfinite(jitter_deg) && jitter_deg >= 0.0 && jitter_deg <= 10.0,
                 "path: jitter_deg must be in [0, 10] (got {})", jitter_deg);
+  HDRSLAM_CHECK(std::isfinite(whip_duration_s) && whip_duration_s >= 0.0,
+                "path: whip_duration_s must be finite and >= 0 (got {})", whip_duration_s);
+  if (whip_duration_s > 0.0) {
+    HDRSLAM_CHECK(std::isfinite(whip_start_s) && whip_start_s >= 0.0 && whip_start_s + whip_duration_s <= duration_s,
+                  "path: the whip pan [{}, {}] s must lie within the path's [0, {}] s", whip_start_s,
+                  whip_start_s + whip_duration_s, duration_s);
+    HDRSLAM_CHECK(std::isfinite(whip_angle_deg) && std::abs(whip_angle_deg) <= 180.0,
+                  "path: whip_angle_deg must be in [-180, 180] (got {})", whip_angle_deg);
+    // The yaw profile is sampled by the keyframes: fewer than 8 over it would cut its corners.
+    HDRSLAM_CHECK(whip_duration_s * keyframe_rate_hz >= 8.0,
+                  "path: whip_duration_s = {} s is too short for keyframe_rate_hz = {} (needs >= 8 keyframes)",
+                  whip_duration_s, keyframe_rate_hz);
+  }
   return true;
 }
 
@@ -289,6 +302,17 @@ Trajectory MakeCameraPath(const CameraPathHint& hint, const PathOptions& options
                              Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()).toRotationMatrix();
       }
       break;
+    }
+  }
+
+  // The whip pan turns the smooth part's view about world up (the camera stays where it is).
+  if (options.whip_duration_s > 0.0) {
+    const double angle = options.whip_angle_deg * kRadPerDeg;
+    for (std::size_t i = 0; i < times.size(); ++i) {
+      const double tau = (times[i] - options.whip_start_s) / options.whip_duration_s;
+      if (tau <= 0.0 || tau >= 1.0) continue;
+      const double yaw = 0.5 * angle * (1.0 - std::cos(2.0 * std::numbers::pi * tau));
+      smooth[i].linear() = Eigen::AngleAxisd(yaw, up).toRotationMatrix() * smooth[i].linear();
     }
   }
 

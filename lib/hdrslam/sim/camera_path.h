@@ -46,6 +46,13 @@ struct PathOptions {
   double pan_amplitude_deg = 25.0;    // pan: yaw swings this far either side of look_at
   double jitter_m = 0.002;          // hand jitter, RMS position (band-limited, a few Hz)
   double jitter_deg = 0.3;          // hand jitter, RMS rotation
+  // A whip pan (a perturbation for tracking tests): a fast yaw about world up, out by whip_angle_deg and back,
+  // yaw(tau) = A (1 - cos(2 pi tau / D)) / 2 over tau in [0, D] from whip_start_s (seconds after the path's
+  // start), D = whip_duration_s; the rest of the path is unchanged. Mean yaw rate 2A/D, peak pi A/D (90 deg
+  // over 0.5 s: 360 deg/s mean, 565 deg/s peak). whip_duration_s = 0: none.
+  double whip_start_s = 0.0;
+  double whip_duration_s = 0.0;
+  double whip_angle_deg = 90.0;     // signed: positive turns left (counter-clockwise about up)
   std::uint64_t seed = 1;
   bool Check() const;  // throws hdrslam::Error naming the field
 };

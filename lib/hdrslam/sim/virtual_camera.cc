@@ -137,6 +137,11 @@ bool VirtualCameraOptions::Check() const {
   noise.Check();
   depth.Check();
   motion_blur.Check();
+  for (const Blackout& blackout : blackouts)
+    HDRSLAM_CHECK(std::isfinite(blackout.start_s) && blackout.start_s >= 0.0 && std::isfinite(blackout.duration_s) &&
+                      blackout.duration_s > 0.0,
+                  "blackout {}:{}: the start must be >= 0 s and the duration > 0 s", blackout.start_s,
+                  blackout.duration_s);
   // `render` is checked by the ViewRenderer it configures.
   return true;
 }

@@ -76,6 +76,17 @@ struct MotionBlurOptions {
   bool Check() const;
 };
 
+// A span in which the sensor delivers nothing (a hand over the lens, a stalled link), for tracking-loss tests:
+// colour and depth all zero for shots whose timestamp t satisfies start <= t - path start < start + duration;
+// the shot still reports its exposure, gain and true pose.
+struct Blackout {
+  double start_s = 0.0;     // seconds after the path's first keyframe
+  double duration_s = 0.0;  // seconds, > 0
+  bool Contains(double seconds_after_start) const {
+    return seconds_after_start >= start_s && seconds_after_start < start_s + duration_s;
+  }
+};
+
 struct VirtualCameraOptions {
   CameraInfo camera;  // intrinsics, distortion, depth_scale of the depth PNGs
   ExposureLimits limits;
@@ -83,6 +94,7 @@ struct VirtualCameraOptions {
   DepthNoiseOptions depth;
   MotionBlurOptions motion_blur;
   RenderOptions render;
+  std::vector<Blackout> blackouts;  // none by default
   std::uint64_t seed = 1;  // noise of a shot depends on (seed, timestamp, exposure), not on call order
   bool Check() const;
 };

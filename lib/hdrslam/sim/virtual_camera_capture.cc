@@ -39,6 +39,14 @@ VirtualShot VirtualCamera::Capture(double timestamp, double exposure_ms, double 
                   shot.exposure_ms, shot.gain);
   shot.world_from_camera = path_.At(timestamp);
   renderer_.Render(*scene_, shot.world_from_camera, &shot.truth);
+  const double since_start = timestamp - path_.start_time();
+  for (const Blackout& blackout : options_.blackouts)
+    if (blackout.Contains(since_start)) {
+      // Nothing reaches the sensor: no colour, no depth (the truth render stays, for the ground truth).
+      shot.rgb = cv::Mat::zeros(options_.camera.height, options_.camera.width, CV_8UC3);
+      shot.depth = cv::Mat::zeros(options_.camera.height, options_.camera.width, CV_16U);
+      return shot;
+    }
 
   // Motion blur: the sensor integrates radiance over [t - e/2, t + e/2]; depth is the sensor's own
   // (short) exposure at t.
