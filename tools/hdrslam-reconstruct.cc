@@ -36,6 +36,11 @@ int main(int argc, char** argv) {
   app.add_flag("--preload", options.preload, "Read all frames before processing (timings without disk reads)");
   app.add_option("--max-frames", options.max_frames, "Process at most this many frames (0 = all)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--max-lost-frames", options.max_lost_frames,
+                 "Stop once tracking has been lost for this many consecutive frames (rejected or unusable, after "
+                 "the first fused frame) and write the outputs of the frames done; 0 = never stop, keep "
+                 "relocalising against the model at the last good pose")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
   AddSlamOptions(app, slam);
 
   return RunTool(app, context, argc, argv, [&] {
@@ -61,6 +66,7 @@ int main(int argc, char** argv) {
     });
     spdlog::info("{}", summary.BriefReport());
     spdlog::info("wrote {}", output.string());
+    if (summary.stopped_lost) spdlog::warn("stopped early: tracking was lost ({})", output.string());
     if (summary.frames_fused == 0) spdlog::warn("no frame was fused: {} holds an empty model", output.string());
     return 0;  // the outputs are complete and consistent for the frames done (Ctrl-C included)
   });

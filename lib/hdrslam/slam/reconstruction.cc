@@ -29,9 +29,12 @@ double PeakMemoryMib() {
   return static_cast<double>(usage.ru_maxrss) / 1024.0;  // Linux reports KiB
 }
 
-json FrameJson(const FrameReport& r) {
+json FrameJson(const FrameReport& r, bool lost, bool relocalised) {
   json frame = {{"index", r.index},
                 {"timestamp", r.timestamp},
+                {"skipped", false},
+                {"lost", lost},
+                {"relocalised", relocalised},
                 {"exposure_ms", r.exposure_ms},
                 {"exposure_estimated", r.exposure_estimated},
                 {"gain", r.gain},
@@ -67,6 +70,54 @@ json FrameJson(const FrameReport& r) {
   return frame;
 }
 
+json LossJson(const TrackingLoss& loss) {
+  return {{"first_frame", loss.first_frame}, {"last_frame", loss.last_frame},       {"frames", loss.frames},
+          {"last_good_frame", loss.last_good_frame}, {"recovered", loss.recovered}, {"cause", loss.cause}};
+}
+
+// Follows tracking losses frame by frame (ReconstructionOptions::max_lost_frames, TrackingLoss) and says so in
+// the log: a warning when tracking is lost, when it relocalises, and when the run ends lost.
+class LossMonitor {
+ public:
+  // Frame `index` was not fused; true if it is lost (tracking had started before it).
+  bool Lose(int index, const std::string& cause) {
+    if (last_good_ < 0) return false;
+    if (!open_) {
+      open_ = TrackingLoss{index, index, 0, last_good_, false, cause};
+      spdlog::warn("tracking lost at frame {} ({}); nothing is fused until a frame relocalises against the model "
+                   "at frame {}'s pose",
+                   index, cause, last_good_);
+    }
+    open_->last_frame = index;
+    ++open_->frames;
+    return true;
+  }
+  // Frame `index` was fused; true if it ended a loss (relocalised).
+  bool Fused(int index, std::vector<TrackingLoss>* losses) {
+    last_good_ = index;
+    if (!open_) return false;
+    open_->recovered = true;
+    spdlog::warn("tracking recovered at frame {}: relocalised against the model after {} lost frames ({}-{})", index,
+                 open_->frames, open_->first_frame, open_->last_frame);
+    losses->push_back(*open_);
+    open_.reset();
+    return true;
+  }
+  int open_frames() const { return open_ ? open_->frames : 0; }
+  // The run ended: a loss still open is recorded as not recovered.
+  void Finish(std::vector<TrackingLoss>* losses) {
+    if (!open_) return;
+    spdlog::warn("tracking still lost at the end: frames {}-{} ({}) were not fused", open_->first_frame,
+                 open_->last_frame, open_->frames);
+    losses->push_back(*open_);
+    open_.reset();
+  }
+
+ private:
+  int last_good_ = -1;  // the latest fused frame; -1: tracking has not started
+  std::optional<TrackingLoss> open_;
+};
+
 // OUTDIR.partial/ -> OUTDIR, replacing an existing OUTDIR only after the new one is complete.
 void CommitDirectory(const fs::path& partial, const fs::path& output, bool overwrite) {
   std::error_code ec;
@@ -98,6 +149,15 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
                                       const fs::path& output_directory, const fs::path& partial,
                                       const std::atomic<bool>* stop);
 
+// max_lost_frames reached: the run stops, with a warning.
+bool StopLost(const LossMonitor& monitor, const ReconstructionOptions& options) {
+  if (options.max_lost_frames == 0 || monitor.open_frames() < options.max_lost_frames) return false;
+  spdlog::warn("stopping: tracking has been lost for {} frames (--max-lost-frames); writing the outputs of the "
+               "frames done",
+               monitor.open_frames());
+  return true;
+}
+
 }  // namespace
 
 const char* ToString(WorldFrame world) { return world == WorldFrame::kGroundTruth ? "groundtruth" : "first"; }
@@ -111,14 +171,17 @@ WorldFrame WorldFrameFromString(const std::string& name) {
 bool ReconstructionOptions::Check() const {
   slam.Check();
   HDRSLAM_CHECK(max_frames >= 0, "reconstruction options: max_frames must be >= 0 (got {})", max_frames);
+  HDRSLAM_CHECK(max_lost_frames >= 0, "reconstruction options: max_lost_frames must be >= 0 (got {})",
+                max_lost_frames);
   return true;
 }
 
 std::string ReconstructionSummary::BriefReport() const {
   return fmt::format(
-      "{} frames ({} fused, {} rejected, {} skipped{}) in {:.1f} s = {:.2f} frames/s; {} surfels ({} written, {:.1f}% "
-      "valid colour), {:.0f} bytes/surfel, peak memory {:.0f} MiB",
-      frames, frames_fused, frames_rejected, frames_skipped, interrupted ? ", interrupted" : "", seconds,
+      "{} frames ({} fused, {} rejected, {} skipped; {} tracking losses, {} frames lost{}) in {:.1f} s = {:.2f} "
+      "frames/s; {} surfels ({} written, {:.1f}% valid colour), {:.0f} bytes/surfel, peak memory {:.0f} MiB",
+      frames, frames_fused, frames_rejected, frames_skipped, losses.size(), frames_lost,
+      interrupted ? ", interrupted" : stopped_lost ? ", stopped: tracking lost" : "", seconds,
       frames_per_second, surfels, surfels_written, 100.0 * valid_colour_fraction, bytes_per_surfel, peak_memory_mib);
 }
 
@@ -173,6 +236,7 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
   json frames = json::array();
   std::vector<StampedPose> trajectory;
   std::vector<std::string> skipped;
+  LossMonitor monitor;
   double processing_s = 0.0;
   StageTimings sum;
   {
@@ -189,10 +253,22 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
       if (problem.empty() && cv::countNonZero(frame.input.depth) == 0)
         problem = fmt::format("frame {} ({}): the depth image is empty (all zero)", i, frame.name);
       if (!problem.empty()) {
+        // Never fused (a blacked-out frame lands here); a loss if tracking had started.
         spdlog::warn("skipping frame {}: {}", i, problem);
         skipped.push_back(problem);
         ++summary.frames_skipped;
+        const bool lost = monitor.Lose(i, "skipped: " + problem);
+        frames.push_back({{"index", i},
+                          {"timestamp", frame.input.timestamp},
+                          {"skipped", true},
+                          {"problem", problem},
+                          {"lost", lost},
+                          {"fused", false}});
         progress.Step();
+        if (StopLost(monitor, options)) {
+          summary.stopped_lost = true;
+          break;
+        }
         continue;
       }
       if (slam.frames_processed() == 0 && options.world == WorldFrame::kGroundTruth) {
@@ -207,11 +283,14 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
       spdlog::debug("{}", report.BriefReport());
       if (!report.tracking.ok) spdlog::warn("frame {}: tracking rejected ({}); not fused", i, report.tracking.failure);
       ++summary.frames;
+      bool lost = false, relocalised = false;
       if (report.fused) {
         ++summary.frames_fused;
         trajectory.push_back({report.timestamp, report.tracking.world_from_camera});
+        relocalised = monitor.Fused(i, &summary.losses);
       } else {
         ++summary.frames_rejected;
+        lost = monitor.Lose(i, "tracking rejected: " + report.tracking.failure);
       }
       sum.preprocess += report.timings.preprocess;
       sum.track += report.timings.track;
@@ -219,14 +298,20 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
       sum.predict += report.timings.predict;
       sum.control += report.timings.control;
       sum.total += report.timings.total;
-      frames.push_back(FrameJson(report));
+      frames.push_back(FrameJson(report, lost, relocalised));
       if (options.write_predictions) {
         WriteImage(partial / "predictions" / fmt::format("saturation_{:06d}.exr", i), slam.prediction().saturation);
         WriteImage(partial / "predictions" / fmt::format("radiance_{:06d}.exr", i), slam.prediction().radiance);
       }
       progress.Step();
+      if (StopLost(monitor, options)) {
+        summary.stopped_lost = true;
+        break;
+      }
     }
   }
+  monitor.Finish(&summary.losses);
+  for (const TrackingLoss& loss : summary.losses) summary.frames_lost += loss.frames;
   HDRSLAM_CHECK(summary.frames > 0 || summary.interrupted, "{}: no frame could be processed ({} skipped)",
                 stream.description(), summary.frames_skipped);
 
@@ -247,6 +332,8 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
   WriteTumTrajectory(partial / "trajectory.txt", trajectory);
   summary.peak_memory_mib = PeakMemoryMib();
 
+  json losses = json::array();
+  for (const TrackingLoss& loss : summary.losses) losses.push_back(LossJson(loss));
   const json report = {
       {"input", stream.description()},
       {"colour", ToString(options.slam.fusion.colour)},
@@ -257,7 +344,11 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         {"frames_rejected", summary.frames_rejected},
         {"frames_skipped", summary.frames_skipped},
         {"skipped", skipped},
+        {"tracking_losses", summary.losses.size()},
+        {"frames_lost", summary.frames_lost},
+        {"losses", losses},
         {"interrupted", summary.interrupted},
+        {"stopped_lost", summary.stopped_lost},
         {"seconds", summary.seconds},
         {"frames_per_second", summary.frames_per_second},
         {"surfels", summary.surfels},

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -26,7 +27,21 @@ struct ReconstructionOptions {
   bool overwrite = false;           // replace an existing OUTDIR
   bool preload = false;             // read every frame before the first is processed (benchmarks)
   int max_frames = 0;               // 0 = all
+  // Stop (cleanly: the outputs hold the frames done) once this many consecutive frames were lost, i.e. not
+  // fused after tracking had started (rejected or skipped); 0 = never stop, keep trying to relocalise.
+  int max_lost_frames = 0;
   bool Check() const;
+};
+
+// A tracking loss: consecutive frames, after the first fused one, that were not fused (tracking rejected or
+// input unusable). Frames in a loss are tracked against the model's prediction at the last good pose, so the
+// first accepted frame relocalises the camera; until then nothing is fused.
+struct TrackingLoss {
+  int first_frame = 0, last_frame = 0;  // frame indices, inclusive
+  int frames = 0;
+  int last_good_frame = 0;              // the fused frame before the loss (its pose is the relocalisation prior)
+  bool recovered = false;               // a later frame was tracked and fused again
+  std::string cause;                    // why its first frame was not fused
 };
 
 struct ReconstructionSummary {
@@ -34,7 +49,10 @@ struct ReconstructionSummary {
   int frames_fused = 0;
   int frames_rejected = 0;  // tracking failed: not fused
   int frames_skipped = 0;   // unusable input (reported with a warning)
+  int frames_lost = 0;      // frames inside tracking losses (rejected or skipped after tracking had started)
+  std::vector<TrackingLoss> losses;
   bool interrupted = false;
+  bool stopped_lost = false;  // stopped by max_lost_frames
   double seconds = 0.0;     // processing only (no reading when preloaded)
   double frames_per_second = 0.0;
   std::size_t surfels = 0, surfels_written = 0;
