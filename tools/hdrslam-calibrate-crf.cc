@@ -10,6 +10,7 @@
 #include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/provenance.h"
 #include "hdrslam/version.h"
 #include "tool_common.h"
 
@@ -59,8 +60,6 @@ int main(int argc, char** argv) {
   app.add_option("--max-residual", options.max_residual_rms,
                  "Fail when the per-pixel residual RMS exceeds this (log units; good stacks give 0.05-0.2)")
       ->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--threads", options.num_threads, "Worker threads (0 = all cores)")
-      ->capture_default_str()->check(CLI::Range(0, 1024));
 
   return RunTool(app, context, argc, argv, [&] {
     if (valid_range.size() == 2) {
@@ -94,13 +93,13 @@ int main(int argc, char** argv) {
                    difference.BriefReport());
     }
 
-    const std::time_t now = std::time(nullptr);
-    char date[32];
-    std::strftime(date, sizeof(date), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+    // The header's date is the provenance time (SOURCE_DATE_EPOCH when set); the fit's line leaves out its
+    // duration, so the same inputs give the same file.
     WriteInverseResponse(output_temp, result.response,
                          {fmt::format("hdrslam-calibrate-crf {} on {} ({} images), {}", HDRSLAM_VERSION,
-                                      input.filename().string(), images.size(), date),
-                          result.BriefReport()});
+                                      input.filename().string(), images.size(),
+                                      FormatProvenanceTime("%Y-%m-%dT%H:%M:%SZ")),
+                          result.BriefReport(/*with_seconds=*/false)});
     if (!plot.empty())
       WriteImage(plot_temp,
                  RenderResponsePlot(result.response, reference ? &*reference : nullptr, compare.filename()));

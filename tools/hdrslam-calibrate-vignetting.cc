@@ -24,7 +24,6 @@ int main(int argc, char** argv) {
   SceneCalibrationOptions scene;
   int frame_stride = 1;
   bool no_radial = false, no_gradient = false;
-  int threads = 0;
   auto add_common = [&](CLI::App* sub) {
     sub->add_option("--crf", crf_path,
                     "Inverse response file (docs/formats.md, radical .crf or pcalib.txt) [default: the sequence's "
@@ -35,8 +34,6 @@ int main(int argc, char** argv) {
     sub->add_flag("--no-radial", no_radial, "Skip the comparison fit of the radial polynomial V(r)");
     sub->add_option("--compare", compare, "A reference map (e.g. ground truth EXR): logs the per-pixel RMS "
                                           "relative difference, per channel");
-    sub->add_option("--threads", threads, "Worker threads for Ceres (0 = all cores) [default: 0]")
-        ->check(CLI::Range(0, 1024));
   };
   CLI::App* flat_cmd = app.add_subcommand(
       "flat-field", "Frames of a uniform surface (white paper, diffuser) at known exposures, camera turned between "
@@ -79,7 +76,6 @@ int main(int argc, char** argv) {
     const bool flat_mode = flat_cmd->parsed();
     flat.fit_gradient = !no_gradient;
     flat.radial.enabled = scene.radial.enabled = !no_radial;
-    flat.solver.num_threads = scene.solver.num_threads = threads > 0 ? threads : flat.solver.num_threads;
     flat_mode ? flat.Check() : scene.Check();
     if (output.extension() != ".exr") ThrowFileError(output, "the vignetting map is written as OpenEXR (.exr)");
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the heat map is written as PNG (.png)");

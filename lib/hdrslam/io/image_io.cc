@@ -4,6 +4,7 @@
 
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/provenance.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -123,6 +124,9 @@ void WriteExrChannels(const fs::path& path, const std::vector<ExrChannel>& chann
     }
     spec.attribute("compression", "zip");
     for (const auto& [key, value] : attributes) spec.attribute(key, value);
+    // OpenImageIO stamps the file with a capture date (capDate); ours is SOURCE_DATE_EPOCH's when set, so that
+    // the same render can give the same bytes (docs/hardening.md, "Determinism").
+    spec.attribute("DateTime", FormatProvenanceTime("%Y:%m:%d %H:%M:%S"));
     if (!output->open(temp.string(), spec) || !output->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) ||
         !output->close())
       ThrowFileError(path, "cannot write EXR: " + output->geterror());

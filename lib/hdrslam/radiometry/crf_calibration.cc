@@ -556,12 +556,12 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
   return result;
 }
 
-std::string CrfCalibrationResult::BriefReport() const {
+std::string CrfCalibrationResult::BriefReport(bool with_seconds) const {
   return fmt::format("CRF fit: {} images, {} sampled + {} grouped pixels, levels [{}, {}], residual RMS (log) "
-                     "R {:.4f} G {:.4f} B {:.4f}, {:.2f} s",
+                     "R {:.4f} G {:.4f} B {:.4f}{}",
                      num_images, num_pixels, num_grouped_pixels, response.valid_min(), response.valid_max(),
-                     residual_rms[0],
-                     residual_rms[1], residual_rms[2], seconds);
+                     residual_rms[0], residual_rms[1], residual_rms[2],
+                     with_seconds ? fmt::format(", {:.2f} s", seconds) : std::string());
 }
 
 nlohmann::json CrfCalibrationResult::ToJson() const {

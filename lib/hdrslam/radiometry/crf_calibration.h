@@ -58,7 +58,7 @@ struct CrfCalibrationResult {
   int num_images = 0;
   double seconds = 0.0;
 
-  std::string BriefReport() const;
+  std::string BriefReport(bool with_seconds = true) const;  // without: the same text for the same inputs
   nlohmann::json ToJson() const;
 };
 

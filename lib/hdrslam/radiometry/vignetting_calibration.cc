@@ -178,7 +178,9 @@ ceres::Solver::Options FlatFieldCalibrationOptions::DefaultSolverOptions() {
   solver.linear_solver_type = ceres::DENSE_SCHUR;
   solver.max_num_iterations = 50;
   solver.function_tolerance = 1e-6;
-  solver.num_threads = ResolveThreadCount(0);
+  // One thread: Ceres sums residual blocks per thread in whatever order the threads claim them, so more
+  // threads change the fit in its last bits from run to run (docs/hardening.md, "Determinism").
+  solver.num_threads = 1;
   solver.logging_type = ceres::SILENT;
   return solver;
 }
