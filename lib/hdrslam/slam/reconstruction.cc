@@ -71,8 +71,9 @@ json FrameJson(const FrameReport& r, bool lost, bool relocalised) {
 }
 
 json LossJson(const TrackingLoss& loss) {
-  return {{"first_frame", loss.first_frame}, {"last_frame", loss.last_frame},       {"frames", loss.frames},
-          {"last_good_frame", loss.last_good_frame}, {"recovered", loss.recovered}, {"cause", loss.cause}};
+  return {{"first_frame", loss.first_frame},         {"last_frame", loss.last_frame},
+          {"frames", loss.frames},                   {"last_good_frame", loss.last_good_frame},
+          {"recovered", loss.recovered},             {"cause", loss.cause}};
 }
 
 // Follows tracking losses frame by frame (ReconstructionOptions::max_lost_frames, TrackingLoss) and says so in
