@@ -51,5 +51,30 @@ TEST(AtomicFile, TemporaryKeepsExtension) {
   EXPECT_EQ(file.temp_path().parent_path(), dir.path());
 }
 
+TEST(CommitDirectory, MovesANewDirectoryAndSwapsAnExistingOne) {
+  TempDir dir;
+  EXPECT_EQ(PartialDirectory(dir.path().string() + "/out/"), dir / "out.partial");
+  std::filesystem::create_directories(dir / "out.partial");
+  testing::WriteText(dir / "out.partial" / "a.txt", "first");
+  CommitDirectory(dir / "out.partial", dir / "out");
+  EXPECT_EQ(ReadText(dir / "out" / "a.txt"), "first");
+  // A second output replaces the first as a whole (b.txt only), and neither the staged nor the old one remains.
+  std::filesystem::create_directories(dir / "out.partial");
+  testing::WriteText(dir / "out.partial" / "b.txt", "second");
+  CommitDirectory(dir / "out.partial", dir / "out");
+  EXPECT_EQ(ListFiles(dir / "out"), std::vector<std::string>{"b.txt"});
+  EXPECT_EQ(ListFiles(dir.path()), std::vector<std::string>{});  // only the directory out/ is left
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path()), {}), 1);
+}
+
+TEST(CommitDirectory, AMissingStagedDirectoryLeavesTheTargetAndIsNamed) {
+  TempDir dir;
+  std::filesystem::create_directories(dir / "out");
+  testing::WriteText(dir / "out" / "a.txt", "kept");
+  const std::string message = testing::ErrorOf([&] { CommitDirectory(dir / "nothing", dir / "out"); });
+  EXPECT_NE(message.find((dir / "out").string()), std::string::npos) << message;
+  EXPECT_EQ(ReadText(dir / "out" / "a.txt"), "kept");
+}
+
 }  // namespace
 }  // namespace hdrslam

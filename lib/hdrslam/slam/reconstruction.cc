@@ -1,7 +1,6 @@
 #include "hdrslam/slam/reconstruction.h"
 
 #include <sys/resource.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <optional>
@@ -67,32 +66,6 @@ json FrameJson(const FrameReport& r) {
   return frame;
 }
 
-// OUTDIR.partial/ -> OUTDIR, replacing an existing OUTDIR only after the new one is complete.
-void CommitDirectory(const fs::path& partial, const fs::path& output, bool overwrite) {
-  std::error_code ec;
-  if (fs::exists(output)) {
-    HDRSLAM_CHECK(overwrite, "{}: exists (use --overwrite to replace it)", output.string());
-    // A name of our own beside OUTDIR (never a user's directory), and the previous output restored on failure.
-    fs::path old;
-    for (int k = 0;; ++k) {
-      old = output.string() + fmt::format(".replaced-{}-{}", static_cast<long>(getpid()), k);
-      if (!fs::exists(old)) break;
-    }
-    fs::rename(output, old, ec);
-    if (ec) ThrowFileError(output, "cannot move the previous output aside: " + ec.message());
-    fs::rename(partial, output, ec);
-    if (ec) {
-      std::error_code restore;
-      fs::rename(old, output, restore);
-      ThrowFileError(output, "cannot rename " + partial.string() + " into place: " + ec.message());
-    }
-    fs::remove_all(old, ec);
-    return;
-  }
-  fs::rename(partial, output, ec);
-  if (ec) ThrowFileError(output, "cannot rename " + partial.string() + " into place: " + ec.message());
-}
-
 ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseResponse& crf,
                                       const VignettingMap& vignetting, const ReconstructionOptions& options,
                                       const fs::path& output_directory, const fs::path& partial,
@@ -127,10 +100,8 @@ ReconstructionSummary Reconstruct(const RgbdStream& stream, const InverseRespons
                                   const std::atomic<bool>* stop) {
   // "model/" names the directory "model": without the trailing separator, or OUTDIR.partial would be model/.partial,
   // inside the output, which then exists when it is committed.
-  // Only trailing separators are stripped (lexical normalisation would also fold "link/.." where link is a symlink).
-  fs::path output = output_directory;
-  while (!output.has_filename() && output.has_relative_path()) output = output.parent_path();
-  const fs::path partial = output.string() + ".partial";
+  const fs::path output = WithoutTrailingSeparators(output_directory);
+  const fs::path partial = PartialDirectory(output);
   try {
     return ReconstructInto(stream, crf, vignetting, options, output, partial, stop);
   } catch (...) {
@@ -275,7 +246,9 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
           {"total", summary.mean_ms.total}}}}},
       {"frames", frames}};
   WriteTextFileAtomic(partial / "report.json", report.dump(1) + "\n");  // last: its presence marks completion
-  CommitDirectory(partial, output_directory, options.overwrite);
+  if (fs::exists(output_directory) && !options.overwrite)  // created by someone else while we ran
+    ThrowFileError(output_directory, "exists (use --overwrite to replace it)");
+  CommitDirectory(partial, output_directory);
   return summary;
 }
 

@@ -1,9 +1,12 @@
 #include "hdrslam/util/atomic_file.h"
 
 #include <fcntl.h>
+#include <stdio.h>  // renameat2, RENAME_EXCHANGE (glibc >= 2.28, _GNU_SOURCE)
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <system_error>
 
@@ -81,6 +84,54 @@ void CheckOutputPath(const fs::path& path) {
   if (!fs::is_directory(dir, ec)) ThrowFileError(path, "output directory does not exist");
   if (::access(dir.c_str(), W_OK) != 0) ThrowFileError(path, "output directory is not writable");
   if (fs::is_directory(path, ec)) ThrowFileError(path, "output path is a directory");
+}
+
+fs::path WithoutTrailingSeparators(const fs::path& directory) {
+  // Only trailing separators are stripped (lexical normalisation would also fold "link/.." where link is a symlink).
+  fs::path out = directory;
+  while (!out.has_filename() && out.has_relative_path()) out = out.parent_path();
+  return out;
+}
+
+fs::path PartialDirectory(const fs::path& directory) {
+  return WithoutTrailingSeparators(directory).string() + ".partial";
+}
+
+void CommitDirectory(const fs::path& staged, const fs::path& target) {
+  const fs::path parent = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  std::error_code ec;
+  SyncPath(staged, true);
+  if (!fs::exists(target, ec)) {
+    fs::rename(staged, target, ec);
+    if (ec) ThrowFileError(target, "cannot rename " + staged.string() + " into place: " + ec.message());
+    SyncPath(parent, true);
+    return;
+  }
+  const int error = ::renameat2(AT_FDCWD, staged.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) == 0 ? 0 : errno;
+  if (error == 0) {
+    SyncPath(parent, true);
+    fs::remove_all(staged, ec);  // the previous output; a kill here leaves it for the next run to remove
+    return;
+  }
+  if (error != EINVAL && error != ENOSYS && error != EOPNOTSUPP)
+    ThrowFileError(target, "cannot swap " + staged.string() + " into place: " + std::strerror(error));
+  // No atomic exchange here (e.g. an old kernel or a network file system): move the previous output aside under
+  // a name of our own (never a user's directory), and restore it if the second rename fails.
+  fs::path old;
+  for (int k = 0;; ++k) {
+    old = target.string() + fmt::format(".replaced-{}-{}", static_cast<long>(::getpid()), k);
+    if (!fs::exists(old, ec)) break;
+  }
+  fs::rename(target, old, ec);
+  if (ec) ThrowFileError(target, "cannot move the previous output aside: " + ec.message());
+  fs::rename(staged, target, ec);
+  if (ec) {
+    std::error_code restore;
+    fs::rename(old, target, restore);
+    ThrowFileError(target, "cannot rename " + staged.string() + " into place: " + ec.message());
+  }
+  SyncPath(parent, true);
+  fs::remove_all(old, ec);
 }
 
 }  // namespace hdrslam

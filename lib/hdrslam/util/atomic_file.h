@@ -50,4 +50,17 @@ void WriteFileAtomic(const std::filesystem::path& path, const std::function<void
 // Throws hdrslam::Error naming `path` if its directory does not exist or is not writable.
 void CheckOutputPath(const std::filesystem::path& path);
 
+// `directory` without trailing separators ("out/" -> "out"), so that OUTDIR.partial lies beside it, not inside.
+std::filesystem::path WithoutTrailingSeparators(const std::filesystem::path& directory);
+// OUTDIR.partial/, where a tool writes OUTDIR's contents before CommitDirectory() moves them into place.
+std::filesystem::path PartialDirectory(const std::filesystem::path& directory);
+
+// Moves the complete directory `staged` to `target`. An existing `target` is swapped with it in one atomic step
+// (renameat2 RENAME_EXCHANGE) and the old contents, now under `staged`, are removed: at every instant `target`
+// names a complete directory, the old or the new one, and a kill at any point leaves at worst a stale `staged`
+// (removed by the next run). Where the file system cannot exchange, the old `target` is renamed aside to
+// TARGET.replaced-PID-N first; a kill between the two renames then leaves the previous output complete under that
+// name (rename it back). Throws hdrslam::Error naming `target` on failure, the previous `target` untouched.
+void CommitDirectory(const std::filesystem::path& staged, const std::filesystem::path& target);
+
 }  // namespace hdrslam
