@@ -8,6 +8,8 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <system_error>
 
 #include "hdrslam/util/error.h"
@@ -15,14 +17,43 @@
 namespace hdrslam {
 namespace fs = std::filesystem;
 
+namespace {
+// temporary -> target of every live AtomicFile, for OutputNamed().
+struct TemporaryRegistry {
+  std::mutex mutex;
+  std::map<fs::path, fs::path> targets;
+};
+TemporaryRegistry& Registry() {
+  static TemporaryRegistry registry;
+  return registry;
+}
+}  // namespace
+
+fs::path OutputNamed(const fs::path& path) {
+  TemporaryRegistry& registry = Registry();
+  const std::lock_guard<std::mutex> lock(registry.mutex);
+  fs::path name = path;
+  for (auto it = registry.targets.find(name); it != registry.targets.end(); it = registry.targets.find(name))
+    name = it->second;
+  return name;
+}
+
 AtomicFile::AtomicFile(fs::path target) : target_(std::move(target)) {
   static std::atomic<int> counter{0};
   const fs::path dir = target_.has_parent_path() ? target_.parent_path() : fs::path(".");
   temp_ = dir / fmt::format(".{}.tmp{}-{}{}", target_.stem().string(), ::getpid(), counter++,
                             target_.extension().string());
+  TemporaryRegistry& registry = Registry();
+  const std::lock_guard<std::mutex> lock(registry.mutex);
+  registry.targets[temp_] = target_;
 }
 
 AtomicFile::~AtomicFile() {
+  {
+    TemporaryRegistry& registry = Registry();
+    const std::lock_guard<std::mutex> lock(registry.mutex);
+    registry.targets.erase(temp_);
+  }
   if (!committed_) {
     std::error_code ec;
     fs::remove(temp_, ec);

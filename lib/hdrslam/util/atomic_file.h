@@ -41,6 +41,10 @@ class AtomicOutputs {
   std::vector<std::unique_ptr<AtomicFile>> files_;
 };
 
+// The output whose temporary `path` is (while its AtomicFile lives; followed through nested temporaries), else
+// `path`: ThrowFileError names the output a user asked for, not the hidden name it is being written under.
+std::filesystem::path OutputNamed(const std::filesystem::path& path);
+
 // Writes `contents` to `path` atomically.
 void WriteTextFileAtomic(const std::filesystem::path& path, const std::string& contents);
 

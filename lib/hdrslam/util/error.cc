@@ -1,5 +1,7 @@
 #include "hdrslam/util/error.h"
 
+#include "hdrslam/util/atomic_file.h"
+
 namespace hdrslam {
 
 std::string FormatLocation(const std::filesystem::path& file, int line, const std::string& message) {
@@ -8,7 +10,8 @@ std::string FormatLocation(const std::filesystem::path& file, int line, const st
 }
 
 void ThrowFileError(const std::filesystem::path& file, int line, const std::string& message) {
-  throw Error(FormatLocation(file, line, message));
+  // A writer given a temporary (AtomicOutputs, nested atomic writes) still names the output.
+  throw Error(FormatLocation(OutputNamed(file), line, message));
 }
 
 }  // namespace hdrslam
