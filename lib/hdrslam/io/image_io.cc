@@ -1,6 +1,9 @@
 #include "hdrslam/io/image_io.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
+
+#include <fstream>
 
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
@@ -89,8 +92,18 @@ void WriteImage(const fs::path& path, const cv::Mat& image) {
     // zlib level 3 instead of 6: about twice as fast for a few percent more bytes, which matters when a capture
     // writes two PNGs per frame.
     spec.attribute("png:compressionLevel", 3);
+    // Encoded into memory, then written with checked writes: OIIO's PNG writer does not report a failed write,
+    // so a full disk gave a truncated PNG and success (tests/tools/bad_input_test.cc, the disk_full cases).
+    std::vector<unsigned char> bytes;
+    OIIO::Filesystem::IOVecOutput memory(bytes);
+    const bool in_memory = output->supports("ioproxy") && output->set_ioproxy(&memory);
     if (!output->open(temp.string(), spec) || !output->write_image(type, contiguous.data) || !output->close())
       ThrowFileError(path, "cannot write image: " + output->geterror());
+    if (!in_memory) return;
+    std::ofstream file(temp, std::ios::binary | std::ios::trunc);
+    file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    file.close();
+    if (!file) ThrowFileError(path, "write error (disk full?)");
   });
 }
 
