@@ -294,6 +294,15 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
       std::memcpy(b, in + 48, 4);
       std::memcpy(c, in + 52, 8);
       std::memcpy(&data.last_seen[i], in + 60, 4);
+      // A NaN position or radius would pass through fusion's and the renderer's comparisons unnoticed.
+      for (int k = 0; k < 12; ++k)
+        if (!std::isfinite(a[k]))  // property line 1 + k names a[k]
+          ThrowFileError(path, fmt::format("vertex {}: {} is {} (every float must be finite)", i,
+                                           SurfelPlyPropertyLines(0)[1 + k].substr(15), a[k]));
+      for (int k = 0; k < 2; ++k)
+        if (!std::isfinite(c[k]))
+          ThrowFileError(path, fmt::format("vertex {}: exposure_{}_ms is {} (every float must be finite)", i,
+                                           k == 0 ? "min" : "max", c[k]));
       data.x[i] = a[0];
       data.y[i] = a[1];
       data.z[i] = a[2];
