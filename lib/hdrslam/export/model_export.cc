@@ -1,5 +1,7 @@
 #include "hdrslam/export/model_export.h"
 
+#include <algorithm>
+
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/export/previews.h"
@@ -35,6 +37,49 @@ SurfelMap ReadModel(const fs::path& path, const SurfelFilter& filter) {
   FilterSurfels(filter, &data);
   return ToSurfelMap(data);
 }
+
+// A hidden temporary of AtomicFile (".NAME.tmpPID-N.EXT"), e.g. of an older build killed while writing.
+bool IsTemporary(const std::string& name) { return name.rfind('.', 0) == 0 && name.find(".tmp") != std::string::npos; }
+
+// Moves the complete files of `partial` into `output`, all at once where the file system allows: the other files
+// OUTDIR holds (not this export's) are hard-linked into `partial`, which then replaces OUTDIR in one atomic exchange
+// (CommitDirectory), so OUTDIR shows either every previous file or every new one. Where that cannot work (OUTDIR
+// holds a directory, a file system without hard links, OUTDIR "." or a mount point), each file is renamed into
+// place on its own: each is still the previous or the new complete file, but a kill part-way leaves a mix.
+void CommitExport(const fs::path& partial, const fs::path& output, const std::vector<std::string>& names) {
+  std::error_code ec;
+  bool whole = output.has_filename() && output.filename() != "." && output.filename() != "..";
+  if (whole && fs::exists(output, ec)) {
+    for (const auto& entry : fs::directory_iterator(output, ec)) {
+      const std::string name = entry.path().filename().string();
+      if (fs::exists(partial / name) || IsTemporary(name)) continue;  // replaced by ours, or a stale temporary
+      if (entry.symlink_status(ec).type() == fs::file_type::directory) {
+        whole = false;
+        break;
+      }
+      fs::create_hard_link(entry.path(), partial / name, ec);
+      if (ec) {
+        whole = false;
+        break;
+      }
+    }
+    if (ec) whole = false;
+  }
+  if (whole) {
+    CommitDirectory(partial, output);
+    return;
+  }
+  fs::create_directories(output, ec);
+  for (const std::string& name : names) {
+    fs::rename(partial / name, output / name, ec);
+    if (ec) ThrowFileError(output / name, "cannot move the output into place: " + ec.message());
+  }
+  fs::remove_all(partial, ec);
+}
+
+ExportResult ExportInto(const fs::path& model, const fs::path& output_dir, const fs::path& partial,
+                        const std::vector<std::string>& names, std::vector<StampedPose> views,
+                        const ExportOptions& options);
 
 }  // namespace
 
@@ -77,28 +122,49 @@ ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, cons
   }
   const int view_count = !render ? 0 : views.empty() ? options.orbit.views : static_cast<int>(views.size());
   const std::string tonemap_name = ToString(options.tonemap.op);
-  std::vector<fs::path> targets;
-  if (options.write_ply) targets.push_back(output_dir / "model.ply");
-  if (render) targets.push_back(output_dir / "views.txt");
+  std::vector<std::string> names;
+  if (options.write_ply) names.push_back("model.ply");
+  if (render) names.push_back("views.txt");
   for (int k = 0; k < view_count; ++k) {
-    if (options.write_exr) targets.push_back(output_dir / ViewFileName(k, ".exr"));
+    if (options.write_exr) names.push_back(ViewFileName(k, ".exr"));
     if (!options.write_previews) continue;
     for (const std::string& suffix : {"_" + tonemap_name, std::string("_saturation"), std::string("_confidence")})
-      targets.push_back(output_dir / ViewFileName(k, suffix + ".png"));
-    if (!options.compare_model.empty()) targets.push_back(output_dir / ViewFileName(k, "_ldr_hdr.png"));
+      names.push_back(ViewFileName(k, suffix + ".png"));
+    if (!options.compare_model.empty()) names.push_back(ViewFileName(k, "_ldr_hdr.png"));
   }
-  if (!options.overwrite)
-    for (const fs::path& target : targets)
-      if (fs::exists(target)) ThrowFileError(target, "exists (use --overwrite to replace it)");
+  const fs::path output = WithoutTrailingSeparators(output_dir);
   std::error_code ec;
-  fs::create_directories(output_dir, ec);
-  if (ec || !fs::is_directory(output_dir)) ThrowFileError(output_dir, "cannot create the output directory");
+  if (fs::exists(output, ec) && !fs::is_directory(output, ec)) ThrowFileError(output, "exists and is not a directory");
+  if (!options.overwrite)
+    for (const std::string& name : names)
+      if (fs::exists(output / name)) ThrowFileError(output / name, "exists (use --overwrite to replace it)");
+  // Everything is written into OUTDIR.partial/ and moved into OUTDIR at the end (CommitExport), all files at once.
+  const fs::path partial = PartialDirectory(output);
+  fs::remove_all(partial, ec);  // a stale one of a killed run
+  fs::create_directories(partial, ec);
+  if (ec || !fs::is_directory(partial)) ThrowFileError(output, "cannot create the output directory " + partial.string());
+  try {
+    ExportResult result = ExportInto(model, output, partial, names, views, options);
+    CommitExport(partial, output, names);
+    return result;
+  } catch (...) {
+    fs::remove_all(partial, ec);  // never leave a half-written output behind
+    throw;
+  }
+}
 
+namespace {
+
+ExportResult ExportInto(const fs::path& model, const fs::path& output_dir, const fs::path& partial,
+                        const std::vector<std::string>& names, std::vector<StampedPose> views,
+                        const ExportOptions& options) {
+  const bool render = options.write_exr || options.write_previews;
+  const std::string tonemap_name = ToString(options.tonemap.op);
   ExportResult result;
-  AtomicOutputs outputs;  // all or nothing
-  auto add = [&](const fs::path& target) {
-    result.written.push_back(target);
-    return outputs.Add(target);
+  auto add = [&](const std::string& name) {
+    HDRSLAM_CHECK(std::find(names.begin(), names.end(), name) != names.end(), "export: {} is not a target", name);
+    result.written.push_back(output_dir / name);
+    return partial / name;
   };
 
   SurfelPlyData data = ReadSurfelPly(model);
@@ -115,13 +181,10 @@ ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, cons
     ply_options.encoding = options.ply_encoding;
     if (options.tonemap.op == TonemapOperator::kLocal)
       spdlog::warn("the local tonemap works on images: model.ply is coloured with reinhard");
-    result.ply = WriteExportPly(add(output_dir / "model.ply"), data, ply_options);
+    result.ply = WriteExportPly(add("model.ply"), data, ply_options);
     spdlog::info("model.ply: {}", result.ply->BriefReport());
   }
-  if (!render) {
-    outputs.CommitAll();
-    return result;
-  }
+  if (!render) return result;
 
   const auto [min_confidence, max_confidence] = ConfidenceRange(data);
   const SurfelMap map = ToSurfelMap(data);
@@ -131,23 +194,23 @@ ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, cons
       views.push_back({static_cast<double>(views.size()), pose});
   SurfelMap compare;
   if (!options.compare_model.empty()) compare = ReadModel(options.compare_model, options.filter);
-  WriteTumTrajectory(add(output_dir / "views.txt"), views);
+  WriteTumTrajectory(add("views.txt"), views);
 
   Progress progress("render", views.size(), "views");
   ModelPrediction scratch;
   for (int k = 0; k < static_cast<int>(views.size()); ++k) {
     const ModelView view = RenderModelView(map, views[k].world_from_camera, options.intrinsics, options.render, &scratch);
-    if (options.write_exr) WriteModelViewExr(add(output_dir / ViewFileName(k, ".exr")), view, options.intrinsics, options.exr_type);
+    if (options.write_exr) WriteModelViewExr(add(ViewFileName(k, ".exr")), view, options.intrinsics, options.exr_type);
     if (options.write_previews) {
       const cv::Mat tonemapped = TonemappedPreview(view, options.tonemap);
-      WriteImage(add(output_dir / ViewFileName(k, "_" + tonemap_name + ".png")), tonemapped);
-      WriteImage(add(output_dir / ViewFileName(k, "_saturation.png")), SaturationPreview(view));
-      WriteImage(add(output_dir / ViewFileName(k, "_confidence.png")),
+      WriteImage(add(ViewFileName(k, "_" + tonemap_name + ".png")), tonemapped);
+      WriteImage(add(ViewFileName(k, "_saturation.png")), SaturationPreview(view));
+      WriteImage(add(ViewFileName(k, "_confidence.png")),
                  ConfidencePreview(view, min_confidence, max_confidence));
       if (!options.compare_model.empty()) {
         const ModelView other =
             RenderModelView(compare, views[k].world_from_camera, options.intrinsics, options.render, &scratch);
-        WriteImage(add(output_dir / ViewFileName(k, "_ldr_hdr.png")),
+        WriteImage(add(ViewFileName(k, "_ldr_hdr.png")),
                    SideBySide(TonemappedPreview(other, options.tonemap), Title(options.compare_model), tonemapped,
                               Title(model)));
       }
@@ -156,8 +219,9 @@ ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, cons
   }
   progress.Done();
   result.views = static_cast<int>(views.size());
-  outputs.CommitAll();
   return result;
 }
+
+}  // namespace
 
 }  // namespace hdrslam

@@ -47,8 +47,10 @@ struct ExportResult {
 // The file names the export writes for view k (no directory).
 std::string ViewFileName(int view, const std::string& suffix);
 
-// Reads `model` (docs/formats.md "Surfel PLY"), writes the asked-for outputs into `output_dir` (created if
-// missing). Before anything is read, every target that exists is an error naming it unless `overwrite`.
+// Reads `model` (docs/formats.md "Surfel PLY"), writes the asked-for outputs into OUTDIR.partial/ and moves them
+// into `output_dir` (created if missing) all at once (docs/export.md "Outputs, bad input and crash safety"). Before
+// anything is read, every target that exists is an error naming it unless `overwrite`; on any error nothing is
+// left behind.
 ExportResult ExportModel(const std::filesystem::path& model, const std::filesystem::path& output_dir,
                          const ExportOptions& options);
 
