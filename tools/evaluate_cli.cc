@@ -65,15 +65,23 @@ cv::Mat Histogram(const std::string& title, const std::string& x_label, const st
 void WriteEvaluationReport(const EvaluationReport& report, const std::filesystem::path& json_path,
                            const std::filesystem::path& plot_dir) {
   const bool json_to_stdout = json_path == "-";
-  AtomicOutputs outputs;
-  const std::filesystem::path json_temp = json_to_stdout ? std::filesystem::path() : outputs.Add(json_path);
-  if (!plot_dir.empty()) PrepareOutputDirectory(plot_dir);
-  std::vector<std::filesystem::path> plot_temps;
-  for (const auto& [name, image] : report.plots) plot_temps.push_back(plot_dir.empty() ? "" : outputs.Add(plot_dir / name));
-  if (!json_temp.empty()) WriteTextFileAtomic(json_temp, report.json.dump(2) + "\n");
-  if (!plot_dir.empty())
-    for (std::size_t i = 0; i < report.plots.size(); ++i) WriteImage(plot_temps[i], report.plots[i].second);
-  outputs.CommitAll();
+  const bool plot_dir_existed = plot_dir.empty() || std::filesystem::exists(plot_dir);
+  try {  // the outputs live in this block: their temporaries are gone when the handler runs
+    AtomicOutputs outputs;
+    const std::filesystem::path json_temp = json_to_stdout ? std::filesystem::path() : outputs.Add(json_path);
+    if (!plot_dir.empty()) PrepareOutputDirectory(plot_dir);
+    std::vector<std::filesystem::path> plot_temps;
+    for (const auto& [name, image] : report.plots)
+      plot_temps.push_back(plot_dir.empty() ? "" : outputs.Add(plot_dir / name));
+    if (!json_temp.empty()) WriteTextFileAtomic(json_temp, report.json.dump(2) + "\n");
+    if (!plot_dir.empty())
+      for (std::size_t i = 0; i < report.plots.size(); ++i) WriteImage(plot_temps[i], report.plots[i].second);
+    outputs.CommitAll();
+  } catch (...) {
+    std::error_code ec;
+    if (!plot_dir_existed) std::filesystem::remove(plot_dir, ec);  // ours and empty: no trace of the failed run
+    throw;
+  }
   // With the JSON on stdout the table goes to stderr, so that stdout parses as JSON.
   std::FILE* table_stream = json_to_stdout ? stderr : stdout;
   std::fputs(report.table.c_str(), table_stream);
