@@ -58,9 +58,11 @@ void AddControllerOptions(CLI::App& app, CaptureCli& cli) {
                  "from the model's predicted saturation")
       ->capture_default_str()->check(CLI::IsMember({"fixed", "schedule", "auto", "map"}))->group(group);
   app.add_option("--schedule", cli.schedule.exposures_ms, "schedule: exposures cycled frame by frame, ms")
-      ->capture_default_str()->group(group);
-  app.add_option("--exposure", cli.fixed.exposure_ms, "fixed: exposure time, ms")->capture_default_str()->group(group);
-  app.add_option("--gain", cli.fixed.gain, "fixed, schedule: gain (linear factor)")->capture_default_str()->group(group);
+      ->capture_default_str()->check(CLI::PositiveNumber)->group(group);
+  app.add_option("--exposure", cli.fixed.exposure_ms, "fixed: exposure time, ms")
+      ->capture_default_str()->check(CLI::PositiveNumber)->group(group);
+  app.add_option("--gain", cli.fixed.gain, "fixed, schedule: gain (linear factor)")
+      ->capture_default_str()->check(CLI::PositiveNumber)->group(group);
   app.add_option("--target", cli.automatic.target_level, "auto: target level of the metric, 0..255")
       ->capture_default_str()->check(CLI::Range(1.0, 254.0))->group(group);
   app.add_option("--metering", cli.metering, "auto: metric of the frame's green channel")
@@ -71,7 +73,7 @@ void AddControllerOptions(CLI::App& app, CaptureCli& cli) {
                  "auto: longest exposure it chooses before raising the gain, ms (motion blur)")
       ->capture_default_str()->group(group);
   app.add_option("--initial-exposure", cli.automatic.initial_exposure_ms, "auto, map: exposure of the first frame, ms")
-      ->capture_default_str()->group(group);
+      ->capture_default_str()->check(CLI::PositiveNumber)->group(group);
   app.add_option("--map-crf", cli.map_crf,
                  "map: CRF file the pipeline rectifies with (default: the synthetic camera's own response, else the "
                  "source's camera.yaml, else sRGB)")->check(CLI::ExistingFile)->group(group);
