@@ -45,8 +45,8 @@ fs::path SourceDir() {
 
 std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
 
-CommandResult RunCommand(const std::string& command_line) {
-  const std::string command = "(" + command_line + ") 2>&1";
+CommandResult RunShellCommand(const std::string& command_line) {
+  const std::string command = "{ " + command_line + "; } 2>&1";
   CommandResult result;
   FILE* pipe = ::popen(command.c_str(), "r");
   if (!pipe) return result;
@@ -59,7 +59,7 @@ CommandResult RunCommand(const std::string& command_line) {
 }
 
 CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
-  return RunCommand(fmt::format("'{}' {}", (ToolsDir() / ("hdrslam-" + tool)).string(), args));
+  return RunShellCommand(fmt::format("'{}' {}", (ToolsDir() / ("hdrslam-" + tool)).string(), args));
 }
 
 std::vector<Eigen::Isometry3d> ScenePathPoses(const Scene& scene, int frames) {

@@ -38,7 +38,7 @@ fs::path Record(const TempDir& dir, const std::string& name, const std::string& 
 
 // scripts/batch-reconstruct with the build's tools, stdin read from `input`.
 testing::CommandResult Batch(const std::string& args, const fs::path& input = "/dev/null") {
-  return RunCommand(Quote(testing::SourceDir() / "scripts" / "batch-reconstruct") + " --tools-dir " +
+  return RunShellCommand(Quote(testing::SourceDir() / "scripts" / "batch-reconstruct") + " --tools-dir " +
                     Quote(testing::ToolsDir()) + " " + args + " <" + Quote(input));
 }
 
