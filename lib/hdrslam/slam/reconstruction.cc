@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <ctime>
 #include <optional>
 
 #include <fmt/format.h>
@@ -173,7 +174,7 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
   json frames = json::array();
   std::vector<StampedPose> trajectory;
   std::vector<std::string> skipped;
-  double processing_s = 0.0;
+  double processing_s = 0.0, processing_cpu_s = 0.0;
   StageTimings sum;
   {
     Progress progress("reconstructing", static_cast<std::size_t>(total), "frames");
@@ -202,8 +203,10 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         slam.SetFirstPose(*frame.groundtruth);
       }
       const Timer timer;
+      const std::clock_t cpu_start = std::clock();  // CPU time of the process, all threads
       const FrameReport report = slam.ProcessFrame(frame.input);
       processing_s += timer.ElapsedSeconds();
+      processing_cpu_s += static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
       spdlog::debug("{}", report.BriefReport());
       if (!report.tracking.ok) spdlog::warn("frame {}: tracking rejected ({}); not fused", i, report.tracking.failure);
       ++summary.frames;
@@ -232,6 +235,7 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
 
   const SurfelMap& map = slam.map();
   summary.seconds = processing_s;
+  summary.cpu_seconds = processing_cpu_s;
   summary.frames_per_second = processing_s > 0 ? summary.frames / processing_s : 0.0;
   summary.surfels = map.size();
   summary.bytes_per_surfel = static_cast<double>(SurfelMap::kBytesPerSurfel);
@@ -259,6 +263,7 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         {"skipped", skipped},
         {"interrupted", summary.interrupted},
         {"seconds", summary.seconds},
+        {"cpu_seconds", summary.cpu_seconds},
         {"frames_per_second", summary.frames_per_second},
         {"surfels", summary.surfels},
         {"surfels_written", summary.surfels_written},

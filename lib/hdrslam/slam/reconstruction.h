@@ -36,6 +36,7 @@ struct ReconstructionSummary {
   int frames_skipped = 0;   // unusable input (reported with a warning)
   bool interrupted = false;
   double seconds = 0.0;     // processing only (no reading when preloaded)
+  double cpu_seconds = 0.0; // CPU time of the same processing, all threads (robust to other work on the machine)
   double frames_per_second = 0.0;
   std::size_t surfels = 0, surfels_written = 0;
   double bytes_per_surfel = 0.0;
