@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/fmt/fmt.h>
@@ -51,6 +52,11 @@ TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
   const nlohmann::json report = ReadJson(out / "report.json");
   EXPECT_EQ(report["summary"]["frames"], 11);
   EXPECT_EQ(report["summary"]["frames_fused"], 11);
+  // CPU time of the processing: some, and at most the cores' share of its wall-clock time (a little slack for
+  // the clocks' resolution).
+  const double cpu_s = report["summary"]["cpu_seconds"].get<double>();
+  EXPECT_GT(cpu_s, 0.0);
+  EXPECT_LE(cpu_s, report["summary"]["seconds"].get<double>() * std::thread::hardware_concurrency() + 0.05);
   EXPECT_EQ(report["frames"].size(), 11u);
   EXPECT_LE(report["summary"]["bytes_per_surfel"].get<double>(), 48.0);
   // 11 frames of 160x120: not every surfel is stable yet (weight >= 3), so only some are written.
