@@ -20,5 +20,9 @@ endforeach()
 # venv python3 earlier on PATH would hide.
 find_program(HDRSLAM_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(HDRSLAM_SYSTEM_PYTHON3)
-  set_property(TEST export/model_export_test APPEND PROPERTY ENVIRONMENT "HDRSLAM_PYTHON3=${HDRSLAM_SYSTEM_PYTHON3}")
+  foreach(test export/model_export_test tools/open3d_baseline_test)
+    set_property(TEST ${test} APPEND PROPERTY ENVIRONMENT "HDRSLAM_PYTHON3=${HDRSLAM_SYSTEM_PYTHON3}")
+  endforeach()
 endif()
+# Without python3-open3d the Open3D baseline's test skips itself; CTest then says so instead of "Passed".
+set_tests_properties(tools/open3d_baseline_test PROPERTIES SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")

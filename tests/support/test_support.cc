@@ -46,7 +46,11 @@ fs::path SourceDir() {
 std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
 
 CommandResult RunToolCommand(const std::string& tool, const std::string& args) {
-  const std::string command = fmt::format("'{}' {} 2>&1", (ToolsDir() / ("hdrslam-" + tool)).string(), args);
+  return RunCommand(fmt::format("'{}' {}", (ToolsDir() / ("hdrslam-" + tool)).string(), args));
+}
+
+CommandResult RunCommand(const std::string& command_line) {
+  const std::string command = command_line + " 2>&1";
   CommandResult result;
   FILE* pipe = ::popen(command.c_str(), "r");
   if (!pipe) return result;

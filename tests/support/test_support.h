@@ -38,6 +38,8 @@ std::string Quote(const std::filesystem::path& path);
 
 // Runs tools/hdrslam-<tool> with `args` (a shell-quoted string) from the build tree.
 CommandResult RunToolCommand(const std::string& tool, const std::string& args);
+// Runs a shell command line (stdout and stderr captured together).
+CommandResult RunCommand(const std::string& command_line);
 
 // Directory of the build's tools and of the source tree (set by CTest's environment).
 std::filesystem::path ToolsDir();
