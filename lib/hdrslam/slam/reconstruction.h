@@ -54,6 +54,7 @@ struct ReconstructionSummary {
   bool interrupted = false;
   bool stopped_lost = false;  // stopped by max_lost_frames
   double seconds = 0.0;     // processing only (no reading when preloaded)
+  double cpu_seconds = 0.0; // CPU time of the same processing, all threads (robust to other work on the machine)
   double frames_per_second = 0.0;
   std::size_t surfels = 0, surfels_written = 0;
   double bytes_per_surfel = 0.0;
