@@ -17,7 +17,7 @@ namespace {
 namespace fs = std::filesystem;
 using testing::Quote;
 using testing::ReadText;
-using testing::RunCommand;
+using testing::RunShellCommand;
 using testing::RunToolCommand;
 using testing::TempDir;
 using ::testing::HasSubstr;

@@ -20,7 +20,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using testing::Quote;
-using testing::RunCommand;
+using testing::RunShellCommand;
 using testing::TempDir;
 
 // The interpreter with Debian's python3-open3d (CTest sets it; a pyenv python3 on PATH would lack open3d).
