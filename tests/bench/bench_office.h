@@ -14,6 +14,7 @@
 #include "hdrslam/capture/sources.h"
 #include "hdrslam/slam/frame.h"
 #include "hdrslam/slam/pipeline.h"
+#include "support/test_support.h"
 
 namespace hdrslam::bench {
 
@@ -47,17 +48,8 @@ inline BenchConfig ReadBenchConfig(const std::string& path) {
   return c;
 }
 
-// A Kinect-like pinhole (fx = 525 at 640 wide) scaled to `width` x `height`.
-inline CameraInfo BenchCamera(int width, int height) {
-  CameraInfo camera;
-  const double s = width / 640.0;
-  camera.width = width;
-  camera.height = height;
-  camera.fx = camera.fy = 525.0 * s;
-  camera.cx = width / 2.0 - 0.5;
-  camera.cy = height / 2.0 - 0.5;
-  return camera;
-}
+// The benchmarks' camera at a size: testing::ScaledCamera (a Kinect-like pinhole, fx = 525 at 640 wide).
+inline CameraInfo BenchCamera(int width, int height) { return testing::ScaledCamera(width, height); }
 
 inline std::unique_ptr<VirtualCamera> MakeBenchCamera(const BenchConfig& c, const CameraInfo& camera) {
   SyntheticSourceOptions options;
