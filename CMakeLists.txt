@@ -37,6 +37,7 @@ find_package(spdlog REQUIRED CONFIG)
 find_package(nlohmann_json 3 REQUIRED CONFIG)
 find_package(CLI11 REQUIRED CONFIG)
 find_package(ZLIB REQUIRED)  # .klg logs: zlib-compressed depth
+find_package(yaml-cpp 0.7 REQUIRED CONFIG)  # camera.yaml, scene files (io/yaml_file.h); 0.7: nesting depth limit
 set(HDRSLAM_HAVE_OPENNI2 OFF)
 if(HDRSLAM_WITH_OPENNI2 STREQUAL "ON" OR HDRSLAM_WITH_OPENNI2 STREQUAL "AUTO")
   find_package(OpenNI2)

@@ -15,7 +15,7 @@ add_library(hdrslam_parsers OBJECT ${HDRSLAM_PARSER_SOURCES})
 target_include_directories(hdrslam_parsers PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(hdrslam_parsers
   PUBLIC Eigen3::Eigen HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog
-  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR ZLIB::ZLIB)
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR ZLIB::ZLIB yaml-cpp)
 hdrslam_set_warnings(hdrslam_parsers)
 
 add_library(hdrslam SHARED ${HDRSLAM_SOURCES} ${HDRSLAM_HEADERS} $<TARGET_OBJECTS:hdrslam_parsers>)
@@ -24,7 +24,7 @@ target_include_directories(hdrslam PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(hdrslam
   PUBLIC Eigen3::Eigen Ceres::ceres HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog nlohmann_json::nlohmann_json
-  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads HdrslamOpenCV::videoio ZLIB::ZLIB)
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads HdrslamOpenCV::videoio ZLIB::ZLIB yaml-cpp)
 if(HDRSLAM_HAVE_OPENNI2)
   target_link_libraries(hdrslam PRIVATE OpenNI2::OpenNI2)
   target_compile_definitions(hdrslam PRIVATE HDRSLAM_HAVE_OPENNI2)
@@ -36,7 +36,9 @@ hdrslam_set_warnings(hdrslam)
 set_target_properties(hdrslam PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 install(TARGETS hdrslam EXPORT hdrslamTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY hdrslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+# yaml_file.h is the readers' own helper and includes yaml-cpp, a private dependency: not installed.
+install(DIRECTORY hdrslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h"
+  PATTERN "yaml_file.h" EXCLUDE)
 
 # --- tracking (speed-tracking): the row kernel of slam/tracking.cc is written with selects, not branches, so
 # that GCC vectorises it; -fno-trapping-math lets GCC if-convert them (it assumes no FP traps, which nothing here

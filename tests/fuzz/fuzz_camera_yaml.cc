@@ -1,4 +1,4 @@
-// Fuzz target: camera.yaml (OpenCV FileStorage YAML).
+// Fuzz target: camera.yaml (YAML as OpenCV FileStorage writes it).
 #include "fuzz_support.h"
 #include "hdrslam/io/camera.h"
 

@@ -98,17 +98,85 @@ TEST(CameraYaml, RejectsMissingKeyNamingFileAndKey) {
 }
 
 // Found by fuzzing (tests/fuzz/regression/camera_yaml/, tests/fuzz/regression/scene/): a document that is no map,
-// and input on which OpenCV's parser throws std::length_error, are errors naming the file.
-TEST(CameraYaml, RejectsDocumentsThatAreNoMapAndWhatOpenCvCannotParse) {
+// input on which OpenCV's parser threw std::length_error, and input on which it looped forever, are errors
+// naming the file and the line.
+TEST(CameraYaml, RejectsDocumentsThatAreNoMapAndWhatOpenCvCouldNotParse) {
   TempDir dir;
   const fs::path file = dir / "camera.yaml";
   WriteText(file, "%YAML:1.0\n-%YAML:1.0\n-\n");
   EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(file.string() + ": the YAML document must be a map"));
   WriteText(file, "- 1\n- 2\n");
   EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr("must be a map"));
-  const fs::path opencv_length_error = testing::SourceDir() / "tests/fuzz/regression/scene/opencv_length_error.yaml";
-  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(opencv_length_error); }),
-              HasSubstr(opencv_length_error.string() + ": not valid OpenCV FileStorage YAML"));
+  const fs::path regression = testing::SourceDir() / "tests/fuzz/regression";
+  const fs::path length_error = regression / "scene/opencv_length_error.yaml";
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(length_error); }),
+              HasSubstr(length_error.string() + ":180: not valid YAML: unknown token"));
+  const fs::path hang = regression / "camera_yaml/opencv_yaml_parser_hang.yaml";  // ---t:6 / ab:- / :
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(hang); }), HasSubstr(hang.string() + ":3: not valid YAML: illegal map value"));
+  const fs::path fuzzed_hang = regression / "camera_yaml/opencv_yaml_parser_hang_fuzzed.yaml";
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(fuzzed_hang); }), HasSubstr(fuzzed_hang.string() + ":5: not valid YAML"));
+}
+
+// The forms docs/formats.md allows a hand-written file: with or without OpenCV's %YAML:1.0 line and the "---",
+// comments, a flow map, numbers as OpenCV writes them ("5000.") and as people type them ("+500", ".5e3").
+TEST(CameraYaml, ReadsTheFormsAHandWrittenFileMayTake) {
+  TempDir dir;
+  const fs::path file = dir / "camera.yaml";
+  const std::string body = "width: 640\nheight: 480 # pixels\nfx: +500\nfy: 5.0e2\ncx: 320.\ncy: .24e3\ndepth_scale: 5000\n";
+  for (const std::string head : {"", "%YAML:1.0\n", "%YAML:1.0\n---\n", "---\n", "\xEF\xBB\xBF# a comment\n"}) {
+    SCOPED_TRACE(head);
+    WriteText(file, head + body);
+    const CameraInfo camera = ReadCameraYaml(file);
+    EXPECT_EQ(camera.width, 640);
+    EXPECT_EQ(camera.height, 480);
+    EXPECT_EQ(camera.fx, 500.0);
+    EXPECT_EQ(camera.fy, 500.0);
+    EXPECT_EQ(camera.cx, 320.0);
+    EXPECT_EQ(camera.cy, 240.0);
+    EXPECT_EQ(camera.depth_scale, 5000.0);
+    EXPECT_FALSE(camera.distortion.has_value());
+    EXPECT_FALSE(camera.crf.has_value());
+  }
+  WriteText(file, "{width: 64, height: 48, fx: 50, fy: 50, cx: 32, cy: 24, depth_scale: 1000, crf: 'a b.txt', owner: me}\n");
+  const CameraInfo flow = ReadCameraYaml(file);
+  EXPECT_EQ(flow.width, 64);
+  EXPECT_EQ(*flow.crf, dir.path() / "a b.txt");
+  WriteText(file, body + "k1: 1e-400\nk2: 0\np1: 0\np2: 0\nk3: -1e-400\n");  // underflow reads as 0, as strtod has it
+  EXPECT_EQ((*ReadCameraYaml(file).distortion)[0], 0.0);
+  // A key without a value is absent, as in cv::FileStorage.
+  WriteText(file, body + "crf:\n");
+  EXPECT_FALSE(ReadCameraYaml(file).crf.has_value());
+}
+
+// Messages name the file, the line and the key; types are FileStorage's (a quoted number is a string).
+TEST(CameraYaml, ErrorsNameTheLine) {
+  TempDir dir;
+  const fs::path file = dir / "camera.yaml";
+  const std::string head = "%YAML:1.0\n---\nwidth: 640\nheight: 480\n";  // lines 1-4
+  const std::string rest = "cx: 320\ncy: 240\ndepth_scale: 5000\n";
+  auto error_with = [&](const std::string& lines) {
+    WriteText(file, head + lines + rest);
+    return ErrorOf([&] { ReadCameraYaml(file); });
+  };
+  EXPECT_THAT(error_with("fx: \"500\"\nfy: 500\n"), HasSubstr(file.string() + ":5: key 'fx' must be a number"));
+  EXPECT_THAT(error_with("fx: 500\nfy: [500]\n"), HasSubstr(file.string() + ":6: key 'fy' must be a number"));
+  EXPECT_THAT(error_with("fx: 500\nfy: .inf\n"), HasSubstr(file.string() + ":6: key 'fy' must be finite"));
+  EXPECT_THAT(error_with("fx: 500\nfy: 1e999\n"), HasSubstr(file.string() + ":6: key 'fy' must be finite"));
+  EXPECT_THAT(error_with("fx: 500\nfy: 0x1F4\n"), HasSubstr(file.string() + ":6: key 'fy' must be a number"));
+  EXPECT_THAT(error_with("fx: 500\nfy: 500\nfx: 501\n"), HasSubstr(file.string() + ":7: key 'fx' is repeated"));
+  EXPECT_THAT(error_with("fx: 500\n"), HasSubstr(file.string() + ": key 'fy' is missing"));
+  EXPECT_THAT(error_with("fx: 500\nfy:\n"), HasSubstr(file.string() + ":6: key 'fy' is missing"));
+  WriteText(file, "width: 640.0\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(file.string() + ":1: key 'width' must be an integer"));
+  WriteText(file, "width: 99999999999\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(":1: key 'width' must be an integer in"));
+  WriteText(file, "width: 640\nheight: [480\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(file.string() + ":3: not valid YAML"));
+  WriteText(file, std::string("width: 640\0\n", 12));
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(file.string() + ":1: contains a NUL byte"));
+  // Nesting deeper than yaml-cpp's limit is an error, not a stack overflow.
+  WriteText(file, "width: " + std::string(100000, '['));
+  EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(file.string() + ":1: not valid YAML: nested too deeply"));
 }
 
 TEST(CameraYaml, RejectsBadValues) {

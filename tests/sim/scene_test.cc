@@ -6,6 +6,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <spdlog/fmt/fmt.h>
+
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -150,6 +153,27 @@ TEST(SceneYaml, RoundTripsEveryBuiltinSceneAndTheDocsExample) {
   const SceneDescription again = LoadScene((dir / "again.yaml").string());
   ExpectSameScene(again, doc);
   EXPECT_EQ(again.shapes[4].mesh, doc.shapes[4].mesh);
+}
+
+// Messages carry the line of the offending key or value, or of the map that lacks a key.
+TEST(SceneYaml, ErrorsNameTheLine) {
+  TempDir dir;
+  const auto file = dir / "scene.yaml";
+  WriteWedge(dir / "meshes" / "wedge.ply");
+  std::string text = DocSceneExample();
+  const std::size_t at = text.find("    size: [0.4, 0.4, 0.4]");
+  ASSERT_NE(at, std::string::npos);
+  const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<long>(at), '\n'));
+  text.replace(at, 25, "    size: [0.4, 0.4]");
+  WriteText(file, text);
+  EXPECT_THAT(ErrorOf([&] { ReadSceneYaml(file); }),
+              HasSubstr(fmt::format("{}:{}: shapes[1] (crate): key 'size' must be a list of 3 numbers", file.string(), line)));
+  text = DocSceneExample();
+  text.replace(text.find("  - name: ball"), 14, "  - name: ball\n    name: orb");
+  WriteText(file, text);
+  EXPECT_THAT(ErrorOf([&] { ReadSceneYaml(file); }), HasSubstr("shapes[2] (ball): key 'name' is repeated"));
+  WriteText(file, "shapes:\n  - name: a\n    kind: box\n");
+  EXPECT_THAT(ErrorOf([&] { ReadSceneYaml(file); }), HasSubstr(file.string() + ":2: shapes[0] (a): key 'size' is missing"));
 }
 
 TEST(SceneYaml, BadInputNamesTheFileTheKeyAndTheShape) {

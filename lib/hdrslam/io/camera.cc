@@ -1,12 +1,11 @@
-// camera.yaml through cv::FileStorage, so that files written by OpenCV tools read back unchanged.
+// camera.yaml: written through cv::FileStorage, so that OpenCV tools read it, and read through yaml_file.h
+// (yaml-cpp, with FileStorage's typing), which reads both back unchanged.
 #include "hdrslam/io/camera.h"
 
 #include <spdlog/fmt/fmt.h>
 
 #include <cmath>
-#include <fstream>
 #include <opencv2/core.hpp>
-#include <sstream>
 
 #include "hdrslam/io/yaml_file.h"
 #include "hdrslam/util/atomic_file.h"
@@ -18,31 +17,11 @@ namespace {
 
 constexpr const char* kDistortionKeys[5] = {"k1", "k2", "p1", "p2", "k3"};
 
-bool IsNumber(const cv::FileNode& node) { return node.isInt() || node.isReal(); }
-
-double ReadNumber(const fs::path& path, const cv::FileStorage& storage, const char* key) {
-  const cv::FileNode node = storage[key];
-  if (node.empty() || node.isNone()) ThrowFileError(path, fmt::format("missing key '{}'", key));
-  if (!IsNumber(node)) ThrowFileError(path, fmt::format("key '{}' must be a number", key));
-  const double value = static_cast<double>(node);
-  if (!std::isfinite(value)) ThrowFileError(path, fmt::format("key '{}' must be finite", key));
-  return value;
-}
-
-int ReadInt(const fs::path& path, const cv::FileStorage& storage, const char* key) {
-  const cv::FileNode node = storage[key];
-  if (node.empty() || node.isNone()) ThrowFileError(path, fmt::format("missing key '{}'", key));
-  if (!node.isInt()) ThrowFileError(path, fmt::format("key '{}' must be an integer", key));
-  return static_cast<int>(node);
-}
-
-std::optional<fs::path> ReadOptionalPath(const fs::path& path, const cv::FileStorage& storage, const char* key) {
-  const cv::FileNode node = storage[key];
-  if (node.empty() || node.isNone()) return std::nullopt;
-  if (!node.isString()) ThrowFileError(path, fmt::format("key '{}' must be a string (a path)", key));
-  const std::string value = static_cast<std::string>(node);
-  if (value.empty()) ThrowFileError(path, fmt::format("key '{}' is an empty path", key));
-  return (fs::absolute(path).parent_path() / value).lexically_normal();
+std::optional<fs::path> ReadOptionalPath(const YamlMap& yaml, const char* key) {
+  const std::optional<std::string> value = yaml.OptionalString(key);
+  if (!value) return std::nullopt;
+  if (value->empty()) yaml.FailKey(key, "is an empty path");
+  return (fs::absolute(yaml.file().path()).parent_path() / *value).lexically_normal();
 }
 
 // Relative to the yaml's directory when absolute; a relative path is taken to be relative to it already.
@@ -69,28 +48,29 @@ bool CameraInfo::Check() const {
 }
 
 CameraInfo ReadCameraYaml(const fs::path& path) {
-  const cv::FileStorage storage = OpenYamlFile(path);
+  const YamlFile file(path);
+  const YamlMap yaml(file, file.root(), "");  // unknown keys are ignored (docs/formats.md)
   CameraInfo camera;
-  camera.width = ReadInt(path, storage, "width");
-  camera.height = ReadInt(path, storage, "height");
-  camera.fx = ReadNumber(path, storage, "fx");
-  camera.fy = ReadNumber(path, storage, "fy");
-  camera.cx = ReadNumber(path, storage, "cx");
-  camera.cy = ReadNumber(path, storage, "cy");
-  camera.depth_scale = ReadNumber(path, storage, "depth_scale");
+  camera.width = yaml.Int("width");
+  camera.height = yaml.Int("height");
+  camera.fx = yaml.Number("fx");
+  camera.fy = yaml.Number("fy");
+  camera.cx = yaml.Number("cx");
+  camera.cy = yaml.Number("cy");
+  camera.depth_scale = yaml.Number("depth_scale");
 
   // Distortion: all five keys or none.
   int present = 0;
-  for (const char* key : kDistortionKeys) present += storage[key].empty() || storage[key].isNone() ? 0 : 1;
+  for (const char* key : kDistortionKeys) present += yaml.Has(key) ? 1 : 0;
   if (present == 5) {
     std::array<double, 5> distortion{};
-    for (int i = 0; i < 5; ++i) distortion[i] = ReadNumber(path, storage, kDistortionKeys[i]);
+    for (int i = 0; i < 5; ++i) distortion[i] = yaml.Number(kDistortionKeys[i]);
     camera.distortion = distortion;
   } else if (present != 0) {
-    ThrowFileError(path, "distortion needs all of k1 k2 p1 p2 k3 (or none)");
+    yaml.Fail("distortion needs all of k1 k2 p1 p2 k3 (or none)");
   }
-  camera.crf = ReadOptionalPath(path, storage, "crf");
-  camera.vignetting = ReadOptionalPath(path, storage, "vignetting");
+  camera.crf = ReadOptionalPath(yaml, "crf");
+  camera.vignetting = ReadOptionalPath(yaml, "vignetting");
 
   try {
     camera.Check();

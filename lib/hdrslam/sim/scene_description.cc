@@ -1,13 +1,12 @@
-// Scene descriptions: names of the enums, validation, and the scene YAML (cv::FileStorage) reader and writer.
+// Scene descriptions: names of the enums, validation, and the scene YAML reader (yaml_file.h) and writer
+// (cv::FileStorage).
 #include <spdlog/fmt/fmt.h>
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <limits>
 #include <opencv2/core.hpp>
 #include <set>
-#include <sstream>
 
 #include "hdrslam/io/ply.h"
 #include "hdrslam/io/yaml_file.h"
@@ -66,113 +65,27 @@ void CheckMaterial(const Material& m, const std::string& prefix) {
 }
 
 // ------------------------------------------------------------------------------------------ YAML reading
-bool IsNumber(const cv::FileNode& node) { return node.isInt() || node.isReal(); }
-bool Present(const cv::FileNode& node) { return !node.empty() && !node.isNone(); }
+// position + rotation_deg (XYZ Euler) or rotation_quat [w, x, y, z].
+Eigen::Isometry3d ReadPose(const YamlMap& r) {
+  const Eigen::Vector3d position = r.Vec3("position", Eigen::Vector3d::Zero());
+  if (r.Has("rotation_deg") && r.Has("rotation_quat"))
+    r.FailKey("rotation_quat", "cannot be given together with 'rotation_deg'");
+  if (r.Has("rotation_quat")) {
+    const Eigen::Vector4d q = r.Vector<4>("rotation_quat");
+    if (std::abs(q.norm() - 1.0) > 1e-3) r.FailKey("rotation_quat", "must be a unit quaternion [w, x, y, z]");
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.linear() = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
+    pose.translation() = position;
+    return pose;
+  }
+  return PoseFromEulerDeg(position, r.Vec3("rotation_deg", Eigen::Vector3d::Zero()));
+}
 
-// One map of the file: knows where it is ("shapes[2] (desk)") and which keys it may hold.
-class MapReader {
- public:
-  MapReader(const fs::path& file, const cv::FileNode& node, std::string where,
-            std::initializer_list<const char*> allowed)
-      : file_(file), node_(node), where_(std::move(where)) {
-    if (!node.isMap()) Fail(fmt::format("{} must be a map", where_.empty() ? "the document" : where_));
-    std::set<std::string> names;
-    std::string list;
-    for (const char* key : allowed) {
-      names.insert(key);
-      list += list.empty() ? key : fmt::format(", {}", key);
-    }
-    for (const std::string& key : node.keys())
-      if (!names.count(key)) Fail(fmt::format("{}unknown key '{}' (expected one of: {})", Prefix(), key, list));
-  }
-
-  [[noreturn]] void Fail(const std::string& message) const { ThrowFileError(file_, message); }
-  [[noreturn]] void FailKey(const char* key, const std::string& message) const {
-    Fail(fmt::format("{}key '{}' {}", Prefix(), key, message));
-  }
-  std::string Prefix() const { return where_.empty() ? "" : where_ + ": "; }
-  const std::string& where() const { return where_; }
-  bool Has(const char* key) const { return Present(node_[key]); }
-  cv::FileNode Node(const char* key) const {
-    if (!Has(key)) FailKey(key, "is missing");
-    return node_[key];
-  }
-
-  double Number(const char* key) const {
-    const cv::FileNode node = Node(key);
-    if (!IsNumber(node)) FailKey(key, "must be a number");
-    const double value = static_cast<double>(node);
-    if (!std::isfinite(value)) FailKey(key, "must be finite");
-    return value;
-  }
-  double Number(const char* key, double fallback) const { return Has(key) ? Number(key) : fallback; }
-  int Int(const char* key) const {
-    const cv::FileNode node = Node(key);
-    if (!node.isInt()) FailKey(key, "must be an integer");
-    return static_cast<int>(node);
-  }
-  std::string String(const char* key) const {
-    const cv::FileNode node = Node(key);
-    if (!node.isString()) FailKey(key, "must be a string");
-    return static_cast<std::string>(node);
-  }
-  bool Bool(const char* key, bool fallback) const {
-    if (!Has(key)) return fallback;
-    const cv::FileNode node = node_[key];
-    if (node.isInt() && (static_cast<int>(node) == 0 || static_cast<int>(node) == 1)) return static_cast<int>(node);
-    if (node.isString()) {
-      const std::string s = static_cast<std::string>(node);
-      if (s == "true") return true;
-      if (s == "false") return false;
-    }
-    FailKey(key, "must be 0, 1, true or false");
-  }
-  template <int N>
-  Eigen::Matrix<double, N, 1> Vector(const char* key) const {
-    const cv::FileNode node = Node(key);
-    if (!node.isSeq() || static_cast<int>(node.size()) != N) FailKey(key, fmt::format("must be a list of {} numbers", N));
-    Eigen::Matrix<double, N, 1> v;
-    for (int i = 0; i < N; ++i) {
-      if (!IsNumber(node[i])) FailKey(key, fmt::format("must be a list of {} numbers", N));
-      v[i] = static_cast<double>(node[i]);
-      if (!std::isfinite(v[i])) FailKey(key, "must be finite");
-    }
-    return v;
-  }
-  Eigen::Vector3d Vec3(const char* key, const Eigen::Vector3d& fallback) const {
-    return Has(key) ? Vector<3>(key) : fallback;
-  }
-  // A sequence (possibly absent = empty).
-  std::vector<cv::FileNode> Sequence(const char* key) const {
-    std::vector<cv::FileNode> items;
-    if (!Has(key)) return items;
-    const cv::FileNode node = node_[key];
-    if (!node.isSeq()) FailKey(key, "must be a list");
-    for (const cv::FileNode& item : node) items.push_back(item);
-    return items;
-  }
-
-  // position + rotation_deg (XYZ Euler) or rotation_quat [w, x, y, z].
-  Eigen::Isometry3d Pose() const {
-    const Eigen::Vector3d position = Vec3("position", Eigen::Vector3d::Zero());
-    if (Has("rotation_deg") && Has("rotation_quat"))
-      FailKey("rotation_quat", "cannot be given together with 'rotation_deg'");
-    if (Has("rotation_quat")) {
-      const Eigen::Vector4d q = Vector<4>("rotation_quat");
-      if (std::abs(q.norm() - 1.0) > 1e-3) FailKey("rotation_quat", "must be a unit quaternion [w, x, y, z]");
-      Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-      pose.linear() = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
-      pose.translation() = position;
-      return pose;
-    }
-    return PoseFromEulerDeg(position, Vec3("rotation_deg", Eigen::Vector3d::Zero()));
-  }
-
- private:
-  const fs::path& file_;
-  cv::FileNode node_;
-  std::string where_;
-};
+// "shapes[2] (desk)", or "shapes[2]" while the item has no name (read unchecked: every message names the item).
+std::string ItemName(const YamlFile& file, const YAML::Node& item, const std::string& where) {
+  const std::string name = YamlMap::PeekString(file, item, "name");
+  return name.empty() ? where : fmt::format("{} ({})", where, name);
+}
 
 // Runs a Check-style function and turns its message into one naming the file.
 template <typename F>
@@ -184,13 +97,13 @@ void CheckIn(const fs::path& file, F&& check) {
   }
 }
 
-Material ReadMaterial(const fs::path& file, const cv::FileNode& node, const std::string& where) {
-  const MapReader r(file, node, where + " material", {"albedo", "texture", "emission"});
+Material ReadMaterial(const YamlFile& file, const YAML::Node& node, const std::string& where) {
+  const YamlMap r(file, node, where + " material", {"albedo", "texture", "emission"});
   Material m;
   m.albedo = r.Vec3("albedo", m.albedo);
   m.emission = r.Vec3("emission", m.emission);
   if (r.Has("texture")) {
-    const MapReader t(file, r.Node("texture"), where + " material.texture", {"kind", "scale_m", "contrast", "seed"});
+    const YamlMap t(file, r.Node("texture"), where + " material.texture", {"kind", "scale_m", "contrast", "seed"});
     const std::string kind = t.String("kind");
     try {
       m.texture.kind = TextureKindFromString(kind);
@@ -323,28 +236,24 @@ bool SceneDescription::Check() const {
 }
 
 SceneDescription ReadSceneYaml(const fs::path& path) {
-  const cv::FileStorage storage = OpenYamlFile(path);
-  const MapReader top(path, storage.root(), "", {"name", "ambient", "path", "shapes", "point_lights", "area_lights"});
+  const YamlFile file(path);
+  const YamlMap top(file, file.root(), "", {"name", "ambient", "path", "shapes", "point_lights", "area_lights"});
   SceneDescription scene;
   scene.name = top.Has("name") ? top.String("name") : path.stem().string();
   scene.ambient = top.Vec3("ambient", scene.ambient);
   if (top.Has("path")) {
-    const MapReader p(path, top.Node("path"), "path", {"look_at", "start", "up", "radius_m"});
+    const YamlMap p(file, top.Node("path"), "path", {"look_at", "start", "up", "radius_m"});
     scene.path.look_at = p.Vector<3>("look_at");
     scene.path.start = p.Vector<3>("start");
     scene.path.up = p.Vec3("up", scene.path.up);
     scene.path.radius_m = p.Number("radius_m", scene.path.radius_m);
   }
   if (!top.Has("shapes")) top.FailKey("shapes", "is missing (a list of shapes, may be empty: [])");
-  const std::vector<cv::FileNode> shapes = top.Sequence("shapes");
+  const std::vector<YAML::Node> shapes = top.Sequence("shapes");
   for (std::size_t i = 0; i < shapes.size(); ++i) {
-    const std::string where = fmt::format("shapes[{}]", i);
-    // The name first (unchecked), so that every other message can name the shape.
-    const cv::FileNode name_node = shapes[i].isMap() ? shapes[i]["name"] : cv::FileNode();
-    const std::string name = Present(name_node) && name_node.isString() ? static_cast<std::string>(name_node) : "";
-    const MapReader r(path, shapes[i], name.empty() ? where : fmt::format("{} ({})", where, name),
-                      {"name", "kind", "position", "rotation_deg", "rotation_quat", "size", "radius", "mesh",
-                       "mesh_scale", "material"});
+    const YamlMap r(file, shapes[i], ItemName(file, shapes[i], fmt::format("shapes[{}]", i)),
+                    {"name", "kind", "position", "rotation_deg", "rotation_quat", "size", "radius", "mesh",
+                     "mesh_scale", "material"});
     Shape shape;
     shape.name = r.String("name");
     const std::string kind = r.String("kind");
@@ -353,7 +262,7 @@ SceneDescription ReadSceneYaml(const fs::path& path) {
     } catch (const Error& e) {
       r.FailKey("kind", e.what());
     }
-    shape.world_from_object = r.Pose();
+    shape.world_from_object = ReadPose(r);
     // Keys that do not apply to the kind are errors too: a sphere with a size is a typo waiting to bite.
     auto forbid = [&](const char* key) {
       if (r.Has(key)) r.FailKey(key, fmt::format("does not apply to a {}", ToString(shape.kind)));
@@ -385,27 +294,24 @@ SceneDescription ReadSceneYaml(const fs::path& path) {
       forbid("mesh");
       forbid("mesh_scale");
     }
-    if (r.Has("material")) shape.material = ReadMaterial(path, r.Node("material"), r.where());
+    if (r.Has("material")) shape.material = ReadMaterial(file, r.Node("material"), r.where());
     scene.shapes.push_back(shape);
   }
-  const std::vector<cv::FileNode> points = top.Sequence("point_lights");
+  const std::vector<YAML::Node> points = top.Sequence("point_lights");
   for (std::size_t i = 0; i < points.size(); ++i) {
-    const MapReader r(path, points[i], fmt::format("point_lights[{}]", i), {"position", "intensity"});
+    const YamlMap r(file, points[i], fmt::format("point_lights[{}]", i), {"position", "intensity"});
     PointLight light;
     light.position = r.Vector<3>("position");
     light.intensity = r.Vector<3>("intensity");
     scene.point_lights.push_back(light);
   }
-  const std::vector<cv::FileNode> areas = top.Sequence("area_lights");
+  const std::vector<YAML::Node> areas = top.Sequence("area_lights");
   for (std::size_t i = 0; i < areas.size(); ++i) {
-    const cv::FileNode name_node = areas[i].isMap() ? areas[i]["name"] : cv::FileNode();
-    const std::string name = Present(name_node) && name_node.isString() ? static_cast<std::string>(name_node) : "";
-    const std::string where = fmt::format("area_lights[{}]", i);
-    const MapReader r(path, areas[i], name.empty() ? where : fmt::format("{} ({})", where, name),
-                      {"name", "position", "rotation_deg", "rotation_quat", "size", "radiance", "samples", "visible"});
+    const YamlMap r(file, areas[i], ItemName(file, areas[i], fmt::format("area_lights[{}]", i)),
+                    {"name", "position", "rotation_deg", "rotation_quat", "size", "radiance", "samples", "visible"});
     AreaLight light;
     light.name = r.String("name");
-    light.world_from_light = r.Pose();
+    light.world_from_light = ReadPose(r);
     light.size = r.Vector<2>("size");
     light.radiance = r.Vector<3>("radiance");
     if (r.Has("samples")) light.samples = r.Int("samples");
