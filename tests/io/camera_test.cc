@@ -88,6 +88,19 @@ TEST(CameraYaml, RoundTripIsExact) {
   EXPECT_EQ(*back.vignetting, dir.path() / "vig.exr");
 }
 
+// Paths are free text: FileStorage's own quoting wrote 'q', "dq" and "trail " so that they read back as q, dq
+// and trail; the writer quotes every string itself.
+TEST(CameraYaml, PathsThatNeedQuotingRoundTrip) {
+  TempDir dir;
+  for (const std::string name : {"o'brien.crf.txt", "'q'", "\"dq\"", "[1] {2}.txt", "null", "trail ", "a\\b #c"}) {
+    SCOPED_TRACE(name);
+    CameraInfo camera;
+    camera.crf = fs::path(name);
+    WriteCameraYaml(dir / "camera.yaml", camera);
+    EXPECT_EQ(*ReadCameraYaml(dir / "camera.yaml").crf, dir.path() / name);
+  }
+}
+
 TEST(CameraYaml, RejectsMissingKeyNamingFileAndKey) {
   TempDir dir;
   const fs::path file = dir / "camera.yaml";

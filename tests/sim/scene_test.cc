@@ -155,6 +155,23 @@ TEST(SceneYaml, RoundTripsEveryBuiltinSceneAndTheDocsExample) {
   EXPECT_EQ(again.shapes[4].mesh, doc.shapes[4].mesh);
 }
 
+// Names are free text: the ones YAML would read as null, numbers or booleans, or that need quoting, survive
+// the writer (cv::FileStorage) and the reader (yaml-cpp).
+TEST(SceneYaml, RoundTripsNamesThatYamlWouldReadAsSomethingElse) {
+  TempDir dir;
+  const std::vector<std::string> names = {"null", "Null", "NULL", "~", "123", "-1.5e3", "true", "a: b", "#x",
+                                          "- x", "[x", "{y", "'q'", "\"dq\"", "it's", "trail ", "a\\b", "line\nbreak",
+                                          "\xC3\xA9t\xC3\xA9", "*x", "&x"};
+  SceneDescription scene = BuiltinScene("office");
+  ASSERT_GE(scene.shapes.size(), names.size());
+  scene.name = "null";
+  for (std::size_t i = 0; i < names.size(); ++i) scene.shapes[i].name = names[i];
+  WriteSceneYaml(dir / "names.yaml", scene);
+  const SceneDescription back = ReadSceneYaml(dir / "names.yaml");
+  EXPECT_EQ(back.name, "null");
+  ExpectSameScene(back, scene);
+}
+
 // Messages carry the line of the offending key or value, or of the map that lacks a key.
 TEST(SceneYaml, ErrorsNameTheLine) {
   TempDir dir;

@@ -97,8 +97,8 @@ void WriteCameraYaml(const fs::path& path, const CameraInfo& camera) {
   if (camera.distortion) {
     for (int i = 0; i < 5; ++i) storage.write(kDistortionKeys[i], (*camera.distortion)[i]);
   }
-  if (camera.crf) storage.write("crf", RelativeTo(path, *camera.crf));
-  if (camera.vignetting) storage.write("vignetting", RelativeTo(path, *camera.vignetting));
+  if (camera.crf) WriteYamlString(storage, "crf", RelativeTo(path, *camera.crf));
+  if (camera.vignetting) WriteYamlString(storage, "vignetting", RelativeTo(path, *camera.vignetting));
   WriteTextFileAtomic(path, storage.releaseAndGetString());
 }
 

@@ -270,4 +270,23 @@ std::string YamlMap::PeekString(const YamlFile& file, const YAML::Node& node, co
   return "";
 }
 
+// ------------------------------------------------------------------------------------------------ writing
+
+void WriteYamlString(cv::FileStorage& out, const char* key, const std::string& value) {
+  // Escapes of YAML 1.2's double-quoted style that OpenCV's reader knows too: \" \\ \n \r \t (other control
+  // characters as \xNN, which only YAML reads). FileStorage writes a string that begins and ends with '"' as it is.
+  std::string quoted = "\"";
+  for (const char c : value) {
+    const auto byte = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\') quoted += {'\\', c};
+    else if (c == '\n') quoted += "\\n";
+    else if (c == '\r') quoted += "\\r";
+    else if (c == '\t') quoted += "\\t";
+    else if (byte < 0x20 || byte == 0x7f) quoted += fmt::format("\\x{:02x}", byte);
+    else quoted += c;
+  }
+  quoted += '"';
+  cv::write(out, key, quoted);
+}
+
 }  // namespace hdrslam

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <initializer_list>
 #include <map>
+#include <opencv2/core/persistence.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -92,5 +93,10 @@ class YamlMap {
   std::string where_;
   std::map<std::string, Entry> entries_;
 };
+
+// Writes a string value the way both FileStorage and YAML read back exactly: double-quoted, escaped by us.
+// FileStorage's own quoting writes 'q', "dq", "trail " and null unquoted or with quotes YAML takes for syntax,
+// and its operator<< takes a string beginning with '[' or '{' for the start of a list or map.
+void WriteYamlString(cv::FileStorage& out, const char* key, const std::string& value);
 
 }  // namespace hdrslam

@@ -329,7 +329,7 @@ void WriteSceneYaml(const fs::path& path, const SceneDescription& scene) {
     ThrowFileError(path, std::string("refusing to write: ") + e.what());
   }
   cv::FileStorage out(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-  out << "name" << scene.name;
+  WriteYamlString(out, "name", scene.name);
   WriteVector(out, "ambient", scene.ambient);
   out << "path" << "{";
   WriteVector(out, "look_at", scene.path.look_at);
@@ -338,12 +338,17 @@ void WriteSceneYaml(const fs::path& path, const SceneDescription& scene) {
   out << "radius_m" << scene.path.radius_m << "}";
   out << "shapes" << "[";
   for (const Shape& s : scene.shapes) {
-    out << "{" << "name" << s.name << "kind" << ToString(s.kind);
+    out << "{";
+    WriteYamlString(out, "name", s.name);
+    out << "kind" << ToString(s.kind);
     WritePose(out, s.world_from_object);
     if (s.kind == ShapeKind::kBox) WriteVector(out, "size", s.size);
     if (s.kind == ShapeKind::kPlane) WriteVector(out, "size", s.size.head<2>());
     if (s.kind == ShapeKind::kSphere) out << "radius" << s.radius;
-    if (s.kind == ShapeKind::kMesh) out << "mesh" << RelativeTo(path, s.mesh) << "mesh_scale" << s.mesh_scale;
+    if (s.kind == ShapeKind::kMesh) {
+      WriteYamlString(out, "mesh", RelativeTo(path, s.mesh));
+      out << "mesh_scale" << s.mesh_scale;
+    }
     out << "material" << "{";
     WriteVector(out, "albedo", s.material.albedo);
     WriteVector(out, "emission", s.material.emission);
@@ -363,7 +368,8 @@ void WriteSceneYaml(const fs::path& path, const SceneDescription& scene) {
   out << "]";
   out << "area_lights" << "[";
   for (const AreaLight& l : scene.area_lights) {
-    out << "{" << "name" << l.name;
+    out << "{";
+    WriteYamlString(out, "name", l.name);
     WritePose(out, l.world_from_light);
     WriteVector(out, "size", l.size);
     WriteVector(out, "radiance", l.radiance);
