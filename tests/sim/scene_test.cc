@@ -172,6 +172,23 @@ TEST(SceneYaml, RoundTripsNamesThatYamlWouldReadAsSomethingElse) {
   ExpectSameScene(back, scene);
 }
 
+// Files written before the writers quoted every string have OpenCV's unquoted null, NULL (and a hand-written ~),
+// which YAML reads as null: they read as the text, also after multi-byte characters; an empty value is absent.
+TEST(SceneYaml, ReadsUnquotedNullWordsAsText) {
+  TempDir dir;
+  const auto file = dir / "scene.yaml";
+  WriteText(file, "%YAML:1.0\n---\nname: \xC3\xA9t\xC3\xA9\nshapes:\n  - { name: null, kind: sphere, radius: 1 }\n"
+                  "  - name: NULL\n    kind: sphere\n    radius: 1\n  - {name: ~, kind: sphere, radius: 1}\n");
+  const SceneDescription scene = ReadSceneYaml(file);
+  EXPECT_EQ(scene.name, "\xC3\xA9t\xC3\xA9");
+  ASSERT_EQ(scene.shapes.size(), 3u);
+  EXPECT_EQ(scene.shapes[0].name, "null");
+  EXPECT_EQ(scene.shapes[1].name, "NULL");
+  EXPECT_EQ(scene.shapes[2].name, "~");
+  WriteText(file, "shapes:\n  - name:\n    kind: sphere\n    radius: 1\n");
+  EXPECT_THAT(ErrorOf([&] { ReadSceneYaml(file); }), HasSubstr(file.string() + ":2: shapes[0]: key 'name' is missing"));
+}
+
 // Messages carry the line of the offending key or value, or of the map that lacks a key.
 TEST(SceneYaml, ErrorsNameTheLine) {
   TempDir dir;
