@@ -19,7 +19,8 @@ struct CameraInfo {
   bool Check() const;  // throws hdrslam::Error naming the violated field
 };
 
-// Reads OpenCV FileStorage YAML; throws hdrslam::Error naming the file and the missing/invalid key.
+// Reads camera.yaml (OpenCV FileStorage YAML, parsed with yaml-cpp: io/yaml_file.h); throws hdrslam::Error
+// naming the file, the line and the missing/invalid key.
 CameraInfo ReadCameraYaml(const std::filesystem::path& path);
 // Writes atomically; crf/vignetting paths are written relative to the yaml's directory.
 void WriteCameraYaml(const std::filesystem::path& path, const CameraInfo& camera);

@@ -102,8 +102,9 @@ struct SceneDescription {
   bool Check() const;  // throws hdrslam::Error naming the shape/light and field
 };
 
-// Scene YAML through cv::FileStorage (docs/formats.md "Scene file"). Unknown keys, missing meshes and invalid
-// values are errors naming the file and the key (and the shape). Mesh paths are resolved against the file.
+// Scene YAML as cv::FileStorage writes it, read with yaml-cpp (io/yaml_file.h; docs/formats.md "Scene file").
+// Unknown keys, missing meshes and invalid values are errors naming the file, the line and the key (and the
+// shape). Mesh paths are resolved against the file.
 SceneDescription ReadSceneYaml(const std::filesystem::path& path);
 // Writes atomically; mesh paths are written as given (relative paths stay relative).
 void WriteSceneYaml(const std::filesystem::path& path, const SceneDescription& scene);
