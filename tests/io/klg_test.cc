@@ -6,6 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -270,6 +271,17 @@ TEST_F(KlgMalformed, CorruptPayloadsFailInNextWithTheFrame) {
   KlgReader jpeg_reader(bad_, ReadOptions());
   message = testing::ErrorOf([&] { jpeg_reader.Next(&frame); });
   EXPECT_THAT(message, HasSubstr("frame 0: colour"));
+
+  // Keep the marker, zero the rest of the JPEG (libjpeg skips garbage to the next marker, so there must be
+  // none): the JPEG reader's own message, as no other reader is tried.
+  bytes = ReadBytes(compressed);
+  std::fill(bytes.begin() + 4 + 16 + depth0 + 2, bytes.begin() + 4 + 16 + depth0 + image0, '\0');
+  WriteBytes(bad_, bytes);
+  KlgReader garbled_jpeg_reader(bad_, ReadOptions());
+  message = testing::ErrorOf([&] { garbled_jpeg_reader.Next(&frame); });
+  EXPECT_THAT(message, HasSubstr(bad_.string()));
+  EXPECT_THAT(message, HasSubstr("frame 0: corrupt JPEG colour"));
+  EXPECT_THAT(message, HasSubstr("JPEG"));
 
   // The right bytes at the wrong resolution: the depth does not decompress to width*height*2.
   KlgOptions wrong = ReadOptions();

@@ -2,9 +2,12 @@
 
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
+#include <OpenImageIO/strutil.h>
 
 #include <cstdint>
 #include <fstream>
+#include <string>
+#include <unordered_map>
 
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
@@ -16,14 +19,59 @@ namespace {
 
 constexpr std::uint64_t kMaxImageBytes = std::uint64_t{1} << 30;
 
+// The OpenImageIO reader of `path`'s extension ("png" for .png and .PNG, "openexr" for .exr), "" if there is no
+// extension or OpenImageIO has no reader for it. From OpenImageIO's own table ("openexr:exr,sxr;png:png;..."),
+// built once.
+std::string ReaderOfExtension(const fs::path& path) {
+  static const std::unordered_map<std::string, std::string> readers = [] {
+    std::unordered_map<std::string, std::string> table;
+    for (const std::string& entry : OIIO::Strutil::splits(OIIO::get_string_attribute("extension_list"), ";")) {
+      const auto colon = entry.find(':');
+      if (colon == std::string::npos) continue;
+      for (const std::string& extension : OIIO::Strutil::splits(entry.substr(colon + 1), ","))
+        table.emplace(extension, entry.substr(0, colon));
+    }
+    return table;
+  }();
+  std::string extension = path.extension().string();
+  if (extension.size() < 2) return {};
+  extension = OIIO::Strutil::lower(extension.substr(1));
+  const auto found = readers.find(extension);
+  return found == readers.end() ? std::string() : found->second;
+}
+
+// The first line of the reader's error, taking every pending one, so that OpenImageIO does not print them
+// again when the reader is destroyed.
+std::string TakeError(OIIO::ImageInput& input) {
+  std::string why = input.geterror();
+  while (input.has_error()) input.geterror();
+  OIIO::geterror();
+  why = why.substr(0, why.find('\n'));
+  return why.empty() ? "no reason given" : why;
+}
+
+// Opened with the reader of the extension only. ImageInput::open(path), and create(path) as well, try every
+// other reader OpenImageIO has (about 30) when that one rejects the file: 6 ms per corrupt PNG (35 ms under
+// ASan, which made the vignetting fuzz target run at 15 inputs/s), a message from whichever reader failed last,
+// and a file with the wrong extension read as whatever format happens to accept it.
 std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) ThrowFileError(path, "image file not found");
-  auto input = OIIO::ImageInput::open(path.string());
-  if (!input) {
-    std::string why = OIIO::geterror();
-    if (why.empty()) why = "unknown format";
-    ThrowFileError(path, "cannot read image: " + why);
+  const std::string reader = ReaderOfExtension(path);
+  if (reader.empty()) {
+    const std::string extension = path.extension().string();
+    ThrowFileError(path, extension.size() < 2
+                             ? std::string("image file without an extension, which chooses the image reader")
+                             : fmt::format("no image reader for the extension '{}'", extension));
+  }
+  // create() with a format name, not a file name: it then opens nothing and tries nothing else.
+  auto input = OIIO::ImageInput::create(reader);
+  if (!input) ThrowFileError(path, fmt::format("no OpenImageIO {} reader: {}", reader, OIIO::geterror()));
+  OIIO::ImageSpec spec;
+  if (!input->open(path.string(), spec)) {
+    const std::string format = OIIO::Strutil::upper(path.extension().string().substr(1));
+    ThrowFileError(path, fmt::format("cannot read image as {} (the format of its extension): {}", format,
+                                     TakeError(*input)));
   }
   return input;
 }
@@ -77,14 +125,7 @@ cv::Mat ReadImage(const fs::path& path) {
   } else {
     ok = input->read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data);
   }
-  if (!ok) {
-    // Take every pending error, so OpenImageIO does not print them again when the reader is destroyed.
-    std::string why = input->geterror();
-    while (input->has_error()) input->geterror();
-    OIIO::geterror();
-    const auto first_line = why.find('\n');
-    ThrowFileError(path, "corrupt or truncated image: " + why.substr(0, first_line));
-  }
+  if (!ok) ThrowFileError(path, "corrupt or truncated image: " + TakeError(*input));
   input->close();
   return image;
 }

@@ -173,9 +173,16 @@ bool KlgReader::Next(KlgFrame* frame) {
     void* proxy = &memory;
     OIIO::ImageSpec config;
     config.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy);
-    auto input = OIIO::ImageInput::open("frame.jpg", &config);
-    if (!input) Fail(index, "corrupt JPEG colour: " + OIIO::geterror());
-    const OIIO::ImageSpec& spec = input->spec();
+    // The JPEG reader only: ImageInput::open() tries every other reader OpenImageIO has on bytes the JPEG reader
+    // rejects (about 30, each a few hundred microseconds or more), for a payload that can only be a JPEG.
+    auto input = OIIO::ImageInput::create("jpeg");
+    if (!input) Fail(index, "no OpenImageIO JPEG reader: " + OIIO::geterror());
+    OIIO::ImageSpec spec;
+    if (!input->open("frame.jpg", spec, config)) {
+      std::string why = input->geterror();
+      while (input->has_error()) input->geterror();
+      Fail(index, "corrupt JPEG colour: " + why.substr(0, why.find('\n')));
+    }
     if (spec.width != w || spec.height != h || spec.nchannels != 3)
       Fail(index, fmt::format("JPEG colour is {}x{} with {} channels, expected {}x{} RGB", spec.width, spec.height,
                               spec.nchannels, w, h));

@@ -1,0 +1,114 @@
+// Image files through OpenImageIO: round trips of the pixel types the library writes, and files that are not
+// what their extension says (corrupt, misnamed, unknown extension), which are read with the extension's reader
+// only and reported with the file and that format.
+#include "hdrslam/io/image_io.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "support/test_support.h"
+
+namespace hdrslam {
+namespace {
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using testing::ErrorOf;
+using testing::TempDir;
+using testing::WriteText;
+
+// A 8x6 ramp with distinct channels, so a swap or a shift shows.
+cv::Mat Ramp(int type) {
+  cv::Mat image(6, 8, type);
+  for (int v = 0; v < image.rows; ++v)
+    for (int u = 0; u < image.cols; ++u)
+      for (int c = 0; c < image.channels(); ++c) {
+        const int value = 10 * u + 7 * v + 50 * c;
+        uchar* pixel = image.ptr(v) + u * image.elemSize() + c * image.elemSize1();
+        if (image.depth() == CV_8U) *pixel = static_cast<uchar>(value);
+        if (image.depth() == CV_16U) *reinterpret_cast<std::uint16_t*>(pixel) = static_cast<std::uint16_t>(300 * value);
+        if (image.depth() == CV_32F) *reinterpret_cast<float*>(pixel) = 0.01f * static_cast<float>(value);
+      }
+  return image;
+}
+
+bool Equal(const cv::Mat& a, const cv::Mat& b) {
+  return a.type() == b.type() && a.size() == b.size() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+TEST(ImageIo, RoundTripsThePixelTypes) {
+  TempDir dir;
+  for (const auto& [name, type] : std::vector<std::pair<std::string, int>>{
+           {"rgb.png", CV_8UC3}, {"depth.png", CV_16UC1}, {"grey.pgm", CV_8UC1}, {"float.exr", CV_32FC3}}) {
+    SCOPED_TRACE(name);
+    const cv::Mat image = Ramp(type);
+    WriteImage(dir / name, image);
+    EXPECT_TRUE(Equal(ReadImage(dir / name), image));
+    const ImageInfo info = ReadImageInfo(dir / name);
+    EXPECT_EQ(info.width, 8);
+    EXPECT_EQ(info.height, 6);
+    EXPECT_EQ(info.channels, image.channels());
+  }
+  // The extension's case does not matter.
+  WriteImage(dir / "upper.PNG", Ramp(CV_8UC3));
+  EXPECT_TRUE(Equal(ReadImage(dir / "upper.PNG"), Ramp(CV_8UC3)));
+}
+
+TEST(ImageIo, CorruptFilesNameTheFileAndTheFormatOfTheExtension) {
+  TempDir dir;
+  WriteText(dir / "text.png", "this is a text file, not an image\n");
+  std::string message = ErrorOf([&] { ReadImage(dir / "text.png"); });
+  EXPECT_THAT(message, HasSubstr((dir / "text.png").string()));
+  EXPECT_THAT(message, HasSubstr("cannot read image as PNG"));
+  EXPECT_THAT(message, HasSubstr("Not a PNG file"));  // OpenImageIO's PNG reader, not the last of 30 others
+  message = ErrorOf([&] { ReadImageInfo(dir / "text.png"); });
+  EXPECT_THAT(message, HasSubstr((dir / "text.png").string()));
+
+  WriteText(dir / "text.exr", "neither is this\n");
+  message = ErrorOf([&] { ReadImage(dir / "text.exr"); });
+  EXPECT_THAT(message, HasSubstr((dir / "text.exr").string()));
+  EXPECT_THAT(message, HasSubstr("cannot read image as EXR"));
+
+  // A PNG cut short inside its pixels: the header reads, the rows do not.
+  WriteImage(dir / "whole.png", Ramp(CV_16UC1));
+  const auto size = fs::file_size(dir / "whole.png");
+  fs::copy_file(dir / "whole.png", dir / "cut.png");
+  fs::resize_file(dir / "cut.png", size - 20);
+  message = ErrorOf([&] { ReadImage(dir / "cut.png"); });
+  EXPECT_THAT(message, HasSubstr((dir / "cut.png").string()));
+
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "absent.png"); }), HasSubstr("image file not found"));
+}
+
+// A valid PNG named .jpg used to be read as PNG (OpenImageIO tries all its readers when the extension's one
+// fails); now it is an error that says what the extension promised.
+TEST(ImageIo, AMisnamedFileIsAnErrorNotAGuess) {
+  TempDir dir;
+  WriteImage(dir / "frame.png", Ramp(CV_8UC3));
+  fs::copy_file(dir / "frame.png", dir / "frame.jpg");
+  const std::string message = ErrorOf([&] { ReadImage(dir / "frame.jpg"); });
+  EXPECT_THAT(message, HasSubstr((dir / "frame.jpg").string()));
+  EXPECT_THAT(message, HasSubstr("cannot read image as JPG"));
+  EXPECT_THAT(message, HasSubstr("not a JPEG file"));
+}
+
+TEST(ImageIo, UnknownOrMissingExtensionsAreErrors) {
+  TempDir dir;
+  WriteImage(dir / "frame.png", Ramp(CV_8UC3));
+  for (const auto& [name, why] : std::vector<std::pair<std::string, std::string>>{
+           {"frame.xyz", "no image reader for the extension '.xyz'"},
+           {"frame", "image file without an extension"},
+           {"frame.", "image file without an extension"}}) {
+    SCOPED_TRACE(name);
+    fs::copy_file(dir / "frame.png", dir / name);
+    const std::string message = ErrorOf([&] { ReadImage(dir / name); });
+    EXPECT_THAT(message, HasSubstr((dir / name).string()));
+    EXPECT_THAT(message, HasSubstr(why));
+  }
+}
+
+}  // namespace
+}  // namespace hdrslam
