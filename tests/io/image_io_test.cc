@@ -1,6 +1,6 @@
 // Image files through OpenImageIO: round trips of the pixel types the library writes, and files that are not
 // what their extension says (corrupt, misnamed, unknown extension), which are read with the extension's reader
-// only and reported with the file and that format.
+// only and reported with the file and that format; OpenEXR headers are checked against the file first.
 #include "hdrslam/io/image_io.h"
 
 #include <gmock/gmock.h>
@@ -8,8 +8,12 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <iterator>
 #include <string>
+#include <vector>
 
+#include "hdrslam/io/calibration_files.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -70,7 +74,7 @@ TEST(ImageIo, CorruptFilesNameTheFileAndTheFormatOfTheExtension) {
   WriteText(dir / "text.exr", "neither is this\n");
   message = ErrorOf([&] { ReadImage(dir / "text.exr"); });
   EXPECT_THAT(message, HasSubstr((dir / "text.exr").string()));
-  EXPECT_THAT(message, HasSubstr("cannot read image as EXR"));
+  EXPECT_THAT(message, HasSubstr("not an OpenEXR file"));  // CheckExrHeader, before OpenImageIO
 
   // A PNG cut short inside its pixels: the header reads, the rows do not.
   WriteImage(dir / "whole.png", Ramp(CV_16UC1));
@@ -108,6 +112,43 @@ TEST(ImageIo, UnknownOrMissingExtensionsAreErrors) {
     EXPECT_THAT(message, HasSubstr((dir / name).string()));
     EXPECT_THAT(message, HasSubstr(why));
   }
+}
+
+std::string ReadBytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+void WriteBytes(const fs::path& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+// Found by fuzzing (tests/fuzz/regression/vignetting/): OpenEXR allocates an attribute of unknown type at its
+// declared size before reading it, 1.7 GB for a 500-byte file, 1.6 s per input under ASan.
+TEST(ImageIo, ExrAttributesLargerThanTheFileAreErrors) {
+  TempDir dir;
+  // A unit-maximum map, so that the vignetting reader accepts the intact file.
+  cv::Mat map(6, 8, CV_32FC3, cv::Scalar(1.0f, 1.0f, 1.0f));
+  WriteImage(dir / "map.exr", map);
+  const std::string good = ReadBytes(dir / "map.exr");
+  EXPECT_NO_THROW(CheckExrHeader(dir / "map.exr"));
+  EXPECT_NO_THROW(ReadVignetting(dir / "map.exr"));
+
+  // An attribute of an unknown type, declaring 0x696c6863 bytes ("chli", as in the fuzzer's input), put first.
+  std::string huge = good.substr(0, 8) + std::string("junk\0opaque\0", 12) + "chli" + good.substr(8);
+  WriteBytes(dir / "huge.exr", huge);
+  for (const auto& read : std::vector<std::function<void()>>{[&] { ReadImage(dir / "huge.exr"); },
+                                                              [&] { ReadVignetting(dir / "huge.exr"); }}) {
+    const std::string message = ErrorOf(read);
+    EXPECT_THAT(message, HasSubstr((dir / "huge.exr").string()));
+    EXPECT_THAT(message, HasSubstr("OpenEXR attribute 'junk' (opaque) declares 1768712291 bytes"));
+  }
+
+  // Cut inside the header (the first attribute's name is "channels").
+  WriteBytes(dir / "cut.exr", good.substr(0, 12));
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "cut.exr"); }), HasSubstr("OpenEXR header cut short"));
+  WriteBytes(dir / "magic.exr", "v/1");
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "magic.exr"); }), HasSubstr("not an OpenEXR file"));
 }
 
 }  // namespace

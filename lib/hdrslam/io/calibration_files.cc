@@ -289,6 +289,7 @@ VignettingMap ReadGreyVignette(const fs::path& path, std::optional<cv::Size> siz
 }
 
 VignettingMap ReadExr(const fs::path& path, std::optional<cv::Size> size) {
+  CheckExrHeader(path);
   cv::Mat rgb;
   try {
     Imf::InputFile file(path.c_str());

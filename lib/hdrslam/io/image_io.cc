@@ -64,6 +64,7 @@ std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
                              ? std::string("image file without an extension, which chooses the image reader")
                              : fmt::format("no image reader for the extension '{}'", extension));
   }
+  if (reader == "openexr") CheckExrHeader(path);
   // create() with a format name, not a file name: it then opens nothing and tries nothing else.
   auto input = OIIO::ImageInput::create(reader);
   if (!input) ThrowFileError(path, fmt::format("no OpenImageIO {} reader: {}", reader, OIIO::geterror()));
@@ -92,6 +93,54 @@ OIIO::TypeDesc OiioType(int depth) {
 }
 
 }  // namespace
+
+void CheckExrHeader(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowFileError(path, "cannot open for reading");
+  std::error_code ec;
+  const std::uint64_t file_size = fs::file_size(path, ec);
+  if (ec) ThrowFileError(path, "cannot read the file size: " + ec.message());
+  unsigned char start[8] = {};
+  in.read(reinterpret_cast<char*>(start), sizeof start);
+  if (in.gcount() != sizeof start || start[0] != 0x76 || start[1] != 0x2f || start[2] != 0x31 || start[3] != 0x01)
+    ThrowFileError(path, "not an OpenEXR file (no magic number)");
+  // The version field's flags (OpenEXR's file layout): bit 10 long attribute names, bit 12 multi-part.
+  const std::uint32_t version = start[4] | start[5] << 8 | start[6] << 16 | std::uint32_t{start[7]} << 24;
+  const std::size_t max_name = (version & 0x400) != 0 ? 255 : 31;
+  const bool multi_part = (version & 0x1000) != 0;
+  // A NUL-terminated attribute name or type name; "" is the end of a header.
+  const auto read_name = [&](const char* what) {
+    std::string name;
+    for (int c = in.get(); c != 0; c = in.get()) {
+      if (c == std::char_traits<char>::eof())
+        ThrowFileError(path, fmt::format("OpenEXR header cut short in an attribute {}", what));
+      name.push_back(static_cast<char>(c));
+      if (name.size() > max_name)
+        ThrowFileError(path, fmt::format("OpenEXR attribute {} longer than {} bytes", what, max_name));
+    }
+    return name;
+  };
+  // One header for a single-part file; for a multi-part one, headers up to an empty one.
+  int attributes = 0;
+  do {
+    attributes = 0;
+    for (std::string name = read_name("name"); !name.empty(); name = read_name("name"), ++attributes) {
+      const std::string type = read_name("type");
+      unsigned char size_bytes[4] = {};
+      in.read(reinterpret_cast<char*>(size_bytes), 4);
+      const std::int32_t size = static_cast<std::int32_t>(size_bytes[0] | size_bytes[1] << 8 | size_bytes[2] << 16 |
+                                                          std::uint32_t{size_bytes[3]} << 24);
+      const auto position = static_cast<std::int64_t>(in.tellg());
+      if (in.gcount() != 4 || position < 0)
+        ThrowFileError(path, fmt::format("OpenEXR header cut short in the size of attribute '{}'", name));
+      if (size < 0 || static_cast<std::uint64_t>(size) > file_size - static_cast<std::uint64_t>(position))
+        ThrowFileError(path, fmt::format("OpenEXR attribute '{}' ({}) declares {} bytes, more than the {} left in "
+                                         "the file (corrupt header?)",
+                                         name, type, size, file_size - static_cast<std::uint64_t>(position)));
+      in.seekg(size, std::ios::cur);
+    }
+  } while (multi_part && attributes > 0);
+}
 
 ImageInfo ReadImageInfo(const fs::path& path) {
   auto input = Open(path);

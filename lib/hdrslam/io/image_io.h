@@ -27,6 +27,12 @@ cv::Mat ReadImage(const std::filesystem::path& path);
 // Throws if the file is not 8 bits per channel.
 cv::Mat ReadRgb8(const std::filesystem::path& path);
 
+// Walks the attributes of an OpenEXR file's header(s) and throws hdrslam::Error naming the file if one declares
+// more bytes than the file holds, or the header is cut short. OpenEXR 3.1 allocates an attribute of unknown
+// type at the size its header declares before reading it: a 500-byte file declaring 1.7 GB (found by fuzzing).
+// ReadImage does this for .exr files; the vignetting reader before it opens an OpenEXR map.
+void CheckExrHeader(const std::filesystem::path& path);
+
 // Writes CV_8U / CV_16U / CV_32F with 1, 3 or 4 channels (RGB[A]); the format follows the extension.
 // Atomic: the file appears complete or not at all.
 void WriteImage(const std::filesystem::path& path, const cv::Mat& image);
