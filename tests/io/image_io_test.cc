@@ -6,6 +6,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -143,6 +145,27 @@ TEST(ImageIo, ExrAttributesLargerThanTheFileAreErrors) {
     EXPECT_THAT(message, HasSubstr((dir / "huge.exr").string()));
     EXPECT_THAT(message, HasSubstr("OpenEXR attribute 'junk' (opaque) declares 1768712291 bytes"));
   }
+
+  // Found by fuzzing as well: a data window 458753 px wide made OpenEXR allocate 88 MB of line buffer before
+  // anything was read. Too many bytes for an image hdrslam reads, or too many chunks for the file's size.
+  const std::string window_attribute("dataWindow\0box2i\0\x10\0\0\0", 21);
+  const std::size_t window = good.find(window_attribute);
+  ASSERT_NE(window, std::string::npos);
+  const auto with_corners = [&](std::int32_t xmax, std::int32_t ymax) {  // after xmin, ymin
+    std::string bytes = good;
+    std::memcpy(bytes.data() + window + window_attribute.size() + 8, &xmax, 4);  // little-endian host
+    std::memcpy(bytes.data() + window + window_attribute.size() + 12, &ymax, 4);
+    return bytes;
+  };
+  WriteBytes(dir / "wide.exr", with_corners(458752, 327680));  // the fuzzer's window
+  for (const auto& read : std::vector<std::function<void()>>{[&] { ReadImage(dir / "wide.exr"); },
+                                                              [&] { ReadVignetting(dir / "wide.exr"); }}) {
+    const std::string message = ErrorOf(read);
+    EXPECT_THAT(message, HasSubstr((dir / "wide.exr").string()));
+    EXPECT_THAT(message, HasSubstr("OpenEXR header declares 458753x327681 pixels of 12 bytes"));
+  }
+  WriteBytes(dir / "tall.exr", with_corners(7, 99999));
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "tall.exr"); }), HasSubstr("chunks, whose offsets alone need more"));
 
   // Cut inside the header (the first attribute's name is "channels").
   WriteBytes(dir / "cut.exr", good.substr(0, 12));

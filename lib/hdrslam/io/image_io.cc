@@ -94,20 +94,72 @@ OIIO::TypeDesc OiioType(int depth) {
 
 }  // namespace
 
+namespace {
+
+// Little-endian integers of an OpenEXR header.
+std::uint32_t Le32(const std::string& bytes, std::size_t at) {
+  const auto byte = [&](std::size_t i) { return std::uint32_t{static_cast<unsigned char>(bytes[at + i])}; };
+  return byte(0) | byte(1) << 8 | byte(2) << 16 | byte(3) << 24;
+}
+
+// What CheckExrHeader needs of one header: the parts that size OpenEXR's allocations.
+struct ExrLayout {
+  std::int64_t width = 0, height = 0;  // the data window, 0 if absent
+  std::int64_t bytes_per_pixel = 0;    // the channels' sizes summed
+  int compression = -1;                // Imf::Compression, -1 if absent
+  std::int64_t tile_width = 0, tile_height = 0;  // 0 for scanline parts
+};
+
+// OpenEXR allocates its line or tile buffers and the chunk offset table from the header, before reading any
+// pixel: a data window 458753 px wide cost 88 MB per call (found by fuzzing). Bounded here by the image size
+// ReadImage accepts and by the file, which must hold an 8-byte offset per chunk.
+void CheckExrLayout(const fs::path& path, const ExrLayout& layout, std::uint64_t file_size) {
+  if (layout.width < 1 || layout.height < 1)
+    ThrowFileError(path, fmt::format("OpenEXR data window {}x{} is empty or missing", layout.width, layout.height));
+  const auto bytes = static_cast<std::uint64_t>(layout.width) * static_cast<std::uint64_t>(layout.height);
+  if (layout.bytes_per_pixel < 1 || bytes > kMaxImageBytes / static_cast<std::uint64_t>(layout.bytes_per_pixel))
+    ThrowFileError(path, fmt::format("OpenEXR header declares {}x{} pixels of {} bytes, more than the {} bytes "
+                                     "hdrslam reads, or no channel (corrupt header?)",
+                                     layout.width, layout.height, layout.bytes_per_pixel, kMaxImageBytes));
+  std::int64_t chunks = 0;
+  if (layout.tile_width > 0) {
+    const auto tile = static_cast<std::uint64_t>(layout.tile_width) * static_cast<std::uint64_t>(layout.tile_height);
+    if (tile > kMaxImageBytes / static_cast<std::uint64_t>(layout.bytes_per_pixel))
+      ThrowFileError(path, fmt::format("OpenEXR tiles of {}x{} pixels of {} bytes, more than the {} bytes hdrslam "
+                                       "reads (corrupt header?)",
+                                       layout.tile_width, layout.tile_height, layout.bytes_per_pixel, kMaxImageBytes));
+    chunks = ((layout.width + layout.tile_width - 1) / layout.tile_width) *
+             ((layout.height + layout.tile_height - 1) / layout.tile_height);
+  } else {
+    // Scanlines per chunk of each Imf::Compression (NONE RLE ZIPS ZIP PIZ PXR24 B44 B44A DWAA DWAB).
+    constexpr int kLines[] = {1, 1, 1, 16, 32, 16, 32, 32, 32, 256};
+    if (layout.compression < 0 || layout.compression >= static_cast<int>(std::size(kLines)))
+      ThrowFileError(path, fmt::format("OpenEXR compression {} missing or unknown", layout.compression));
+    chunks = (layout.height + kLines[layout.compression] - 1) / kLines[layout.compression];
+  }
+  if (static_cast<std::uint64_t>(chunks) * 8 > file_size)
+    ThrowFileError(path, fmt::format("OpenEXR header declares {} chunks, whose offsets alone need more than the "
+                                     "file's {} bytes (truncated, or corrupt header)",
+                                     chunks, file_size));
+}
+
+}  // namespace
+
 void CheckExrHeader(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) ThrowFileError(path, "cannot open for reading");
   std::error_code ec;
   const std::uint64_t file_size = fs::file_size(path, ec);
   if (ec) ThrowFileError(path, "cannot read the file size: " + ec.message());
-  unsigned char start[8] = {};
-  in.read(reinterpret_cast<char*>(start), sizeof start);
-  if (in.gcount() != sizeof start || start[0] != 0x76 || start[1] != 0x2f || start[2] != 0x31 || start[3] != 0x01)
+  std::string start(8, '\0');
+  in.read(start.data(), 8);
+  if (in.gcount() != 8 || start.compare(0, 4, "\x76\x2f\x31\x01") != 0)
     ThrowFileError(path, "not an OpenEXR file (no magic number)");
-  // The version field's flags (OpenEXR's file layout): bit 10 long attribute names, bit 12 multi-part.
-  const std::uint32_t version = start[4] | start[5] << 8 | start[6] << 16 | std::uint32_t{start[7]} << 24;
+  // The version field's flags (OpenEXR's file layout): bit 9 single-part tiled, bit 10 long attribute names,
+  // bit 11 deep data, bit 12 multi-part.
+  const std::uint32_t version = Le32(start, 4);
   const std::size_t max_name = (version & 0x400) != 0 ? 255 : 31;
-  const bool multi_part = (version & 0x1000) != 0;
+  const bool multi_part = (version & 0x1000) != 0, deep = (version & 0x800) != 0;
   // A NUL-terminated attribute name or type name; "" is the end of a header.
   const auto read_name = [&](const char* what) {
     std::string name;
@@ -124,21 +176,56 @@ void CheckExrHeader(const fs::path& path) {
   int attributes = 0;
   do {
     attributes = 0;
+    ExrLayout layout;
     for (std::string name = read_name("name"); !name.empty(); name = read_name("name"), ++attributes) {
       const std::string type = read_name("type");
-      unsigned char size_bytes[4] = {};
-      in.read(reinterpret_cast<char*>(size_bytes), 4);
-      const std::int32_t size = static_cast<std::int32_t>(size_bytes[0] | size_bytes[1] << 8 | size_bytes[2] << 16 |
-                                                          std::uint32_t{size_bytes[3]} << 24);
+      std::string size_bytes(4, '\0');
+      in.read(size_bytes.data(), 4);
       const auto position = static_cast<std::int64_t>(in.tellg());
       if (in.gcount() != 4 || position < 0)
         ThrowFileError(path, fmt::format("OpenEXR header cut short in the size of attribute '{}'", name));
-      if (size < 0 || static_cast<std::uint64_t>(size) > file_size - static_cast<std::uint64_t>(position))
+      const auto size = static_cast<std::int32_t>(Le32(size_bytes, 0));
+      const std::uint64_t left = file_size - static_cast<std::uint64_t>(position);
+      if (size < 0 || static_cast<std::uint64_t>(size) > left)
         ThrowFileError(path, fmt::format("OpenEXR attribute '{}' ({}) declares {} bytes, more than the {} left in "
                                          "the file (corrupt header?)",
-                                         name, type, size, file_size - static_cast<std::uint64_t>(position)));
-      in.seekg(size, std::ios::cur);
+                                         name, type, size, left));
+      // The attributes that size OpenEXR's buffers are read; the others skipped.
+      const bool wanted = (name == "dataWindow" && type == "box2i" && size == 16) ||
+                          (name == "compression" && type == "compression" && size == 1) ||
+                          (name == "tiles" && type == "tiledesc" && size == 9) ||
+                          (name == "channels" && type == "chlist" && size <= 65536);
+      if (!wanted) {
+        in.seekg(size, std::ios::cur);
+        continue;
+      }
+      std::string value(static_cast<std::size_t>(size), '\0');
+      in.read(value.data(), size);
+      if (name == "dataWindow") {  // xmin ymin xmax ymax, int32; in 64 bits, as corners are any int32
+        const auto corner = [&](int i) { return std::int64_t{static_cast<std::int32_t>(Le32(value, 4 * i))}; };
+        layout.width = corner(2) - corner(0) + 1;
+        layout.height = corner(3) - corner(1) + 1;
+      } else if (name == "compression") {
+        layout.compression = static_cast<unsigned char>(value[0]);
+      } else if (name == "tiles") {
+        layout.tile_width = Le32(value, 0);
+        layout.tile_height = Le32(value, 4);
+        if (layout.tile_width < 1 || layout.tile_height < 1)
+          ThrowFileError(path, fmt::format("OpenEXR tiles of {}x{}", layout.tile_width, layout.tile_height));
+      } else {  // channels: name NUL, int32 pixel type (0 uint, 1 half, 2 float), 12 more bytes; then NUL
+        layout.bytes_per_pixel = 0;
+        for (std::size_t at = 0; at < value.size() && value[at] != '\0';) {
+          at = value.find('\0', at);
+          if (at == std::string::npos || at + 17 > value.size())
+            ThrowFileError(path, "OpenEXR channel list cut short");
+          layout.bytes_per_pixel += Le32(value, at + 1) == 1 ? 2 : 4;
+          at += 17;
+        }
+      }
     }
+    // Deep parts size their buffers from per-pixel sample counts, which hdrslam never reads; OpenEXR rejects
+    // them when it comes to the pixels.
+    if (attributes > 0 && !deep) CheckExrLayout(path, layout, file_size);
   } while (multi_part && attributes > 0);
 }
 
