@@ -2,9 +2,12 @@
 
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
+#include <OpenImageIO/strutil.h>
 
 #include <cstdint>
 #include <fstream>
+#include <string>
+#include <unordered_map>
 
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
@@ -16,14 +19,60 @@ namespace {
 
 constexpr std::uint64_t kMaxImageBytes = std::uint64_t{1} << 30;
 
+// The OpenImageIO reader of `path`'s extension ("png" for .png and .PNG, "openexr" for .exr), "" if there is no
+// extension or OpenImageIO has no reader for it. From OpenImageIO's own table ("openexr:exr,sxr;png:png;..."),
+// built once.
+std::string ReaderOfExtension(const fs::path& path) {
+  static const std::unordered_map<std::string, std::string> readers = [] {
+    std::unordered_map<std::string, std::string> table;
+    for (const std::string& entry : OIIO::Strutil::splits(OIIO::get_string_attribute("extension_list"), ";")) {
+      const auto colon = entry.find(':');
+      if (colon == std::string::npos) continue;
+      for (const std::string& extension : OIIO::Strutil::splits(entry.substr(colon + 1), ","))
+        table.emplace(extension, entry.substr(0, colon));
+    }
+    return table;
+  }();
+  std::string extension = path.extension().string();
+  if (extension.size() < 2) return {};
+  extension = OIIO::Strutil::lower(extension.substr(1));
+  const auto found = readers.find(extension);
+  return found == readers.end() ? std::string() : found->second;
+}
+
+// The first line of the reader's error, taking every pending one, so that OpenImageIO does not print them
+// again when the reader is destroyed.
+std::string TakeError(OIIO::ImageInput& input) {
+  std::string why = input.geterror();
+  while (input.has_error()) input.geterror();
+  OIIO::geterror();
+  why = why.substr(0, why.find('\n'));
+  return why.empty() ? "no reason given" : why;
+}
+
+// Opened with the reader of the extension only. ImageInput::open(path), and create(path) as well, try every
+// other reader OpenImageIO has (about 30) when that one rejects the file: 6 ms per corrupt PNG (35 ms under
+// ASan, which made the vignetting fuzz target run at 15 inputs/s), a message from whichever reader failed last,
+// and a file with the wrong extension read as whatever format happens to accept it.
 std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) ThrowFileError(path, "image file not found");
-  auto input = OIIO::ImageInput::open(path.string());
-  if (!input) {
-    std::string why = OIIO::geterror();
-    if (why.empty()) why = "unknown format";
-    ThrowFileError(path, "cannot read image: " + why);
+  const std::string reader = ReaderOfExtension(path);
+  if (reader.empty()) {
+    const std::string extension = path.extension().string();
+    ThrowFileError(path, extension.size() < 2
+                             ? std::string("image file without an extension, which chooses the image reader")
+                             : fmt::format("no image reader for the extension '{}'", extension));
+  }
+  if (reader == "openexr") CheckExrHeader(path);
+  // create() with a format name, not a file name: it then opens nothing and tries nothing else.
+  auto input = OIIO::ImageInput::create(reader);
+  if (!input) ThrowFileError(path, fmt::format("no OpenImageIO {} reader: {}", reader, OIIO::geterror()));
+  OIIO::ImageSpec spec;
+  if (!input->open(path.string(), spec)) {
+    const std::string format = OIIO::Strutil::upper(path.extension().string().substr(1));
+    ThrowFileError(path, fmt::format("cannot read image as {} (the format of its extension): {}", format,
+                                     TakeError(*input)));
   }
   return input;
 }
@@ -44,6 +93,141 @@ OIIO::TypeDesc OiioType(int depth) {
 }
 
 }  // namespace
+
+namespace {
+
+// Little-endian integers of an OpenEXR header.
+std::uint32_t Le32(const std::string& bytes, std::size_t at) {
+  const auto byte = [&](std::size_t i) { return std::uint32_t{static_cast<unsigned char>(bytes[at + i])}; };
+  return byte(0) | byte(1) << 8 | byte(2) << 16 | byte(3) << 24;
+}
+
+// What CheckExrHeader needs of one header: the parts that size OpenEXR's allocations.
+struct ExrLayout {
+  std::int64_t width = 0, height = 0;  // the data window, 0 if absent
+  std::int64_t bytes_per_pixel = 0;    // the channels' sizes summed
+  int compression = -1;                // Imf::Compression, -1 if absent
+  std::int64_t tile_width = 0, tile_height = 0;  // 0 for scanline parts
+};
+
+// OpenEXR allocates its line or tile buffers and the chunk offset table from the header, before reading any
+// pixel: a data window 458753 px wide cost 88 MB per call (found by fuzzing). Bounded here by the image size
+// ReadImage accepts and by the file, which must hold an 8-byte offset per chunk.
+void CheckExrLayout(const fs::path& path, const ExrLayout& layout, std::uint64_t file_size) {
+  if (layout.width < 1 || layout.height < 1)
+    ThrowFileError(path, fmt::format("OpenEXR data window {}x{} is empty or missing", layout.width, layout.height));
+  const auto bytes = static_cast<std::uint64_t>(layout.width) * static_cast<std::uint64_t>(layout.height);
+  if (layout.bytes_per_pixel < 1 || bytes > kMaxImageBytes / static_cast<std::uint64_t>(layout.bytes_per_pixel))
+    ThrowFileError(path, fmt::format("OpenEXR header declares {}x{} pixels of {} bytes, more than the {} bytes "
+                                     "hdrslam reads, or no channel (corrupt header?)",
+                                     layout.width, layout.height, layout.bytes_per_pixel, kMaxImageBytes));
+  std::int64_t chunks = 0;
+  if (layout.tile_width > 0) {
+    const auto tile = static_cast<std::uint64_t>(layout.tile_width) * static_cast<std::uint64_t>(layout.tile_height);
+    if (tile > kMaxImageBytes / static_cast<std::uint64_t>(layout.bytes_per_pixel))
+      ThrowFileError(path, fmt::format("OpenEXR tiles of {}x{} pixels of {} bytes, more than the {} bytes hdrslam "
+                                       "reads (corrupt header?)",
+                                       layout.tile_width, layout.tile_height, layout.bytes_per_pixel, kMaxImageBytes));
+    chunks = ((layout.width + layout.tile_width - 1) / layout.tile_width) *
+             ((layout.height + layout.tile_height - 1) / layout.tile_height);
+  } else {
+    // Scanlines per chunk of each Imf::Compression (NONE RLE ZIPS ZIP PIZ PXR24 B44 B44A DWAA DWAB).
+    constexpr int kLines[] = {1, 1, 1, 16, 32, 16, 32, 32, 32, 256};
+    if (layout.compression < 0 || layout.compression >= static_cast<int>(std::size(kLines)))
+      ThrowFileError(path, fmt::format("OpenEXR compression {} missing or unknown", layout.compression));
+    chunks = (layout.height + kLines[layout.compression] - 1) / kLines[layout.compression];
+  }
+  if (static_cast<std::uint64_t>(chunks) * 8 > file_size)
+    ThrowFileError(path, fmt::format("OpenEXR header declares {} chunks, whose offsets alone need more than the "
+                                     "file's {} bytes (truncated, or corrupt header)",
+                                     chunks, file_size));
+}
+
+}  // namespace
+
+void CheckExrHeader(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowFileError(path, "cannot open for reading");
+  std::error_code ec;
+  const std::uint64_t file_size = fs::file_size(path, ec);
+  if (ec) ThrowFileError(path, "cannot read the file size: " + ec.message());
+  std::string start(8, '\0');
+  in.read(start.data(), 8);
+  if (in.gcount() != 8 || start.compare(0, 4, "\x76\x2f\x31\x01") != 0)
+    ThrowFileError(path, "not an OpenEXR file (no magic number)");
+  // The version field's flags (OpenEXR's file layout): bit 9 single-part tiled, bit 10 long attribute names,
+  // bit 11 deep data, bit 12 multi-part.
+  const std::uint32_t version = Le32(start, 4);
+  const std::size_t max_name = (version & 0x400) != 0 ? 255 : 31;
+  const bool multi_part = (version & 0x1000) != 0, deep = (version & 0x800) != 0;
+  // A NUL-terminated attribute name or type name; "" is the end of a header.
+  const auto read_name = [&](const char* what) {
+    std::string name;
+    for (int c = in.get(); c != 0; c = in.get()) {
+      if (c == std::char_traits<char>::eof())
+        ThrowFileError(path, fmt::format("OpenEXR header cut short in an attribute {}", what));
+      name.push_back(static_cast<char>(c));
+      if (name.size() > max_name)
+        ThrowFileError(path, fmt::format("OpenEXR attribute {} longer than {} bytes", what, max_name));
+    }
+    return name;
+  };
+  // One header for a single-part file; for a multi-part one, headers up to an empty one.
+  int attributes = 0;
+  do {
+    attributes = 0;
+    ExrLayout layout;
+    for (std::string name = read_name("name"); !name.empty(); name = read_name("name"), ++attributes) {
+      const std::string type = read_name("type");
+      std::string size_bytes(4, '\0');
+      in.read(size_bytes.data(), 4);
+      const auto position = static_cast<std::int64_t>(in.tellg());
+      if (in.gcount() != 4 || position < 0)
+        ThrowFileError(path, fmt::format("OpenEXR header cut short in the size of attribute '{}'", name));
+      const auto size = static_cast<std::int32_t>(Le32(size_bytes, 0));
+      const std::uint64_t left = file_size - static_cast<std::uint64_t>(position);
+      if (size < 0 || static_cast<std::uint64_t>(size) > left)
+        ThrowFileError(path, fmt::format("OpenEXR attribute '{}' ({}) declares {} bytes, more than the {} left in "
+                                         "the file (corrupt header?)",
+                                         name, type, size, left));
+      // The attributes that size OpenEXR's buffers are read; the others skipped.
+      const bool wanted = (name == "dataWindow" && type == "box2i" && size == 16) ||
+                          (name == "compression" && type == "compression" && size == 1) ||
+                          (name == "tiles" && type == "tiledesc" && size == 9) ||
+                          (name == "channels" && type == "chlist" && size <= 65536);
+      if (!wanted) {
+        in.seekg(size, std::ios::cur);
+        continue;
+      }
+      std::string value(static_cast<std::size_t>(size), '\0');
+      in.read(value.data(), size);
+      if (name == "dataWindow") {  // xmin ymin xmax ymax, int32; in 64 bits, as corners are any int32
+        const auto corner = [&](int i) { return std::int64_t{static_cast<std::int32_t>(Le32(value, 4 * i))}; };
+        layout.width = corner(2) - corner(0) + 1;
+        layout.height = corner(3) - corner(1) + 1;
+      } else if (name == "compression") {
+        layout.compression = static_cast<unsigned char>(value[0]);
+      } else if (name == "tiles") {
+        layout.tile_width = Le32(value, 0);
+        layout.tile_height = Le32(value, 4);
+        if (layout.tile_width < 1 || layout.tile_height < 1)
+          ThrowFileError(path, fmt::format("OpenEXR tiles of {}x{}", layout.tile_width, layout.tile_height));
+      } else {  // channels: name NUL, int32 pixel type (0 uint, 1 half, 2 float), 12 more bytes; then NUL
+        layout.bytes_per_pixel = 0;
+        for (std::size_t at = 0; at < value.size() && value[at] != '\0';) {
+          at = value.find('\0', at);
+          if (at == std::string::npos || at + 17 > value.size())
+            ThrowFileError(path, "OpenEXR channel list cut short");
+          layout.bytes_per_pixel += Le32(value, at + 1) == 1 ? 2 : 4;
+          at += 17;
+        }
+      }
+    }
+    // Deep parts size their buffers from per-pixel sample counts, which hdrslam never reads; OpenEXR rejects
+    // them when it comes to the pixels.
+    if (attributes > 0 && !deep) CheckExrLayout(path, layout, file_size);
+  } while (multi_part && attributes > 0);
+}
 
 ImageInfo ReadImageInfo(const fs::path& path) {
   auto input = Open(path);
@@ -77,14 +261,7 @@ cv::Mat ReadImage(const fs::path& path) {
   } else {
     ok = input->read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data);
   }
-  if (!ok) {
-    // Take every pending error, so OpenImageIO does not print them again when the reader is destroyed.
-    std::string why = input->geterror();
-    while (input->has_error()) input->geterror();
-    OIIO::geterror();
-    const auto first_line = why.find('\n');
-    ThrowFileError(path, "corrupt or truncated image: " + why.substr(0, first_line));
-  }
+  if (!ok) ThrowFileError(path, "corrupt or truncated image: " + TakeError(*input));
   input->close();
   return image;
 }

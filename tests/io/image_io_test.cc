@@ -1,0 +1,178 @@
+// Image files through OpenImageIO: round trips of the pixel types the library writes, and files that are not
+// what their extension says (corrupt, misnamed, unknown extension), which are read with the extension's reader
+// only and reported with the file and that format; OpenEXR headers are checked against the file first.
+#include "hdrslam/io/image_io.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iterator>
+#include <string>
+#include <vector>
+
+#include "hdrslam/io/calibration_files.h"
+#include "support/test_support.h"
+
+namespace hdrslam {
+namespace {
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using testing::ErrorOf;
+using testing::TempDir;
+using testing::WriteText;
+
+// A 8x6 ramp with distinct channels, so a swap or a shift shows.
+cv::Mat Ramp(int type) {
+  cv::Mat image(6, 8, type);
+  for (int v = 0; v < image.rows; ++v)
+    for (int u = 0; u < image.cols; ++u)
+      for (int c = 0; c < image.channels(); ++c) {
+        const int value = 10 * u + 7 * v + 50 * c;
+        uchar* pixel = image.ptr(v) + u * image.elemSize() + c * image.elemSize1();
+        if (image.depth() == CV_8U) *pixel = static_cast<uchar>(value);
+        if (image.depth() == CV_16U) *reinterpret_cast<std::uint16_t*>(pixel) = static_cast<std::uint16_t>(300 * value);
+        if (image.depth() == CV_32F) *reinterpret_cast<float*>(pixel) = 0.01f * static_cast<float>(value);
+      }
+  return image;
+}
+
+bool Equal(const cv::Mat& a, const cv::Mat& b) {
+  return a.type() == b.type() && a.size() == b.size() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+TEST(ImageIo, RoundTripsThePixelTypes) {
+  TempDir dir;
+  for (const auto& [name, type] : std::vector<std::pair<std::string, int>>{
+           {"rgb.png", CV_8UC3}, {"depth.png", CV_16UC1}, {"grey.pgm", CV_8UC1}, {"float.exr", CV_32FC3}}) {
+    SCOPED_TRACE(name);
+    const cv::Mat image = Ramp(type);
+    WriteImage(dir / name, image);
+    EXPECT_TRUE(Equal(ReadImage(dir / name), image));
+    const ImageInfo info = ReadImageInfo(dir / name);
+    EXPECT_EQ(info.width, 8);
+    EXPECT_EQ(info.height, 6);
+    EXPECT_EQ(info.channels, image.channels());
+  }
+  // The extension's case does not matter.
+  WriteImage(dir / "upper.PNG", Ramp(CV_8UC3));
+  EXPECT_TRUE(Equal(ReadImage(dir / "upper.PNG"), Ramp(CV_8UC3)));
+}
+
+TEST(ImageIo, CorruptFilesNameTheFileAndTheFormatOfTheExtension) {
+  TempDir dir;
+  WriteText(dir / "text.png", "this is a text file, not an image\n");
+  std::string message = ErrorOf([&] { ReadImage(dir / "text.png"); });
+  EXPECT_THAT(message, HasSubstr((dir / "text.png").string()));
+  EXPECT_THAT(message, HasSubstr("cannot read image as PNG"));
+  EXPECT_THAT(message, HasSubstr("Not a PNG file"));  // OpenImageIO's PNG reader, not the last of 30 others
+  message = ErrorOf([&] { ReadImageInfo(dir / "text.png"); });
+  EXPECT_THAT(message, HasSubstr((dir / "text.png").string()));
+
+  WriteText(dir / "text.exr", "neither is this\n");
+  message = ErrorOf([&] { ReadImage(dir / "text.exr"); });
+  EXPECT_THAT(message, HasSubstr((dir / "text.exr").string()));
+  EXPECT_THAT(message, HasSubstr("not an OpenEXR file"));  // CheckExrHeader, before OpenImageIO
+
+  // A PNG cut short inside its pixels: the header reads, the rows do not.
+  WriteImage(dir / "whole.png", Ramp(CV_16UC1));
+  const auto size = fs::file_size(dir / "whole.png");
+  fs::copy_file(dir / "whole.png", dir / "cut.png");
+  fs::resize_file(dir / "cut.png", size - 20);
+  message = ErrorOf([&] { ReadImage(dir / "cut.png"); });
+  EXPECT_THAT(message, HasSubstr((dir / "cut.png").string()));
+
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "absent.png"); }), HasSubstr("image file not found"));
+}
+
+// A valid PNG named .jpg used to be read as PNG (OpenImageIO tries all its readers when the extension's one
+// fails); now it is an error that says what the extension promised.
+TEST(ImageIo, AMisnamedFileIsAnErrorNotAGuess) {
+  TempDir dir;
+  WriteImage(dir / "frame.png", Ramp(CV_8UC3));
+  fs::copy_file(dir / "frame.png", dir / "frame.jpg");
+  const std::string message = ErrorOf([&] { ReadImage(dir / "frame.jpg"); });
+  EXPECT_THAT(message, HasSubstr((dir / "frame.jpg").string()));
+  EXPECT_THAT(message, HasSubstr("cannot read image as JPG"));
+  EXPECT_THAT(message, HasSubstr("not a JPEG file"));
+}
+
+TEST(ImageIo, UnknownOrMissingExtensionsAreErrors) {
+  TempDir dir;
+  WriteImage(dir / "frame.png", Ramp(CV_8UC3));
+  for (const auto& [name, why] : std::vector<std::pair<std::string, std::string>>{
+           {"frame.xyz", "no image reader for the extension '.xyz'"},
+           {"frame", "image file without an extension"},
+           {"frame.", "image file without an extension"}}) {
+    SCOPED_TRACE(name);
+    fs::copy_file(dir / "frame.png", dir / name);
+    const std::string message = ErrorOf([&] { ReadImage(dir / name); });
+    EXPECT_THAT(message, HasSubstr((dir / name).string()));
+    EXPECT_THAT(message, HasSubstr(why));
+  }
+}
+
+std::string ReadBytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+void WriteBytes(const fs::path& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+// Found by fuzzing (tests/fuzz/regression/vignetting/): OpenEXR allocates an attribute of unknown type at its
+// declared size before reading it, 1.7 GB for a 500-byte file, 1.6 s per input under ASan.
+TEST(ImageIo, ExrAttributesLargerThanTheFileAreErrors) {
+  TempDir dir;
+  // A unit-maximum map, so that the vignetting reader accepts the intact file.
+  cv::Mat map(6, 8, CV_32FC3, cv::Scalar(1.0f, 1.0f, 1.0f));
+  WriteImage(dir / "map.exr", map);
+  const std::string good = ReadBytes(dir / "map.exr");
+  EXPECT_NO_THROW(CheckExrHeader(dir / "map.exr"));
+  EXPECT_NO_THROW(ReadVignetting(dir / "map.exr"));
+
+  // An attribute of an unknown type, declaring 0x696c6863 bytes ("chli", as in the fuzzer's input), put first.
+  std::string huge = good.substr(0, 8) + std::string("junk\0opaque\0", 12) + "chli" + good.substr(8);
+  WriteBytes(dir / "huge.exr", huge);
+  for (const auto& read : std::vector<std::function<void()>>{[&] { ReadImage(dir / "huge.exr"); },
+                                                              [&] { ReadVignetting(dir / "huge.exr"); }}) {
+    const std::string message = ErrorOf(read);
+    EXPECT_THAT(message, HasSubstr((dir / "huge.exr").string()));
+    EXPECT_THAT(message, HasSubstr("OpenEXR attribute 'junk' (opaque) declares 1768712291 bytes"));
+  }
+
+  // Found by fuzzing as well: a data window 458753 px wide made OpenEXR allocate 88 MB of line buffer before
+  // anything was read. Too many bytes for an image hdrslam reads, or too many chunks for the file's size.
+  const std::string window_attribute("dataWindow\0box2i\0\x10\0\0\0", 21);
+  const std::size_t window = good.find(window_attribute);
+  ASSERT_NE(window, std::string::npos);
+  const auto with_corners = [&](std::int32_t xmax, std::int32_t ymax) {  // after xmin, ymin
+    std::string bytes = good;
+    std::memcpy(bytes.data() + window + window_attribute.size() + 8, &xmax, 4);  // little-endian host
+    std::memcpy(bytes.data() + window + window_attribute.size() + 12, &ymax, 4);
+    return bytes;
+  };
+  WriteBytes(dir / "wide.exr", with_corners(458752, 327680));  // the fuzzer's window
+  for (const auto& read : std::vector<std::function<void()>>{[&] { ReadImage(dir / "wide.exr"); },
+                                                              [&] { ReadVignetting(dir / "wide.exr"); }}) {
+    const std::string message = ErrorOf(read);
+    EXPECT_THAT(message, HasSubstr((dir / "wide.exr").string()));
+    EXPECT_THAT(message, HasSubstr("OpenEXR header declares 458753x327681 pixels of 12 bytes"));
+  }
+  WriteBytes(dir / "tall.exr", with_corners(7, 99999));
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "tall.exr"); }), HasSubstr("chunks, whose offsets alone need more"));
+
+  // Cut inside the header (the first attribute's name is "channels").
+  WriteBytes(dir / "cut.exr", good.substr(0, 12));
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "cut.exr"); }), HasSubstr("OpenEXR header cut short"));
+  WriteBytes(dir / "magic.exr", "v/1");
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "magic.exr"); }), HasSubstr("not an OpenEXR file"));
+}
+
+}  // namespace
+}  // namespace hdrslam
