@@ -45,4 +45,10 @@ function(hdrslam_add_test source)
   add_test(NAME ${module}/${name} COMMAND ${target} --gtest_color=no)
   set_tests_properties(${module}/${name} PROPERTIES
     ENVIRONMENT "HDRSLAM_TOOLS_DIR=${PROJECT_BINARY_DIR}/tools;HDRSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  # Under the sanitizers, the third-party leaks of tests/fuzz/lsan.supp (OpenImageIO, libgphoto2, OpenNI2's
+  # drivers) are suppressed for every test and the tools it runs, which inherit the environment.
+  if(HDRSLAM_SANITIZE)
+    set_property(TEST ${module}/${name} APPEND PROPERTY ENVIRONMENT
+                 "LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/fuzz/lsan.supp")
+  endif()
 endfunction()
