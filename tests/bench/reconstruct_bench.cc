@@ -309,6 +309,8 @@ int main(int argc, char** argv) {
   bool quality = true, throughput = true, half_size = true, explain = false;
   std::vector<int> iterations;  // --iterations FINE,MID,COARSE: the tracking's schedule instead of the default
   float max_depth_m = 0.0f;     // --max-depth M: preprocessing's depth cut instead of the default
+  float stable_weight = -1.0f;  // --stable-weight W: fusion's c_stable (and the export threshold) instead of the default
+  bool map_only = false;        // --map-only: the quality table's map-controller run alone (and its LDR baseline)
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames_override = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs_override = std::atoi(argv[++i]);
@@ -330,6 +332,14 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "reconstruct_bench: --max-depth needs a depth > 0 in metres, got '%s'\n", argv[i]);
         return 2;
       }
+    } else if (!std::strcmp(argv[i], "--stable-weight") && i + 1 < argc) {
+      stable_weight = std::strtof(argv[++i], nullptr);
+      if (!(stable_weight >= 0.0f)) {
+        std::fprintf(stderr, "reconstruct_bench: --stable-weight needs a weight >= 0, got '%s'\n", argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--map-only")) {
+      map_only = true;
     } else if (!std::strcmp(argv[i], "--iterations") && i + 1 < argc) {
       int fine = 0, mid = 0, coarse = 0;
       if (std::sscanf(argv[++i], "%d,%d,%d", &fine, &mid, &coarse) != 3 || fine < 0 || mid < 0 || coarse < 0) {
@@ -362,6 +372,11 @@ int main(int argc, char** argv) {
   if (iterations.size() == options.tracking.iterations.size())
     std::copy(iterations.begin(), iterations.end(), options.tracking.iterations.begin());
   if (max_depth_m > 0.0f) options.preprocess.max_depth_m = max_depth_m;
+  if (stable_weight >= 0.0f) {
+    options.fusion.stable_weight = stable_weight;
+    options.prediction.stable_weight = stable_weight;
+  }
+  std::printf("fusion: c_stable %.2f (export threshold and unstable-surfel removal)\n", options.fusion.stable_weight);
   std::printf("preprocessing keeps depth in [%.2f, %.2f] m\n", options.preprocess.min_depth_m, options.preprocess.max_depth_m);
   std::printf("tracking: %d %d %d Gauss-Newton iterations at most per level, fine to coarse\n",
               options.tracking.iterations[0], options.tracking.iterations[1], options.tracking.iterations[2]);
@@ -374,6 +389,7 @@ int main(int argc, char** argv) {
     std::vector<RunResult> runs;
     runs.push_back(RunLive("hdr, map controller", *camera, c, nullptr, options, truth_poses[0]));
     const std::vector<RgbdInput> fixed = Preload(*camera, c, c.fixed_exposure_ms);
+    if (!map_only) {
     runs.push_back(RunPreloaded("hdr, fixed exposure", *camera, fixed, options, truth_poses[0]));
     AutoControllerOptions auto_options;
     auto_options.initial_exposure_ms = c.fixed_exposure_ms;
@@ -383,6 +399,7 @@ int main(int argc, char** argv) {
     const auto automatic_hidden = MakeAutoController(auto_options);
     runs.push_back(RunLive("hdr, auto, exposure estimated", *camera, c, automatic_hidden.get(), options,
                            truth_poses[0], /*hide_exposure=*/true));
+    }
     SlamOptions ldr = options;
     ldr.fusion.colour = ColourMode::kLdr;
     runs.push_back(RunPreloaded("ldr baseline, fixed exposure", *camera, fixed, ldr, truth_poses[0]));
