@@ -390,15 +390,15 @@ int main(int argc, char** argv) {
     runs.push_back(RunLive("hdr, map controller", *camera, c, nullptr, options, truth_poses[0]));
     const std::vector<RgbdInput> fixed = Preload(*camera, c, c.fixed_exposure_ms);
     if (!map_only) {
-    runs.push_back(RunPreloaded("hdr, fixed exposure", *camera, fixed, options, truth_poses[0]));
-    AutoControllerOptions auto_options;
-    auto_options.initial_exposure_ms = c.fixed_exposure_ms;
-    auto_options.max_exposure_ms = c.max_exposure_ms;
-    const auto automatic = MakeAutoController(auto_options);
-    runs.push_back(RunLive("hdr, auto exposure", *camera, c, automatic.get(), options, truth_poses[0]));
-    const auto automatic_hidden = MakeAutoController(auto_options);
-    runs.push_back(RunLive("hdr, auto, exposure estimated", *camera, c, automatic_hidden.get(), options,
-                           truth_poses[0], /*hide_exposure=*/true));
+      runs.push_back(RunPreloaded("hdr, fixed exposure", *camera, fixed, options, truth_poses[0]));
+      AutoControllerOptions auto_options;
+      auto_options.initial_exposure_ms = c.fixed_exposure_ms;
+      auto_options.max_exposure_ms = c.max_exposure_ms;
+      const auto automatic = MakeAutoController(auto_options);
+      runs.push_back(RunLive("hdr, auto exposure", *camera, c, automatic.get(), options, truth_poses[0]));
+      const auto automatic_hidden = MakeAutoController(auto_options);
+      runs.push_back(RunLive("hdr, auto, exposure estimated", *camera, c, automatic_hidden.get(), options,
+                             truth_poses[0], /*hide_exposure=*/true));
     }
     SlamOptions ldr = options;
     ldr.fusion.colour = ColourMode::kLdr;
