@@ -36,9 +36,10 @@ hdrslam_set_warnings(hdrslam)
 set_target_properties(hdrslam PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 install(TARGETS hdrslam EXPORT hdrslamTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-# yaml_file.h is the readers' own helper and includes yaml-cpp, a private dependency: not installed.
+# yaml_file.h and oiio_error.h are the readers' own helpers and include yaml-cpp and OpenImageIO, private
+# dependencies: not installed.
 install(DIRECTORY hdrslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h"
-  PATTERN "yaml_file.h" EXCLUDE)
+  PATTERN "yaml_file.h" EXCLUDE PATTERN "oiio_error.h" EXCLUDE)
 
 # --- tracking (speed-tracking): the row kernel of slam/tracking.cc is written with selects, not branches, so
 # that GCC vectorises it; -fno-trapping-math lets GCC if-convert them (it assumes no FP traps, which nothing here

@@ -9,6 +9,7 @@
 #include <string>
 #include <unordered_map>
 
+#include "hdrslam/io/oiio_error.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/provenance.h"
@@ -40,16 +41,6 @@ std::string ReaderOfExtension(const fs::path& path) {
   return found == readers.end() ? std::string() : found->second;
 }
 
-// The first line of the reader's error, taking every pending one, so that OpenImageIO does not print them
-// again when the reader is destroyed.
-std::string TakeError(OIIO::ImageInput& input) {
-  std::string why = input.geterror();
-  while (input.has_error()) input.geterror();
-  OIIO::geterror();
-  why = why.substr(0, why.find('\n'));
-  return why.empty() ? "no reason given" : why;
-}
-
 // Opened with the reader of the extension only. ImageInput::open(path), and create(path) as well, try every
 // other reader OpenImageIO has (about 30) when that one rejects the file: 6 ms per corrupt PNG (35 ms under
 // ASan, which made the vignetting fuzz target run at 15 inputs/s), a message from whichever reader failed last,
@@ -72,7 +63,7 @@ std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
   if (!input->open(path.string(), spec)) {
     const std::string format = OIIO::Strutil::upper(path.extension().string().substr(1));
     ThrowFileError(path, fmt::format("cannot read image as {} (the format of its extension): {}", format,
-                                     TakeError(*input)));
+                                     internal::TakeOiioError(*input)));
   }
   return input;
 }
@@ -91,10 +82,6 @@ OIIO::TypeDesc OiioType(int depth) {
     default: return OIIO::TypeDesc::UNKNOWN;
   }
 }
-
-}  // namespace
-
-namespace {
 
 // Little-endian integers of an OpenEXR header.
 std::uint32_t Le32(const std::string& bytes, std::size_t at) {
@@ -261,7 +248,7 @@ cv::Mat ReadImage(const fs::path& path) {
   } else {
     ok = input->read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data);
   }
-  if (!ok) ThrowFileError(path, "corrupt or truncated image: " + TakeError(*input));
+  if (!ok) ThrowFileError(path, "corrupt or truncated image: " + internal::TakeOiioError(*input));
   input->close();
   return image;
 }

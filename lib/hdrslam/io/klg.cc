@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 #include <zlib.h>
 
+#include "hdrslam/io/oiio_error.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 
@@ -178,11 +179,8 @@ bool KlgReader::Next(KlgFrame* frame) {
     auto input = OIIO::ImageInput::create("jpeg");
     if (!input) Fail(index, "no OpenImageIO JPEG reader: " + OIIO::geterror());
     OIIO::ImageSpec spec;
-    if (!input->open("frame.jpg", spec, config)) {
-      std::string why = input->geterror();
-      while (input->has_error()) input->geterror();
-      Fail(index, "corrupt JPEG colour: " + why.substr(0, why.find('\n')));
-    }
+    if (!input->open("frame.jpg", spec, config))
+      Fail(index, "corrupt JPEG colour: " + internal::TakeOiioError(*input));
     if (spec.width != w || spec.height != h || spec.nchannels != 3)
       Fail(index, fmt::format("JPEG colour is {}x{} with {} channels, expected {}x{} RGB", spec.width, spec.height,
                               spec.nchannels, w, h));
@@ -191,7 +189,7 @@ bool KlgReader::Next(KlgFrame* frame) {
     // chunk), a cost per frame that decoding into the frame's own rows avoids.
     for (int y = 0; y < h; ++y)
       if (!input->read_scanline(y, 0, OIIO::TypeDesc::UINT8, frame->rgb.ptr(y)))
-        Fail(index, "corrupt JPEG colour: " + input->geterror());
+        Fail(index, "corrupt JPEG colour: " + internal::TakeOiioError(*input));
     if (options_.jpeg_channels_swapped) cv::cvtColor(frame->rgb, frame->rgb, cv::COLOR_BGR2RGB);
   }
   ++next_;
