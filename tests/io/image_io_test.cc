@@ -13,6 +13,7 @@
 #include <functional>
 #include <iterator>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "hdrslam/io/calibration_files.h"
@@ -157,14 +158,26 @@ TEST(ImageIo, ExrAttributesLargerThanTheFileAreErrors) {
     std::memcpy(bytes.data() + window + window_attribute.size() + 12, &ymax, 4);
     return bytes;
   };
-  WriteBytes(dir / "wide.exr", with_corners(458752, 327680));  // the fuzzer's window
-  for (const auto& read : std::vector<std::function<void()>>{[&] { ReadImage(dir / "wide.exr"); },
-                                                              [&] { ReadVignetting(dir / "wide.exr"); }}) {
+  WriteBytes(dir / "big.exr", with_corners(65535, 65535));  // sides within 65536, 48 GiB of pixels
+  for (const auto& read : std::vector<std::function<void()>>{[&] { ReadImage(dir / "big.exr"); },
+                                                              [&] { ReadVignetting(dir / "big.exr"); }}) {
     const std::string message = ErrorOf(read);
-    EXPECT_THAT(message, HasSubstr((dir / "wide.exr").string()));
-    EXPECT_THAT(message, HasSubstr("OpenEXR header declares 458753x327681 pixels of 12 bytes"));
+    EXPECT_THAT(message, HasSubstr((dir / "big.exr").string()));
+    EXPECT_THAT(message, HasSubstr("OpenEXR header declares 65536x65536 pixels of 12 bytes"));
   }
-  WriteBytes(dir / "tall.exr", with_corners(7, 99999));
+  // A side beyond 65536: the fuzzer's 458753 px wide window, and a later finding, 7497061x2 (90 MB of pixels,
+  // within the byte bound, but OpenEXR cleared 16 lines of that width, 720 MB, before our checks: 7 s under ASan).
+  for (const auto& [xmax, ymax, size] : std::vector<std::tuple<std::int32_t, std::int32_t, std::string>>{
+           {458752, 327680, "458753x327681"}, {7497060, 1, "7497061x2"}}) {
+    WriteBytes(dir / "wide.exr", with_corners(xmax, ymax));
+    for (const auto& read : std::vector<std::function<void()>>{[&] { ReadImage(dir / "wide.exr"); },
+                                                                [&] { ReadVignetting(dir / "wide.exr"); }}) {
+      const std::string message = ErrorOf(read);
+      EXPECT_THAT(message, HasSubstr((dir / "wide.exr").string()));
+      EXPECT_THAT(message, HasSubstr("OpenEXR data window " + size + " has a side beyond 65536 pixels"));
+    }
+  }
+  WriteBytes(dir / "tall.exr", with_corners(7, 59999));
   EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "tall.exr"); }), HasSubstr("chunks, whose offsets alone need more"));
 
   // Cut inside the header (the first attribute's name is "channels").

@@ -19,6 +19,7 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr std::uint64_t kMaxImageBytes = std::uint64_t{1} << 30;
+constexpr std::int64_t kMaxExrSide = std::int64_t{1} << 16;  // per side of an OpenEXR data window
 
 // The OpenImageIO reader of `path`'s extension ("png" for .png and .PNG, "openexr" for .exr), "" if there is no
 // extension or OpenImageIO has no reader for it. From OpenImageIO's own table ("openexr:exr,sxr;png:png;..."),
@@ -103,6 +104,11 @@ struct ExrLayout {
 void CheckExrLayout(const fs::path& path, const ExrLayout& layout, std::uint64_t file_size) {
   if (layout.width < 1 || layout.height < 1)
     ThrowFileError(path, fmt::format("OpenEXR data window {}x{} is empty or missing", layout.width, layout.height));
+  // A side beyond 65536: a 315-byte file declaring a 7497061x2 window made OpenEXR clear 720 MB of line buffers
+  // (16 lines of the window's width) before any size check of ours, 7 s under ASan (found by fuzzing).
+  if (layout.width > kMaxExrSide || layout.height > kMaxExrSide)
+    ThrowFileError(path, fmt::format("OpenEXR data window {}x{} has a side beyond {} pixels (corrupt header?)",
+                                     layout.width, layout.height, kMaxExrSide));
   const auto bytes = static_cast<std::uint64_t>(layout.width) * static_cast<std::uint64_t>(layout.height);
   if (layout.bytes_per_pixel < 1 || bytes > kMaxImageBytes / static_cast<std::uint64_t>(layout.bytes_per_pixel))
     ThrowFileError(path, fmt::format("OpenEXR header declares {}x{} pixels of {} bytes, more than the {} bytes "
