@@ -38,6 +38,18 @@ void AddSlamOptions(CLI::App& app, SlamCli& cli) {
   app.add_option("--depth-gate", o.fusion.max_depth_difference_m,
                  "Association gate along the ray at 1 m depth, metres (scales with depth squared, as sensor noise)")
       ->capture_default_str()->check(CLI::PositiveNumber)->group(fusion);
+  app.add_option("--normal-gate", o.fusion.max_normal_angle_deg,
+                 "Association gate on the angle between measured and surfel normal up to --normal-gate-depth, degrees")
+      ->capture_default_str()->check(CLI::Range(0.0, 180.0))->group(fusion);
+  app.add_option("--normal-gate-depth", o.fusion.normal_gate_depth_m,
+                 "Beyond this depth the normal gate grows in proportion to depth (noisier normals), up to "
+                 "--normal-gate-cap; 0 keeps it fixed, metres")
+      ->capture_default_str()->check(CLI::NonNegativeNumber)->group(fusion);
+  app.add_option("--normal-gate-cap", o.fusion.max_normal_angle_cap_deg, "Widest normal gate at any depth, degrees")
+      ->capture_default_str()->check(CLI::Range(0.0, 180.0))->group(fusion);
+  app.add_option("--normal-baseline", o.preprocess.normal_baseline_px,
+                 "Normals from depth differences over this many pixels (full resolution), pixels")
+      ->capture_default_str()->check(CLI::Range(1, 8))->group(fusion);
   app.add_option("--unstable-age", o.fusion.unstable_max_age_frames,
                  "Unstable surfels not seen for this many frames are removed")
       ->capture_default_str()->check(CLI::PositiveNumber)->group(fusion);

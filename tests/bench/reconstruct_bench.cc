@@ -9,6 +9,9 @@
 //                          [--iterations FINE,MID,COARSE]  (the tracking's Gauss-Newton schedule; default TrackingOptions')
 //                          [--max-depth M]  (preprocessing's depth cut in metres; default PreprocessOptions')
 //                          [--explain-completeness]  (where the seen area that completeness misses lies)
+//                          [--normal-gate DEG[,DEPTH]]  (fusion's normal gate: DEG up to DEPTH metres, then growing with depth;
+//                                                     DEPTH 0 a fixed gate; default FusionOptions')
+//                          [--normal-baseline PX]  (preprocessing's normal baseline; default PreprocessOptions')
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -310,6 +313,9 @@ int main(int argc, char** argv) {
   std::vector<int> iterations;  // --iterations FINE,MID,COARSE: the tracking's schedule instead of the default
   float max_depth_m = 0.0f;     // --max-depth M: preprocessing's depth cut instead of the default
   float stable_weight = -1.0f;  // --stable-weight W: fusion's c_stable (and the export threshold) instead of the default
+  float normal_gate_deg = 0.0f;  // --normal-gate DEG[,DEPTH]: fusion's max_normal_angle_deg (and normal_gate_depth_m)
+  float normal_gate_depth_m = -1.0f;
+  int normal_baseline_px = 0;    // --normal-baseline PX: preprocessing's normal_baseline_px instead of the default
   bool map_only = false;        // --map-only: the quality table's map-controller run alone (and its LDR baseline)
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames_override = std::atoi(argv[++i]);
@@ -336,6 +342,20 @@ int main(int argc, char** argv) {
       stable_weight = std::strtof(argv[++i], nullptr);
       if (!(stable_weight >= 0.0f)) {
         std::fprintf(stderr, "reconstruct_bench: --stable-weight needs a weight >= 0, got '%s'\n", argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--normal-gate") && i + 1 < argc) {
+      const int fields = std::sscanf(argv[++i], "%f,%f", &normal_gate_deg, &normal_gate_depth_m);
+      if (fields < 1 || !(normal_gate_deg > 0.0f && normal_gate_deg <= 180.0f) ||
+          (fields == 2 && !(normal_gate_depth_m >= 0.0f))) {
+        std::fprintf(stderr, "reconstruct_bench: --normal-gate needs DEG[,DEPTH], an angle in (0, 180] degrees and a "
+                     "depth >= 0 in metres, got '%s'\n", argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--normal-baseline") && i + 1 < argc) {
+      normal_baseline_px = std::atoi(argv[++i]);
+      if (normal_baseline_px <= 0) {
+        std::fprintf(stderr, "reconstruct_bench: --normal-baseline needs pixels > 0, got '%s'\n", argv[i]);
         return 2;
       }
     } else if (!std::strcmp(argv[i], "--map-only")) {
@@ -376,8 +396,20 @@ int main(int argc, char** argv) {
     options.fusion.stable_weight = stable_weight;
     options.prediction.stable_weight = stable_weight;
   }
-  std::printf("fusion: c_stable %.2f (export threshold and unstable-surfel removal)\n", options.fusion.stable_weight);
-  std::printf("preprocessing keeps depth in [%.2f, %.2f] m\n", options.preprocess.min_depth_m, options.preprocess.max_depth_m);
+  if (normal_gate_deg > 0.0f) {
+    options.fusion.max_normal_angle_deg = normal_gate_deg;
+    options.fusion.max_normal_angle_cap_deg = std::max(normal_gate_deg, options.fusion.max_normal_angle_cap_deg);
+  }
+  if (normal_gate_depth_m >= 0.0f) options.fusion.normal_gate_depth_m = normal_gate_depth_m;
+  if (normal_baseline_px > 0) options.preprocess.normal_baseline_px = normal_baseline_px;
+  std::printf("fusion: c_stable %.2f (export threshold and unstable-surfel removal), normal gate %.0f deg",
+              options.fusion.stable_weight, options.fusion.max_normal_angle_deg);
+  if (options.fusion.normal_gate_depth_m > 0.0f)
+    std::printf(" to %.2f m, then x depth / %.2f m up to %.0f deg", options.fusion.normal_gate_depth_m,
+                options.fusion.normal_gate_depth_m, options.fusion.max_normal_angle_cap_deg);
+  std::printf("\n");
+  std::printf("preprocessing keeps depth in [%.2f, %.2f] m, normals over %d px\n", options.preprocess.min_depth_m,
+              options.preprocess.max_depth_m, options.preprocess.normal_baseline_px);
   std::printf("tracking: %d %d %d Gauss-Newton iterations at most per level, fine to coarse\n",
               options.tracking.iterations[0], options.tracking.iterations[1], options.tracking.iterations[2]);
 

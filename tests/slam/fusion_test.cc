@@ -416,6 +416,60 @@ TEST(ColourMode, NamesRoundTripAndUnknownNamesListTheChoices) {
   EXPECT_NE(message.find("hdr, ldr"), std::string::npos);
 }
 
+// A surfel on every pixel's ray at `depth_m`, facing the camera, and a frame that sees the same points with
+// normals tilted by `tilt_deg`: how many pixels merge (the rest make new surfels).
+FusionStats FuseTiltedNormals(double depth_m, double tilt_deg, const FusionOptions& base) {
+  const CameraInfo camera = SmallCamera(16, 12);
+  Frame frame;
+  frame.levels[0].intrinsics = testing::IntrinsicsOf(camera);
+  frame.levels[0].vertex.create(camera.height, camera.width, CV_32FC3);
+  frame.levels[0].normal.create(camera.height, camera.width, CV_32FC3);
+  frame.rgb = cv::Mat(camera.height, camera.width, CV_8UC3, cv::Scalar::all(100));
+  const float tilt = static_cast<float>(tilt_deg * kPi / 180.0);
+  SurfelMap map;
+  for (int v = 0; v < camera.height; ++v)
+    for (int u = 0; u < camera.width; ++u) {
+      const cv::Vec3f p(static_cast<float>((u - camera.cx) / camera.fx * depth_m),
+                        static_cast<float>((v - camera.cy) / camera.fy * depth_m), static_cast<float>(depth_m));
+      frame.levels[0].vertex.at<cv::Vec3f>(v, u) = p;
+      frame.levels[0].normal.at<cv::Vec3f>(v, u) = cv::Vec3f(std::sin(tilt), 0.0f, -std::cos(tilt));
+      Surfel surfel;
+      surfel.position = {p[0], p[1], p[2]};
+      surfel.normal = {0.0f, 0.0f, -1.0f};
+      surfel.radius = static_cast<float>(1.5 * depth_m / camera.fx);
+      surfel.weight = 1.0f;
+      map.Add(surfel);
+    }
+  FusionOptions options = base;
+  options.colour = ColourMode::kLdr;
+  return FuseFrame(frame, Eigen::Isometry3d::Identity(), 1, options, &map);
+}
+
+TEST(FuseFrame, TheNormalGateWidensWithDepthBeyondNormalGateDepth) {
+  const FusionOptions options;  // 20 degrees to 1.5 m, then x depth / 1.5 m, at most 60
+  EXPECT_FLOAT_EQ(NormalGateDeg(options, 0.5f), 20.0f);
+  EXPECT_FLOAT_EQ(NormalGateDeg(options, 1.5f), 20.0f);
+  EXPECT_FLOAT_EQ(NormalGateDeg(options, 3.0f), 40.0f);
+  EXPECT_FLOAT_EQ(NormalGateDeg(options, 6.0f), 60.0f);
+  FusionOptions fixed;
+  fixed.normal_gate_depth_m = 0.0f;
+  EXPECT_FLOAT_EQ(NormalGateDeg(fixed, 3.0f), 20.0f);
+
+  const int pixels = 16 * 12;
+  // 30 degrees off: beyond the gate at 1 m (a new surfel per pixel), within it at 3 m (40 degrees there).
+  const FusionStats near = FuseTiltedNormals(1.0, 30.0, options);
+  EXPECT_EQ(near.merged, 0) << near.BriefReport();
+  EXPECT_EQ(near.added, pixels) << near.BriefReport();
+  const FusionStats far = FuseTiltedNormals(3.0, 30.0, options);
+  EXPECT_EQ(far.merged, pixels) << far.BriefReport();
+  EXPECT_EQ(far.added, 0) << far.BriefReport();
+  // A fixed gate makes new surfels at 3 m too; 45 degrees is beyond the widened gate as well.
+  EXPECT_EQ(FuseTiltedNormals(3.0, 30.0, fixed).added, pixels);
+  EXPECT_EQ(FuseTiltedNormals(3.0, 45.0, options).added, pixels);
+  // Within 20 degrees merges at any depth.
+  EXPECT_EQ(FuseTiltedNormals(1.0, 15.0, options).merged, pixels);
+}
+
 TEST(FusionOptions, CheckNamesTheField) {
   FusionOptions options;
   EXPECT_TRUE(options.Check());
@@ -427,6 +481,12 @@ TEST(FusionOptions, CheckNamesTheField) {
   options = {};
   options.confidence_sigma = 0;
   EXPECT_NE(testing::ErrorOf([&] { options.Check(); }).find("confidence_sigma"), std::string::npos);
+  options = {};
+  options.normal_gate_depth_m = -1;
+  EXPECT_NE(testing::ErrorOf([&] { options.Check(); }).find("normal_gate_depth_m"), std::string::npos);
+  options = {};
+  options.max_normal_angle_cap_deg = 10;
+  EXPECT_NE(testing::ErrorOf([&] { options.Check(); }).find("max_normal_angle_cap_deg"), std::string::npos);
   options = {};
   options.unstable_max_age_frames = -1;
   EXPECT_NE(testing::ErrorOf([&] { options.Check(); }).find("unstable_max_age_frames"), std::string::npos);

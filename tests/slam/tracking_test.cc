@@ -297,13 +297,14 @@ TEST_F(OfficeTracking, TracksPreprocessedSensorFramesAtAFourTimesLongerExposure)
   const PoseError error = ErrorOf(result.world_from_camera, world_from_b);
   SCOPED_TRACE(result.BriefReport());
   EXPECT_TRUE(result.ok) << result.failure;
-  // Both frames carry depth noise now, and normals from noisy depth fail the 20 degree gate at a distance (under
-  // half the pixels are ICP inliers): a few mm. (ICP alone drifts by ~9 cm on this pair along a direction the
-  // noisy geometry hardly constrains; the photometric term pins it.)
+  // Both frames carry depth noise now: a few mm. With normals over 2 pixels, under half the pixels passed ICP's
+  // 20 degree gate; over 3 (the default since the normal-gate change, docs/reconstruct.md) about 90% do. (ICP
+  // alone drifted by ~9 cm on this pair along a direction the noisy geometry hardly constrains; the photometric
+  // term pins it, so it must hold on most of the pixels ICP uses.)
   EXPECT_LT(error.translation_m, 4e-3);
   EXPECT_LT(error.rotation_deg, 0.2);
   EXPECT_LT(result.photometric_rmse, 0.2);  // 2 stops apart in raw levels
-  EXPECT_GT(result.photometric_inliers, result.icp_inliers);
+  EXPECT_GT(result.photometric_inliers, 0.8 * result.icp_inliers);
 }
 
 TEST_F(OfficeTracking, SaturatedRegionsOfThePredictionDoNotHurt) {

@@ -13,6 +13,7 @@
 #include "hdrslam/slam/fusion.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <cstring>
@@ -85,6 +86,11 @@ bool FusionOptions::Check() const {
                 "FusionOptions.max_depth_difference_m = {} must be > 0", max_depth_difference_m);
   HDRSLAM_CHECK(max_normal_angle_deg > 0.0f && max_normal_angle_deg <= 180.0f,
                 "FusionOptions.max_normal_angle_deg = {} must lie in (0, 180]", max_normal_angle_deg);
+  HDRSLAM_CHECK(std::isfinite(normal_gate_depth_m) && normal_gate_depth_m >= 0.0f,
+                "FusionOptions.normal_gate_depth_m = {} must be >= 0 (0: a fixed gate)", normal_gate_depth_m);
+  HDRSLAM_CHECK(max_normal_angle_cap_deg >= max_normal_angle_deg && max_normal_angle_cap_deg <= 180.0f,
+                "FusionOptions.max_normal_angle_cap_deg = {} must lie in [max_normal_angle_deg = {}, 180]",
+                max_normal_angle_cap_deg, max_normal_angle_deg);
   HDRSLAM_CHECK(std::isfinite(confidence_sigma) && confidence_sigma > 0.0f,
                 "FusionOptions.confidence_sigma = {} must be > 0", confidence_sigma);
   HDRSLAM_CHECK(std::isfinite(stable_weight) && stable_weight >= 0.0f, "FusionOptions.stable_weight = {} must be >= 0",
@@ -95,6 +101,12 @@ bool FusionOptions::Check() const {
                 max_radius_m);
   HDRSLAM_CHECK(num_threads >= 0, "FusionOptions.num_threads = {} must be >= 0 (0 = all cores)", num_threads);
   return true;
+}
+
+float NormalGateDeg(const FusionOptions& options, float depth_m) {
+  if (!(options.normal_gate_depth_m > 0.0f) || !(depth_m > options.normal_gate_depth_m))
+    return options.max_normal_angle_deg;
+  return std::min(options.max_normal_angle_deg * depth_m / options.normal_gate_depth_m, options.max_normal_angle_cap_deg);
 }
 
 std::string FusionStats::BriefReport() const {
@@ -151,14 +163,23 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   for (int v = 0; v < height; ++v)
     scratch.alpha_y[v] = std::exp(-(v - centre_v) * (v - centre_v) / half_diagonal2 * inv_two_sigma2);
 
-  const float cos_gate = std::cos(options.max_normal_angle_deg * static_cast<float>(M_PI) / 180.0f);
+  // The normal gate's cosine by depth, in steps of kGateStepM (the gate at each step's near end, so a pixel never
+  // gets a wider gate than its depth's).
+  constexpr float kGateStepM = 0.01f;
+  constexpr int kGateSteps = 1024;
+  std::array<float, kGateSteps> cos_gate_of_step;
+  for (int i = 0; i < kGateSteps; ++i)
+    cos_gate_of_step[i] = std::cos(NormalGateDeg(options, i * kGateStepM) * static_cast<float>(M_PI) / 180.0f);
+  auto cos_gate_at = [&](float depth) {
+    return cos_gate_of_step[static_cast<int>(std::min(depth * (1.0f / kGateStepM), kGateSteps - 1.0f))];
+  };
   const float depth_gate = options.max_depth_difference_m;  // at 1 m; x depth^2
   scratch.match.resize(static_cast<std::size_t>(width) * height);
   const cv::Mat& vertex_map = frame.levels[0].vertex;
   const cv::Mat& normal_map = frame.levels[0].normal;
 
-  // Whether entry `id` passes the gates for a measurement (vertex p, normal n, gate g).
-  auto passes = [&](std::int32_t id, const cv::Vec3f& p, const cv::Vec3f& n, float gate) {
+  // Whether entry `id` passes the gates for a measurement (vertex p, normal n, depth gate g, normal gate's cosine).
+  auto passes = [&](std::int32_t id, const cv::Vec3f& p, const cv::Vec3f& n, float gate, float cos_gate) {
     const internal::BlockEntry& e = entries[id];
     return std::abs(e.z - p[2]) < gate && e.nx * n[0] + e.ny * n[1] + e.nz * n[2] > cos_gate;
   };
@@ -211,7 +232,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
             match_row[u] = kNoData;
             continue;
           }
-          const float gate = depth_gate * p[2] * p[2];
+          const float gate = depth_gate * p[2] * p[2], cos_gate = cos_gate_at(p[2]);
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
@@ -219,7 +240,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           for (std::int32_t id = static_cast<std::int32_t>(blocks.Begin(u, v)),
                             end = static_cast<std::int32_t>(blocks.Begin(u + 1, v));
                id < end; ++id)
-            if (passes(id, p, n, gate)) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
+            if (passes(id, p, n, gate, cos_gate)) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
           if (best >= 0) {
             match_row[u] = entries[best].surfel;
             scratch.taken[best] = 1;  // an entry belongs to one pixel's block
@@ -241,14 +262,14 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           claim_row[u] = -1;
           if (match_row[u] != kExplained) continue;
           const cv::Vec3f p = vertex_row[u], n = normal_row[u];
-          const float gate = depth_gate * p[2] * p[2];
+          const float gate = depth_gate * p[2] * p[2], cos_gate = cos_gate_at(p[2]);
           const float inv_p2 = 1.0f / p.dot(p);
           std::int32_t best = -1;
           float best_weight = 0.0f, best_ray2 = 0.0f;
           // Explained if any neighbouring surfel passes; the claim goes to the best one that (a) left unmatched.
           bool explained = false;
           scan_neighbours(v, u, [&](std::int32_t id) {
-            if (!passes(id, p, n, gate)) return false;
+            if (!passes(id, p, n, gate, cos_gate)) return false;
             explained = true;
             if (!scratch.taken[id]) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
             return false;  // every candidate

@@ -24,18 +24,29 @@ struct FusionOptions {
   ColourMode colour = ColourMode::kHdr;
   int index_supersample = 4;           // Keller's 4x4 index map
   float max_depth_difference_m = 0.03f;  // association gate along the ray, at 1 m (scales with depth^2)
-  float max_normal_angle_deg = 20.0f;  // association gate
+  // Association gate on the angle between the measured and the surfel's normal: Keller's 20 degrees up to
+  // normal_gate_depth_m, then growing in proportion to depth, up to max_normal_angle_cap_deg. A measured normal's
+  // noise grows about linearly with depth (axial depth noise ~ z^2 over a baseline ~ z): at 3 m, pairs of surfels
+  // that one pixel saw on the same surface differed by a median 28 degrees, so a fixed 20-degree gate made a new
+  // surfel for most measurements there, two to three layers per pixel (docs/reconstruct.md, "Normal gate").
+  // normal_gate_depth_m = 0 keeps the gate fixed at max_normal_angle_deg.
+  float max_normal_angle_deg = 20.0f;
+  float normal_gate_depth_m = 1.5f;
+  float max_normal_angle_cap_deg = 60.0f;
   float confidence_sigma = 0.6f;       // Keller's radial weight exp(-gamma^2 / 2 sigma^2)
-  // c_stable: about five observations at the mean radial weight (0.6). Keller's 10 (17 observations at the image
-  // centre, 40 at its corners) let the unstable-surfel removal delete surfaces a hand-held camera sees near the
-  // image border for under a second: reconstruct_bench's completeness (surface seen in >= 5 frames) rose from
-  // 92.0% to 97.7% at fixed exposure with 3 (docs/reconstruct.md).
-  float stable_weight = 3.0f;
+  // c_stable: Keller's 10 (17 observations at the image centre, 40 at its corners) let the unstable-surfel removal
+  // delete surfaces a hand-held camera sees near the image border for under a second; 3 raised reconstruct_bench's
+  // completeness (surface seen in >= 5 frames) from 92.0% to 97.7% at fixed exposure, and with the depth-scaled
+  // normal gate 2 reaches 99.05% with the map controller at a radiance error of 1.4% (docs/reconstruct.md).
+  float stable_weight = 2.0f;
   int unstable_max_age_frames = 30;    // unstable surfels older than this (since last update) are removed
   float max_radius_m = 0.05f;          // new surfels' radius cap (grazing views)
   int num_threads = 0;
   bool Check() const;
 };
+
+// The normal gate at `depth_m` metres, degrees (FusionOptions::max_normal_angle_deg and what follows it).
+float NormalGateDeg(const FusionOptions& options, float depth_m);
 
 struct FusionStats {
   int merged = 0;   // pixels fused into an existing surfel

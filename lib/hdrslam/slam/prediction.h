@@ -35,7 +35,7 @@ struct ModelPrediction {
 struct PredictionOptions {
   // Surfels take part in the prediction once stable (weight >= stable_weight) or recently updated (Keller's and
   // ElasticFusion's rule, so tracking works from the first frames).
-  float stable_weight = 3.0f;  // FusionOptions::stable_weight
+  float stable_weight = 2.0f;  // FusionOptions::stable_weight
   int recent_frames = 5;
   float max_depth_m = 10.0f;
   // Discs whose depths at a pixel differ by at most this fraction of the depth are taken as the same surface:
