@@ -1,5 +1,7 @@
 #include "slam_cli.h"
 
+#include <algorithm>
+
 namespace hdrslam {
 
 void AddSlamOptions(CLI::App& app, SlamCli& cli) {
@@ -45,7 +47,8 @@ void AddSlamOptions(CLI::App& app, SlamCli& cli) {
                  "Beyond this depth the normal gate grows in proportion to depth (noisier normals), up to "
                  "--normal-gate-cap; 0 keeps it fixed, metres")
       ->capture_default_str()->check(CLI::NonNegativeNumber)->group(fusion);
-  app.add_option("--normal-gate-cap", o.fusion.max_normal_angle_cap_deg, "Widest normal gate at any depth, degrees")
+  app.add_option("--normal-gate-cap", o.fusion.max_normal_angle_cap_deg,
+                 "Widest normal gate at any depth (raised to --normal-gate if below it), degrees")
       ->capture_default_str()->check(CLI::Range(0.0, 180.0))->group(fusion);
   app.add_option("--normal-baseline", o.preprocess.normal_baseline_px,
                  "Normals from depth differences over this many pixels (full resolution), pixels")
@@ -80,6 +83,8 @@ SlamOptions FinishSlamOptions(const SlamCli& cli) {
   for (int l = 0; l < kPyramidLevels; ++l) options.tracking.iterations[l] = cli.iterations.at(l);
   options.tracking.use_photometric = !cli.no_photometric;
   options.prediction.stable_weight = options.fusion.stable_weight;
+  options.fusion.max_normal_angle_cap_deg =
+      std::max(options.fusion.max_normal_angle_cap_deg, options.fusion.max_normal_angle_deg);
   options.Check();
   return options;
 }

@@ -468,6 +468,11 @@ TEST(FuseFrame, TheNormalGateWidensWithDepthBeyondNormalGateDepth) {
   EXPECT_EQ(FuseTiltedNormals(3.0, 45.0, options).added, pixels);
   // Within 20 degrees merges at any depth.
   EXPECT_EQ(FuseTiltedNormals(1.0, 15.0, options).merged, pixels);
+  // At 6 m and beyond the depth table's end (10.23 m), the cap: 55 degrees merges, 65 does not.
+  for (const double depth : {6.0, 12.0}) {
+    EXPECT_EQ(FuseTiltedNormals(depth, 55.0, options).merged, pixels) << depth << " m";
+    EXPECT_EQ(FuseTiltedNormals(depth, 65.0, options).added, pixels) << depth << " m";
+  }
 }
 
 TEST(FusionOptions, CheckNamesTheField) {

@@ -142,7 +142,7 @@ TEST(PredictView, DrawsStableOrRecentSurfelsOnly) {
   map.Add(Disc({-0.3f, 0.0f, 1.0f}, 0.05f, 20.0f, 0));  // stable, old
   map.Add(Disc({0.0f, 0.0f, 1.0f}, 0.05f, 1.0f, 95));   // unstable, recent
   map.Add(Disc({0.3f, 0.0f, 1.0f}, 0.05f, 1.0f, 90));   // unstable, old
-  PredictionOptions options;  // stable_weight 3, recent_frames 5
+  PredictionOptions options;  // stable_weight 2, recent_frames 5
   ModelPrediction prediction;
   PredictView(map, Eigen::Isometry3d::Identity(), IntrinsicsOf(camera), 100, options, &prediction);
   EXPECT_EQ(prediction.surfels_in_view, 2);

@@ -17,6 +17,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #include <spdlog/fmt/fmt.h>
 
@@ -170,8 +171,11 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   std::array<float, kGateSteps> cos_gate_of_step;
   for (int i = 0; i < kGateSteps; ++i)
     cos_gate_of_step[i] = std::cos(NormalGateDeg(options, i * kGateStepM) * static_cast<float>(M_PI) / 180.0f);
-  auto cos_gate_at = [&](float depth) {
-    return cos_gate_of_step[static_cast<int>(std::min(depth * (1.0f / kGateStepM), kGateSteps - 1.0f))];
+  const float table_end_m = (kGateSteps - 1) * kGateStepM;
+  const float cos_gate_beyond = std::cos(NormalGateDeg(options, std::numeric_limits<float>::max()) *
+                                         static_cast<float>(M_PI) / 180.0f);
+  auto cos_gate_at = [&](float depth) {  // beyond the table: the gate far away (the cap, or the fixed gate)
+    return depth < table_end_m ? cos_gate_of_step[static_cast<int>(depth * (1.0f / kGateStepM))] : cos_gate_beyond;
   };
   const float depth_gate = options.max_depth_difference_m;  // at 1 m; x depth^2
   scratch.match.resize(static_cast<std::size_t>(width) * height);
