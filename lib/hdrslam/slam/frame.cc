@@ -56,8 +56,8 @@ inline float ExpNegative(float x) {
 // One output row of the bilateral filter, columns [x0, x1) whose (2r + 1)^2 taps all lie inside the image:
 // rows[k] is the input row y - r + k. Per tap, a branch-free pass over the columns (a missing depth, 0, gets
 // weight 0; depths are never negative or NaN, so the test is on the bits), accumulated in sum and weight_sum;
-// GCC vectorises the column loop for the baseline target (4 floats, SSE2).
-void BilateralRowInterior(
+// GCC vectorises the column loop: 4 floats for the baseline target (SSE2), 8 in the AVX2 clone below.
+__attribute__((always_inline)) inline void BilateralRowInteriorBody(
     const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* __restrict sum,
     float* __restrict weight_sum, float* __restrict out) {
   const float* __restrict centre = rows[r];
@@ -74,6 +74,29 @@ void BilateralRowInterior(
       }
     }
   for (int x = x0; x < x1; ++x) out[x] = centre[x] > 0.0f ? sum[x] / weight_sum[x] : 0.0f;
+}
+
+// The interior row twice, chosen at run time: for AVX2 (per function, so the rest of the library keeps the
+// baseline ISA; without FMA, so that both give the same floats: the same operations per column in the same
+// order, only more columns per instruction) and for the baseline ISA.
+__attribute__((target("avx2"))) void BilateralRowInteriorAvx2(
+    const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* __restrict sum,
+    float* __restrict weight_sum, float* __restrict out) {
+  BilateralRowInteriorBody(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
+}
+
+void BilateralRowInteriorBaseline(
+    const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* __restrict sum,
+    float* __restrict weight_sum, float* __restrict out) {
+  BilateralRowInteriorBody(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
+}
+
+void BilateralRowInterior(
+    const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* sum,
+    float* weight_sum, float* out) {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) BilateralRowInteriorAvx2(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
+  else BilateralRowInteriorBaseline(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
 }
 
 // Edge-preserving smoothing of depth for vertex and normal maps; pixels without depth neither contribute nor
