@@ -49,6 +49,7 @@ struct FusionScratch {
   std::vector<std::uint32_t> merge_pixel;    // the merged pixels (v << 16 | u), by surfel bucket
   std::vector<std::uint32_t> merge_surfel;   // their surfels
   std::vector<std::uint8_t> keep;
+  std::vector<int> row_band_first;  // bands of rows for the row loops (for_each_row)
 };
 
 bool ValidMat(const cv::Mat& m, int type, const Intrinsics& k) {
@@ -179,6 +180,18 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   };
   const float depth_gate = options.max_depth_difference_m;  // at 1 m; x depth^2
   scratch.match.resize(static_cast<std::size_t>(width) * height);
+  // body(v) for every row, in parallel: bands of rows interleaved over the threads (ForEachBandOf), as the work
+  // per row follows the scene (a far wall holds several surfels per pixel, the floor nearby one), and the two
+  // halves of the image that a plain ParallelFor gives the two threads can differ by a third.
+  const int row_bands = std::min(height, 16 * ResolveThreadCount(threads));
+  scratch.row_band_first.resize(row_bands + 1);
+  for (int b = 0; b <= row_bands; ++b)
+    scratch.row_band_first[b] = static_cast<int>(static_cast<long>(height) * b / row_bands);
+  auto for_each_row = [&](auto&& body) {
+    internal::ForEachBandOf(row_bands, scratch.row_band_first, threads, [&](int, int first_row, int end_row) {
+      for (int v = first_row; v < end_row; ++v) body(v);
+    });
+  };
   const cv::Mat& vertex_map = frame.levels[0].vertex;
   const cv::Mat& normal_map = frame.levels[0].normal;
 
@@ -223,87 +236,75 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
         if (visit(static_cast<std::int32_t>(id))) return true;
     return false;
   };
-  ParallelFor(
-      0, static_cast<std::size_t>(height),
-      [&](std::size_t row) {
-        const int v = static_cast<int>(row);
-        const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
-        const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
-        std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
-        for (int u = 0; u < width; ++u) {
-          const cv::Vec3f p = vertex_row[u], n = normal_row[u];
-          if (!(p[2] > 0.0f) || !(n.dot(n) > 0.5f)) {
-            match_row[u] = kNoData;
-            continue;
-          }
-          const float gate = depth_gate * p[2] * p[2], cos_gate = cos_gate_at(p[2]);
-          const float inv_p2 = 1.0f / p.dot(p);
-          std::int32_t best = -1;
-          float best_weight = 0.0f, best_ray2 = 0.0f;
-          // The block's cells in raster order, as a scan of all its cells would visit them.
-          for (std::int32_t id = static_cast<std::int32_t>(blocks.Begin(u, v)),
-                            end = static_cast<std::int32_t>(blocks.Begin(u + 1, v));
-               id < end; ++id)
-            if (passes(id, p, n, gate, cos_gate)) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
-          if (best >= 0) {
-            match_row[u] = entries[best].surfel;
-            scratch.taken[best] = 1;  // an entry belongs to one pixel's block
-            continue;
-          }
-          match_row[u] = kExplained;  // or kNew: decided by (b), which scans the neighbours once for both
-        }
-      },
-      threads);
-  ParallelFor(
-      0, static_cast<std::size_t>(height),
-      [&](std::size_t row) {
-        const int v = static_cast<int>(row);
-        const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
-        const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
-        std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
-        std::int32_t* claim_row = scratch.claim.data() + static_cast<std::size_t>(v) * width;
-        for (int u = 0; u < width; ++u) {
-          claim_row[u] = -1;
-          if (match_row[u] != kExplained) continue;
-          const cv::Vec3f p = vertex_row[u], n = normal_row[u];
-          const float gate = depth_gate * p[2] * p[2], cos_gate = cos_gate_at(p[2]);
-          const float inv_p2 = 1.0f / p.dot(p);
-          std::int32_t best = -1;
-          float best_weight = 0.0f, best_ray2 = 0.0f;
-          // Explained if any neighbouring surfel passes; the claim goes to the best one that (a) left unmatched.
-          bool explained = false;
-          scan_neighbours(v, u, [&](std::int32_t id) {
-            if (!passes(id, p, n, gate, cos_gate)) return false;
-            explained = true;
-            if (!scratch.taken[id]) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
-            return false;  // every candidate
-          });
-          if (!explained) match_row[u] = kNew;
-          if (best < 0) continue;
-          claim_row[u] = best;
-          std::uint32_t ray_bits;
-          std::memcpy(&ray_bits, &best_ray2, sizeof(ray_bits));  // >= 0: the bits order as the values
-          const std::uint64_t score = (std::uint64_t{ray_bits} << 32) | (static_cast<std::uint64_t>(v) * width + u);
-          std::atomic_ref<std::uint64_t> slot(scratch.entry_claim[best]);
-          std::uint64_t current = slot.load(std::memory_order_relaxed);
-          while (score < current && !slot.compare_exchange_weak(current, score, std::memory_order_relaxed)) {
-          }
-        }
-      },
-      threads);
-  ParallelFor(
-      0, static_cast<std::size_t>(height),
-      [&](std::size_t row) {
-        const int v = static_cast<int>(row);
-        std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
-        const std::int32_t* claim_row = scratch.claim.data() + static_cast<std::size_t>(v) * width;
-        for (int u = 0; u < width; ++u) {
-          const std::int32_t id = claim_row[u];
-          const std::uint64_t pixel = static_cast<std::uint64_t>(v) * width + u;
-          if (id >= 0 && (scratch.entry_claim[id] & 0xffffffffu) == pixel) match_row[u] = entries[id].surfel;
-        }
-      },
-      threads);
+  for_each_row([&](int v) {
+    const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
+    const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
+    std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+    for (int u = 0; u < width; ++u) {
+      const cv::Vec3f p = vertex_row[u], n = normal_row[u];
+      if (!(p[2] > 0.0f) || !(n.dot(n) > 0.5f)) {
+        match_row[u] = kNoData;
+        continue;
+      }
+      const float gate = depth_gate * p[2] * p[2], cos_gate = cos_gate_at(p[2]);
+      const float inv_p2 = 1.0f / p.dot(p);
+      std::int32_t best = -1;
+      float best_weight = 0.0f, best_ray2 = 0.0f;
+      // The block's cells in raster order, as a scan of all its cells would visit them.
+      for (std::int32_t id = static_cast<std::int32_t>(blocks.Begin(u, v)),
+                        end = static_cast<std::int32_t>(blocks.Begin(u + 1, v));
+           id < end; ++id)
+        if (passes(id, p, n, gate, cos_gate)) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
+      if (best >= 0) {
+        match_row[u] = entries[best].surfel;
+        scratch.taken[best] = 1;  // an entry belongs to one pixel's block
+        continue;
+      }
+      match_row[u] = kExplained;  // or kNew: decided by (b), which scans the neighbours once for both
+    }
+  });
+  for_each_row([&](int v) {
+    const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
+    const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
+    std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+    std::int32_t* claim_row = scratch.claim.data() + static_cast<std::size_t>(v) * width;
+    for (int u = 0; u < width; ++u) {
+      claim_row[u] = -1;
+      if (match_row[u] != kExplained) continue;
+      const cv::Vec3f p = vertex_row[u], n = normal_row[u];
+      const float gate = depth_gate * p[2] * p[2], cos_gate = cos_gate_at(p[2]);
+      const float inv_p2 = 1.0f / p.dot(p);
+      std::int32_t best = -1;
+      float best_weight = 0.0f, best_ray2 = 0.0f;
+      // Explained if any neighbouring surfel passes; the claim goes to the best one that (a) left unmatched.
+      bool explained = false;
+      scan_neighbours(v, u, [&](std::int32_t id) {
+        if (!passes(id, p, n, gate, cos_gate)) return false;
+        explained = true;
+        if (!scratch.taken[id]) consider(id, ray_distance2(entries[id], p, inv_p2), &best, &best_weight, &best_ray2);
+        return false;  // every candidate
+      });
+      if (!explained) match_row[u] = kNew;
+      if (best < 0) continue;
+      claim_row[u] = best;
+      std::uint32_t ray_bits;
+      std::memcpy(&ray_bits, &best_ray2, sizeof(ray_bits));  // >= 0: the bits order as the values
+      const std::uint64_t score = (std::uint64_t{ray_bits} << 32) | (static_cast<std::uint64_t>(v) * width + u);
+      std::atomic_ref<std::uint64_t> slot(scratch.entry_claim[best]);
+      std::uint64_t current = slot.load(std::memory_order_relaxed);
+      while (score < current && !slot.compare_exchange_weak(current, score, std::memory_order_relaxed)) {
+      }
+    }
+  });
+  for_each_row([&](int v) {
+    std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+    const std::int32_t* claim_row = scratch.claim.data() + static_cast<std::size_t>(v) * width;
+    for (int u = 0; u < width; ++u) {
+      const std::int32_t id = claim_row[u];
+      const std::uint64_t pixel = static_cast<std::uint64_t>(v) * width + u;
+      if (id >= 0 && (scratch.entry_claim[id] & 0xffffffffu) == pixel) match_row[u] = entries[id].surfel;
+    }
+  });
 
   // 3. Free-space violations (Keller's removal of outliers in front of the surface), kept conservative: a stable
   // surfel is removed only if the measured surface lies behind it by more than the gate at its pixel and at all
@@ -416,16 +417,29 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
         scratch.merge_surfel[m] = static_cast<std::uint32_t>(match_row[u]);
       }
   });
-  const std::size_t merge_chunks = std::min<std::size_t>(buckets, 64);
+  // Chunks of equal numbers of merges (not of buckets: the surfels in view can crowd into a part of the index
+  // range, and equal buckets then left one thread idle); a bucket split between two chunks is harmless, as every
+  // surfel merges at most once.
+  const std::size_t merge_chunks = std::min<std::size_t>(std::max<std::uint32_t>(merges, 1), 64);
+  const float* const decode = LogCode16::DecodeTableFloat();
   ParallelFor(
       0, merge_chunks,
       [&](std::size_t c) {
-        const std::uint32_t m_begin = scratch.bucket_offset[buckets * c / merge_chunks];
-        const std::uint32_t m_end = scratch.bucket_offset[buckets * (c + 1) / merge_chunks];
+        const std::uint32_t m_begin = static_cast<std::uint32_t>(std::uint64_t{merges} * c / merge_chunks);
+        const std::uint32_t m_end = static_cast<std::uint32_t>(std::uint64_t{merges} * (c + 1) / merge_chunks);
         // The merges' pixels lie anywhere in the frame, and their surfels anywhere in their bucket: both are
-        // fetched ahead (inline code: GCC drops a lambda that only prefetches).
-        constexpr std::uint32_t kPixelAhead = 12, kSurfelAhead = 8;
+        // fetched ahead (inline code: GCC drops a lambda that only prefetches). The colour rule then reads the
+        // decode table (256 KiB) at the surfel's codes, a third miss that depends on the second: those entries
+        // are fetched once the colour has arrived, kColourAhead merges ahead.
+        constexpr std::uint32_t kPixelAhead = 12, kSurfelAhead = 8, kColourAhead = 4;
         for (std::uint32_t m = m_begin; m < m_end; ++m) {
+          if (hdr && m + kColourAhead < m_end) {
+            const HdrColour ahead = map->colour[scratch.merge_surfel[m + kColourAhead]];
+            __builtin_prefetch(decode + ahead.c1);
+            __builtin_prefetch(decode + ahead.c2);
+            __builtin_prefetch(decode + ahead.c3);
+            __builtin_prefetch(decode + ahead.c4);
+          }
           if (m + kPixelAhead < m_end) {
             const std::uint32_t ahead = scratch.merge_pixel[m + kPixelAhead];
             const int av = static_cast<int>(ahead >> 16), au = static_cast<int>(ahead & 0xffffu);
@@ -491,39 +505,35 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   map->colour.resize(grown);
   map->created.resize(grown);
   map->last_seen.resize(grown);
-  ParallelFor(
-      0, static_cast<std::size_t>(height),
-      [&](std::size_t row) {
-        const int v = static_cast<int>(row);
-        const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
-        const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
-        const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
-        std::size_t s = old_size + static_cast<std::size_t>(offsets[v]);
-        for (int u = 0; u < width; ++u) {
-          if (match_row[u] != kNew) continue;
-          const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
-          const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex_row[u][0], vertex_row[u][1], vertex_row[u][2]) + world_t;
-          const Eigen::Vector3f n =
-              (world_r * Eigen::Vector3f(normal_row[u][0], normal_row[u][1], normal_row[u][2])).normalized();
-          map->x[s] = p.x();
-          map->y[s] = p.y();
-          map->z[s] = p.z();
-          map->nx[s] = n.x();
-          map->ny[s] = n.y();
-          map->nz[s] = n.z();
-          map->radius[s] = MeasurementRadius(vertex_row[u], normal_row[u], focal, max_radius);
-          map->weight[s] = alpha;
-          map->created[s] = map->last_seen[s] = now;
-          // The first observation initialises the colour (FuseColour on a never-observed colour: a valid one
-          // overwrites, an invalid one starts the exposure bounds at t).
-          HdrColour colour;
-          ColourObservation observation;
-          if (observe(u, v, alpha, &observation)) FuseColour(observation, &colour);
-          map->colour[s] = colour;
-          ++s;
-        }
-      },
-      threads);
+  for_each_row([&](int v) {
+    const auto* vertex_row = vertex_map.ptr<cv::Vec3f>(v);
+    const auto* normal_row = normal_map.ptr<cv::Vec3f>(v);
+    const std::int32_t* match_row = scratch.match.data() + static_cast<std::size_t>(v) * width;
+    std::size_t s = old_size + static_cast<std::size_t>(offsets[v]);
+    for (int u = 0; u < width; ++u) {
+      if (match_row[u] != kNew) continue;
+      const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
+      const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex_row[u][0], vertex_row[u][1], vertex_row[u][2]) + world_t;
+      const Eigen::Vector3f n =
+          (world_r * Eigen::Vector3f(normal_row[u][0], normal_row[u][1], normal_row[u][2])).normalized();
+      map->x[s] = p.x();
+      map->y[s] = p.y();
+      map->z[s] = p.z();
+      map->nx[s] = n.x();
+      map->ny[s] = n.y();
+      map->nz[s] = n.z();
+      map->radius[s] = MeasurementRadius(vertex_row[u], normal_row[u], focal, max_radius);
+      map->weight[s] = alpha;
+      map->created[s] = map->last_seen[s] = now;
+      // The first observation initialises the colour (FuseColour on a never-observed colour: a valid one
+      // overwrites, an invalid one starts the exposure bounds at t).
+      HdrColour colour;
+      ColourObservation observation;
+      if (observe(u, v, alpha, &observation)) FuseColour(observation, &colour);
+      map->colour[s] = colour;
+      ++s;
+    }
+  });
 
   // 6. Removal: unstable surfels not updated for more than unstable_max_age_frames, and the violations of 3.
   scratch.keep.resize(grown, 1);
