@@ -48,10 +48,12 @@ void ProjectedRange(float c, float e, float z_near, float z_far, float* lo, floa
   *hi = b > 0.0f ? b / z_near : b / z_far;
 }
 
-// The interval of x where p x^2 + q x + r >= 0 for p < 0 < r (the extent of an ellipse along one axis).
-void RootInterval(double p, double q, double r, double* lo, double* hi) {
+// The interval of x where p x^2 + q x + r >= 0 for p < 0 < r (the extent of an ellipse along one axis), given
+// half_inv_p = 0.5 / p (both axes share p: one division per surfel instead of four). With p < 0 the root with
+// +sqrt is the lower end.
+void RootInterval(double p, double half_inv_p, double q, double r, double* lo, double* hi) {
   const double root = std::sqrt(std::max(0.0, q * q - 4.0 * p * r));
-  const double x1 = (-q + root) / (2.0 * p), x2 = (-q - root) / (2.0 * p);
+  const double x1 = (-q + root) * half_inv_p, x2 = (-q - root) * half_inv_p;
   *lo = std::min(x1, x2);
   *hi = std::max(x1, x2);
 }
@@ -149,10 +151,11 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
     float x_lo, x_hi, y_lo, y_hi;
     if (a > 0.0f && discriminant < 0.0) {  // an ellipse: its exact extents
       double lo, hi;
-      RootInterval(discriminant, 2.0 * b * e - 4.0 * static_cast<double>(c) * d, static_cast<double>(e) * e - 4.0 * c * f,
+      const double half_inv_discriminant = 0.5 / discriminant;
+      RootInterval(discriminant, half_inv_discriminant, 2.0 * b * e - 4.0 * static_cast<double>(c) * d, static_cast<double>(e) * e - 4.0 * c * f,
                    &lo, &hi);
       x_lo = static_cast<float>(xc + lo), x_hi = static_cast<float>(xc + hi);
-      RootInterval(discriminant, 2.0 * b * d - 4.0 * static_cast<double>(a) * e, static_cast<double>(d) * d - 4.0 * a * f,
+      RootInterval(discriminant, half_inv_discriminant, 2.0 * b * d - 4.0 * static_cast<double>(a) * e, static_cast<double>(d) * d - 4.0 * a * f,
                    &lo, &hi);
       y_lo = static_cast<float>(yc + lo), y_hi = static_cast<float>(yc + hi);
     } else {  // the disc reaches the camera's plane: its box, axis half extents r sqrt(1 - n_i^2)
@@ -184,6 +187,65 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
   depth.create(height, width, CV_32F);
   winner.create(height, width, CV_32S);
   scratch.centre_distance2.create(height, width, CV_32F);
+
+  // 3. (run inside step 2) Per pixel, the winner's geometry (camera frame) and colour, for each band of rows by
+  // the thread that splatted it, right after splatting it, while the band's depth and winners are in its cache.
+  PredictedLevel& level0 = prediction->levels[0];
+  level0.vertex.create(height, width, CV_32FC3);
+  level0.normal.create(height, width, CV_32FC3);
+  level0.intensity.create(height, width, CV_32F);
+  prediction->radiance.create(height, width, CV_32FC3);
+  prediction->saturation.create(height, width, CV_32F);
+  const float* decode = LogCode16::DecodeTableFloat();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  auto fill_rows = [&](int first_row, int end_row) {
+    for (int v = first_row; v < end_row; ++v) {
+      const float yn = scratch.ray_y[v];
+      float* depth_row = depth.ptr<float>(v);
+      std::int32_t* winner_row = winner.ptr<std::int32_t>(v);
+      auto* vertex_row = level0.vertex.ptr<cv::Vec3f>(v);
+      auto* normal_row = level0.normal.ptr<cv::Vec3f>(v);
+      float* intensity_row = level0.intensity.ptr<float>(v);
+      auto* radiance_row = prediction->radiance.ptr<cv::Vec3f>(v);
+      float* saturation_row = prediction->saturation.ptr<float>(v);
+      // The winners lie anywhere in the list and their colours anywhere in the map: two dependent cache misses
+      // per pixel, which the loads of the pixels ahead overlap (prefetched in two stages, entry then colour).
+      constexpr int kEntryAhead = 16, kColourAhead = 8;
+      for (int u = 0; u < std::min(width, kEntryAhead); ++u)
+        if (winner_row[u] >= 0) __builtin_prefetch(&list.entries[winner_row[u]].nx);
+      for (int u = 0; u < width; ++u) {
+        if (u + kEntryAhead < width && winner_row[u + kEntryAhead] >= 0)
+          __builtin_prefetch(&list.entries[winner_row[u + kEntryAhead]].nx);
+        if (u + kColourAhead < width && winner_row[u + kColourAhead] >= 0)
+          __builtin_prefetch(&map.colour[list.entries[winner_row[u + kColourAhead]].surfel]);
+        const std::int32_t id = winner_row[u];
+        if (id < 0) {
+          vertex_row[u] = normal_row[u] = radiance_row[u] = cv::Vec3f(0, 0, 0);
+          intensity_row[u] = nan;
+          saturation_row[u] = 0.0f;
+          continue;
+        }
+        const Splat& s = list.entries[id];
+        const float d = 1.0f / depth_row[u];  // inverse depth while splatting
+        depth_row[u] = d;
+        vertex_row[u] = cv::Vec3f(d * scratch.ray_x[u], d * yn, d);
+        normal_row[u] = cv::Vec3f(s.nx, s.ny, s.nz);
+        winner_row[u] = s.surfel;
+        const HdrColour& colour = map.colour[s.surfel];
+        if (colour.valid()) {
+          const float red = decode[colour.c2], green = decode[colour.c3], blue = decode[colour.c4];
+          radiance_row[u] = cv::Vec3f(red, green, blue);
+          const float luminance = 0.2126f * red + 0.7152f * green + 0.0722f * blue;
+          intensity_row[u] = luminance > 0.0f ? std::log2(luminance) : nan;
+          saturation_row[u] = 0.0f;
+        } else {
+          radiance_row[u] = cv::Vec3f(0, 0, 0);
+          intensity_row[u] = nan;
+          saturation_row[u] = static_cast<float>(Saturation(colour));  // eq. (5)
+        }
+      }
+    }
+  };
 
   // 2. Splat in bands of rows, z-buffering inverse depth (0 = empty). A pixel takes a disc when its ray meets
   // it (q <= 0) nearer than the current one by more than the same-surface tolerance, or within the tolerance
@@ -232,67 +294,8 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
         }
       }
     }
+    fill_rows(first_row, end_row);  // step 3
   });
-
-  // 3. Per pixel, the winner's geometry (camera frame) and colour.
-  PredictedLevel& level0 = prediction->levels[0];
-  level0.vertex.create(height, width, CV_32FC3);
-  level0.normal.create(height, width, CV_32FC3);
-  level0.intensity.create(height, width, CV_32F);
-  prediction->radiance.create(height, width, CV_32FC3);
-  prediction->saturation.create(height, width, CV_32F);
-  const float* decode = LogCode16::DecodeTableFloat();
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  ParallelFor(
-      0, static_cast<std::size_t>(height),
-      [&](std::size_t row) {
-        const int v = static_cast<int>(row);
-        const float yn = scratch.ray_y[v];
-        float* depth_row = depth.ptr<float>(v);
-        std::int32_t* winner_row = winner.ptr<std::int32_t>(v);
-        auto* vertex_row = level0.vertex.ptr<cv::Vec3f>(v);
-        auto* normal_row = level0.normal.ptr<cv::Vec3f>(v);
-        float* intensity_row = level0.intensity.ptr<float>(v);
-        auto* radiance_row = prediction->radiance.ptr<cv::Vec3f>(v);
-        float* saturation_row = prediction->saturation.ptr<float>(v);
-        // The winners lie anywhere in the list and their colours anywhere in the map: two dependent cache misses
-        // per pixel, which the loads of the pixels ahead overlap (prefetched in two stages, entry then colour).
-        constexpr int kEntryAhead = 16, kColourAhead = 8;
-        for (int u = 0; u < std::min(width, kEntryAhead); ++u)
-          if (winner_row[u] >= 0) __builtin_prefetch(&list.entries[winner_row[u]].nx);
-        for (int u = 0; u < width; ++u) {
-          if (u + kEntryAhead < width && winner_row[u + kEntryAhead] >= 0)
-            __builtin_prefetch(&list.entries[winner_row[u + kEntryAhead]].nx);
-          if (u + kColourAhead < width && winner_row[u + kColourAhead] >= 0)
-            __builtin_prefetch(&map.colour[list.entries[winner_row[u + kColourAhead]].surfel]);
-          const std::int32_t id = winner_row[u];
-          if (id < 0) {
-            vertex_row[u] = normal_row[u] = radiance_row[u] = cv::Vec3f(0, 0, 0);
-            intensity_row[u] = nan;
-            saturation_row[u] = 0.0f;
-            continue;
-          }
-          const Splat& s = list.entries[id];
-          const float d = 1.0f / depth_row[u];  // inverse depth while splatting
-          depth_row[u] = d;
-          vertex_row[u] = cv::Vec3f(d * scratch.ray_x[u], d * yn, d);
-          normal_row[u] = cv::Vec3f(s.nx, s.ny, s.nz);
-          winner_row[u] = s.surfel;
-          const HdrColour& colour = map.colour[s.surfel];
-          if (colour.valid()) {
-            const float red = decode[colour.c2], green = decode[colour.c3], blue = decode[colour.c4];
-            radiance_row[u] = cv::Vec3f(red, green, blue);
-            const float luminance = 0.2126f * red + 0.7152f * green + 0.0722f * blue;
-            intensity_row[u] = luminance > 0.0f ? std::log2(luminance) : nan;
-            saturation_row[u] = 0.0f;
-          } else {
-            radiance_row[u] = cv::Vec3f(0, 0, 0);
-            intensity_row[u] = nan;
-            saturation_row[u] = static_cast<float>(Saturation(colour));  // eq. (5)
-          }
-        }
-      },
-      options.num_threads);
 
   prediction->world_from_camera = world_from_camera;
   prediction->levels[0].intrinsics = intrinsics;
