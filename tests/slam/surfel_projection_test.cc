@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <random>
 #include <vector>
 
@@ -30,6 +31,24 @@ SurfelMap ScatteredSurfels(int count, std::uint32_t seed) {
     map.Add(s);
   }
   return map;
+}
+
+// Every band is visited exactly once, with its own rows, whatever the numbers of bands and threads (also when
+// the bands do not divide among the threads, or are fewer than them).
+TEST(ForEachBandOf, VisitsEveryBandOnceForAnyBandAndThreadCount) {
+  for (int threads : {1, 2, 3, 16})
+    for (int bands : {1, 2, 5, 8, 17, 32}) {
+      std::vector<int> first_row(bands + 1);
+      for (int b = 0; b <= bands; ++b) first_row[b] = 3 * b;
+      std::vector<std::atomic<int>> visits(bands);
+      std::atomic<bool> rows_right{true};
+      internal::ForEachBandOf(bands, first_row, threads, [&](int band, int first, int end) {
+        ++visits[band];
+        if (first != 3 * band || end != 3 * band + 3) rows_right = false;
+      });
+      for (int b = 0; b < bands; ++b) EXPECT_EQ(visits[b].load(), 1) << bands << " bands, " << threads << " threads";
+      EXPECT_TRUE(rows_right.load());
+    }
 }
 
 TEST(IndexBlocks, HoldEachPixelsCellWinnersInRasterOrder) {

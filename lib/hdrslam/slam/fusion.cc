@@ -7,7 +7,8 @@
 //      a pixel whose block has none claims the best unmatched surfel of the neighbouring blocks (the claim nearest
 //      to the surfel's ray wins). At most one pixel merges into a surfel per frame;
 //   3. free-space violations, per surfel of the index map (read-only, before any update);
-//   4. Keller's update of the matched surfels and the four-case colour rule, per bucket of 1024 surfels;
+//   4. Keller's update of the matched surfels and the four-case colour rule, the merges ordered by bucket of 1024
+//      surfels and split into chunks of equal numbers of merges;
 //   5. new surfels for the pixels nothing explains, appended in pixel order;
 //   6. removal of unstable surfels that were not updated for unstable_max_age_frames, and of the violations.
 #include "hdrslam/slam/fusion.h"
@@ -45,7 +46,6 @@ struct FusionScratch {
   std::vector<float> alpha_x, alpha_y;  // Keller's radial weight, separable: alpha(u, v) = alpha_x[u] alpha_y[v]
   std::vector<int> new_per_row;
   std::vector<std::uint32_t> bucket_cursor;  // row chunks x surfel buckets, scratch
-  std::vector<std::uint32_t> bucket_offset;  // per bucket of surfels: its first merge
   std::vector<std::uint32_t> merge_pixel;    // the merged pixels (v << 16 | u), by surfel bucket
   std::vector<std::uint32_t> merge_surfel;   // their surfels
   std::vector<std::uint8_t> keep;
@@ -394,17 +394,14 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
     }
     scratch.new_per_row[v] = added;
   });
-  scratch.bucket_offset.resize(buckets + 1);
   std::uint32_t merges = 0;
   for (std::size_t bucket = 0; bucket < buckets; ++bucket) {
-    scratch.bucket_offset[bucket] = merges;
     for (std::size_t c = 0; c < row_chunks; ++c) {
       const std::uint32_t n = scratch.bucket_cursor[c * buckets + bucket];
       scratch.bucket_cursor[c * buckets + bucket] = merges;
       merges += n;
     }
   }
-  scratch.bucket_offset[buckets] = merges;
   scratch.merge_pixel.resize(merges);
   scratch.merge_surfel.resize(merges);
   for_each_chunk_row([&](std::size_t c, int v) {
@@ -418,8 +415,8 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
       }
   });
   // Chunks of equal numbers of merges (not of buckets: the surfels in view can crowd into a part of the index
-  // range, and equal buckets then left one thread idle); a bucket split between two chunks is harmless, as every
-  // surfel merges at most once.
+  // range, and equal buckets then left one thread idle). A bucket split between two chunks is harmless only
+  // because every surfel merges at most once (step 2): that invariant is what keeps two threads off one surfel.
   const std::size_t merge_chunks = std::min<std::size_t>(std::max<std::uint32_t>(merges, 1), 64);
   const float* const decode = LogCode16::DecodeTableFloat();
   ParallelFor(

@@ -48,12 +48,10 @@ void ProjectedRange(float c, float e, float z_near, float z_far, float* lo, floa
   *hi = b > 0.0f ? b / z_near : b / z_far;
 }
 
-// The interval of x where p x^2 + q x + r >= 0 for p < 0 < r (the extent of an ellipse along one axis), given
-// half_inv_p = 0.5 / p (both axes share p: one division per surfel instead of four). With p < 0 the root with
-// +sqrt is the lower end.
-void RootInterval(double p, double half_inv_p, double q, double r, double* lo, double* hi) {
+// The interval of x where p x^2 + q x + r >= 0 for p < 0 < r (the extent of an ellipse along one axis).
+void RootInterval(double p, double q, double r, double* lo, double* hi) {
   const double root = std::sqrt(std::max(0.0, q * q - 4.0 * p * r));
-  const double x1 = (-q + root) * half_inv_p, x2 = (-q - root) * half_inv_p;
+  const double x1 = (-q + root) / (2.0 * p), x2 = (-q - root) / (2.0 * p);
   *lo = std::min(x1, x2);
   *hi = std::max(x1, x2);
 }
@@ -151,11 +149,10 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
     float x_lo, x_hi, y_lo, y_hi;
     if (a > 0.0f && discriminant < 0.0) {  // an ellipse: its exact extents
       double lo, hi;
-      const double half_inv_discriminant = 0.5 / discriminant;
-      RootInterval(discriminant, half_inv_discriminant, 2.0 * b * e - 4.0 * static_cast<double>(c) * d, static_cast<double>(e) * e - 4.0 * c * f,
+      RootInterval(discriminant, 2.0 * b * e - 4.0 * static_cast<double>(c) * d, static_cast<double>(e) * e - 4.0 * c * f,
                    &lo, &hi);
       x_lo = static_cast<float>(xc + lo), x_hi = static_cast<float>(xc + hi);
-      RootInterval(discriminant, half_inv_discriminant, 2.0 * b * d - 4.0 * static_cast<double>(a) * e, static_cast<double>(d) * d - 4.0 * a * f,
+      RootInterval(discriminant, 2.0 * b * d - 4.0 * static_cast<double>(a) * e, static_cast<double>(d) * d - 4.0 * a * f,
                    &lo, &hi);
       y_lo = static_cast<float>(yc + lo), y_hi = static_cast<float>(yc + hi);
     } else {  // the disc reaches the camera's plane: its box, axis half extents r sqrt(1 - n_i^2)

@@ -148,20 +148,19 @@ void BinByBand(const ChunkedEntries<Entry>& list, int height, int num_threads, B
 }
 
 // body(band, first_row, end_row) for every band b covering rows [first_row[b], first_row[b + 1]), bands
-// interleaved over the threads of ParallelFor (whose chunks are contiguous): thread t gets bands t, t + threads, ...
+// interleaved over the threads: thread t of n = min(threads, bands) gets bands t, t + n, t + 2n, ... (for any
+// number of bands), so that an empty top or bottom of the image does not leave a thread idle.
 template <typename Body>
 void ForEachBandOf(int bands, const std::vector<int>& first_row, int num_threads, Body&& body) {
-  const int threads = ResolveThreadCount(num_threads);
   if (bands <= 0) return;
-  const int k = std::max(1, bands / threads);
+  const int workers = std::min(ResolveThreadCount(num_threads), bands);
   ParallelFor(
-      0, static_cast<std::size_t>(bands),
-      [&](std::size_t i) {
-        const int band = bands % threads == 0 ? static_cast<int>(i % k) * threads + static_cast<int>(i / k)
-                                              : static_cast<int>(i);
-        body(band, first_row[band], first_row[band + 1]);
+      0, static_cast<std::size_t>(workers),
+      [&](std::size_t t) {
+        for (int band = static_cast<int>(t); band < bands; band += workers)
+          body(band, first_row[band], first_row[band + 1]);
       },
-      threads);
+      workers);
 }
 
 template <typename Body>
