@@ -1,7 +1,5 @@
 #include "slam_cli.h"
 
-#include <algorithm>
-
 namespace hdrslam {
 
 void AddSlamOptions(CLI::App& app, SlamCli& cli) {
@@ -83,8 +81,7 @@ SlamOptions FinishSlamOptions(const SlamCli& cli) {
   for (int l = 0; l < kPyramidLevels; ++l) options.tracking.iterations[l] = cli.iterations.at(l);
   options.tracking.use_photometric = !cli.no_photometric;
   options.prediction.stable_weight = options.fusion.stable_weight;
-  options.fusion.max_normal_angle_cap_deg =
-      std::max(options.fusion.max_normal_angle_cap_deg, options.fusion.max_normal_angle_deg);
+  options.fusion.RaiseNormalGateCapToGate();
   options.Check();
   return options;
 }

@@ -398,7 +398,7 @@ int main(int argc, char** argv) {
   }
   if (normal_gate_deg > 0.0f) {
     options.fusion.max_normal_angle_deg = normal_gate_deg;
-    options.fusion.max_normal_angle_cap_deg = std::max(normal_gate_deg, options.fusion.max_normal_angle_cap_deg);
+    options.fusion.RaiseNormalGateCapToGate();
   }
   if (normal_gate_depth_m >= 0.0f) options.fusion.normal_gate_depth_m = normal_gate_depth_m;
   if (normal_baseline_px > 0) options.preprocess.normal_baseline_px = normal_baseline_px;

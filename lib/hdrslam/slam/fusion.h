@@ -43,6 +43,11 @@ struct FusionOptions {
   float max_radius_m = 0.05f;          // new surfels' radius cap (grazing views)
   int num_threads = 0;
   bool Check() const;
+  // Raises max_normal_angle_cap_deg to max_normal_angle_deg where it is below it: a gate widened past the
+  // default cap means that gate (the tools and the benchmark call it after setting the gate).
+  void RaiseNormalGateCapToGate() {
+    if (max_normal_angle_cap_deg < max_normal_angle_deg) max_normal_angle_cap_deg = max_normal_angle_deg;
+  }
 };
 
 // The normal gate at `depth_m` metres, degrees (FusionOptions::max_normal_angle_deg and what follows it).
