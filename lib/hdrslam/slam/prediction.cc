@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 
+#include "hdrslam/slam/splat_row.h"
 #include "hdrslam/slam/surfel_projection.h"
 #include "hdrslam/util/error.h"
 
@@ -263,32 +264,16 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
       const int v0 = std::max(internal::FirstRow(rows), first_row);
       const int v1 = std::min(internal::LastRow(rows), end_row - 1);
       const Splat& sp = list.entries[id];
-      const std::int32_t entry = static_cast<std::int32_t>(id);
+      internal::SplatRowTerms terms{sp.xc, sp.a, 0.0f, 0.0f, 0.0f, sp.ds, sp.min_inv_z, 0.0f,
+                                    nearer_factor, same_factor, static_cast<std::int32_t>(id)};  // (splat_row.h)
       for (int v = v0; v <= v1; ++v) {
         const float t = scratch.ray_y[v] - sp.yc;
-        const float row_linear = sp.b * t + sp.d;                 // q = (a s + row_linear) s + row_constant
-        const float row_constant = (sp.c * t + sp.e) * t + sp.f;
-        const float row_inv_z = sp.inv_z + sp.dt * t;
-        const float t2 = t * t;
-        float* inv_z_row = depth.ptr<float>(v);
-        float* distance_row = scratch.centre_distance2.ptr<float>(v);
-        std::int32_t* winner_row = winner.ptr<std::int32_t>(v);
-        for (int u = sp.col0; u <= sp.col1; ++u) {
-          const float s = scratch.ray_x[u] - sp.xc;
-          const float q = (sp.a * s + row_linear) * s + row_constant;
-          const float inv_z = row_inv_z + sp.ds * s;
-          const float distance2 = s * s + t2;
-          const float current = inv_z_row[u], current_distance2 = distance_row[u];
-          // Branch-free (bitwise & and |, selects): which disc wins a pixel is data-dependent noise to a branch
-          // predictor.
-          const bool inside = (q <= 0.0f) & (inv_z > sp.min_inv_z);
-          const bool nearer = (inv_z > current * nearer_factor) |
-                              ((inv_z >= current * same_factor) & (distance2 < current_distance2));
-          const bool take = inside & nearer;
-          inv_z_row[u] = take ? inv_z : current;
-          distance_row[u] = take ? distance2 : current_distance2;
-          winner_row[u] = take ? entry : winner_row[u];
-        }
+        terms.linear = sp.b * t + sp.d;  // q = (a s + linear) s + constant
+        terms.constant = (sp.c * t + sp.e) * t + sp.f;
+        terms.row_inv_z = sp.inv_z + sp.dt * t;
+        terms.t2 = t * t;
+        internal::SplatRow(terms, scratch.ray_x.data(), sp.col0, sp.col1, width, depth.ptr<float>(v),
+                           scratch.centre_distance2.ptr<float>(v), winner.ptr<std::int32_t>(v));
       }
     }
     fill_rows(first_row, end_row);  // step 3
