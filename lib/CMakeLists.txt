@@ -46,3 +46,9 @@ install(DIRECTORY hdrslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING
 # relies on; it does not reassociate or change any result). The AVX2 instance is chosen per function.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/tracking.cc PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 # --- end tracking
+# --- prediction: the conics of a block of surfels (slam/splat_conics.cc) are computed with both branches of each
+# select in every lane; GCC vectorises that only without trapping math (it then may evaluate a division whose
+# result a select drops) and without errno for sqrt (nothing reads it). Neither changes a result. The cost model
+# of -O3 also at -O2 (RelWithDebInfo, the tests' build), so that the tests run the vectorised code.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/splat_conics.cc PROPERTIES COMPILE_OPTIONS
+  "-fno-trapping-math;-fno-math-errno;-fvect-cost-model=dynamic")

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 
+#include "hdrslam/slam/splat_conics.h"
 #include "hdrslam/slam/splat_row.h"
 #include "hdrslam/slam/surfel_projection.h"
 #include "hdrslam/util/error.h"
@@ -40,22 +41,6 @@ struct PredictionScratch {
   std::vector<float> ray_x, ray_y;  // (u - cx) / fx per column, (v - cy) / fy per row
   cv::Mat centre_distance2;         // CV_32F per pixel: s^2 + t^2 of the winning disc
 };
-
-// The range [lo, hi] of X / Z over the box [c - e, c + e] x [z_near, z_far] (z_near > 0): with e and the z range
-// the disc's axis-aligned half extents, it contains the disc's projection (the fallback for degenerate conics).
-void ProjectedRange(float c, float e, float z_near, float z_far, float* lo, float* hi) {
-  const float a = c - e, b = c + e;
-  *lo = a < 0.0f ? a / z_near : a / z_far;
-  *hi = b > 0.0f ? b / z_near : b / z_far;
-}
-
-// The interval of x where p x^2 + q x + r >= 0 for p < 0 < r (the extent of an ellipse along one axis).
-void RootInterval(double p, double q, double r, double* lo, double* hi) {
-  const double root = std::sqrt(std::max(0.0, q * q - 4.0 * p * r));
-  const double x1 = (-q + root) / (2.0 * p), x2 = (-q - root) / (2.0 * p);
-  *lo = std::min(x1, x2);
-  *hi = std::max(x1, x2);
-}
 
 }  // namespace
 
@@ -112,70 +97,69 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
   unit(-fy, height - 0.5f - cy, plane_bottom);
   const float cull_margin = 1.01f, cull_pixel = 1.0f / std::min(fx, fy);
 
-  // 1. Cull and project: the stable/recent rule, depth range, facing the camera, bounding box in the image.
-  internal::CollectEntries(map.size(), options.num_threads, &scratch.list,
-                           [&](std::size_t i, Splat* s, std::uint32_t* rows) {
-    if (!(map.weight[i] >= stable_weight || static_cast<long long>(map.last_seen[i]) >= oldest_recent)) return false;
-    const float radius = map.radius[i];
-    if (!(radius > 0.0f)) return false;
-    const float z = r(2, 0) * map.x[i] + r(2, 1) * map.y[i] + r(2, 2) * map.z[i] + t.z();
-    if (!(z > kNearM && z <= max_depth)) return false;
-    const float x = r(0, 0) * map.x[i] + r(0, 1) * map.y[i] + r(0, 2) * map.z[i] + t.x();
-    const float y = r(1, 0) * map.x[i] + r(1, 1) * map.y[i] + r(1, 2) * map.z[i] + t.y();
-    // Most surfels in front of the camera lie outside its field of view: reject those whose bounding sphere
-    // (with a margin) is outside one of the four side planes before computing their conic. Only a sphere in
-    // front of the camera's plane is tested, where the disc's projection is the ellipse whose extents decide
-    // below, so exactly the same surfels are drawn as without the test.
-    if (z > radius) {
-      const float reach = cull_margin * radius + z * cull_pixel;
-      if (plane_left[0] * x + plane_left[1] * z < -reach || plane_right[0] * x + plane_right[1] * z < -reach ||
-          plane_top[0] * y + plane_top[1] * z < -reach || plane_bottom[0] * y + plane_bottom[1] * z < -reach)
-        return false;
+  // 1. Cull and project: the stable/recent rule, depth range, facing the camera, bounding box in the image. The
+  // tests per surfel, then the conics of a block of the surfels that passed (ConicBlock), then their boxes.
+  const internal::ImageBounds bounds{fx, fy, cx, cy, width - 1.0f, height - 1.0f};
+  internal::CollectChunks(map.size(), options.num_threads, &scratch.list,
+                          [&](std::size_t first, std::size_t last, Splat* splats, std::uint32_t* rows) {
+    thread_local internal::ConicBlock block_of_thread;
+    internal::ConicBlock& q = block_of_thread;
+    std::size_t kept = 0;
+    auto flush = [&](int count) {
+      internal::Conics(&q, count, bounds);
+      for (int j = 0; j < count; ++j) {
+        if (!(q.u_lo[j] <= q.u_hi[j] && q.v_lo[j] <= q.v_hi[j])) continue;
+        const int u0 = internal::CeilToInt(q.u_lo[j]), u1 = internal::FloorToInt(q.u_hi[j]);
+        const int v0 = internal::CeilToInt(q.v_lo[j]), v1 = internal::FloorToInt(q.v_hi[j]);
+        if (u0 > u1 || v0 > v1) continue;
+        const float inv_plane = q.inv_plane[j], nx = q.nx[j], ny = q.ny[j];
+        splats[kept] = Splat{q.xc[j], q.yc[j], q.a[j], q.b[j], q.c[j], q.d[j], q.e[j], q.f[j], q.inv_z[j],
+                             nx * inv_plane, ny * inv_plane, -kMinCos * inv_plane, nx, ny, q.nz[j], q.surfel[j],
+                             static_cast<std::int16_t>(u0), static_cast<std::int16_t>(u1)};
+        rows[kept] = internal::PackRows(v0, v1);
+        ++kept;
+      }
+    };
+    int count = 0;
+    for (std::size_t i = first; i < last; ++i) {
+      if (!(map.weight[i] >= stable_weight || static_cast<long long>(map.last_seen[i]) >= oldest_recent)) continue;
+      const float radius = map.radius[i];
+      if (!(radius > 0.0f)) continue;
+      const float z = r(2, 0) * map.x[i] + r(2, 1) * map.y[i] + r(2, 2) * map.z[i] + t.z();
+      if (!(z > kNearM && z <= max_depth)) continue;
+      const float x = r(0, 0) * map.x[i] + r(0, 1) * map.y[i] + r(0, 2) * map.z[i] + t.x();
+      const float y = r(1, 0) * map.x[i] + r(1, 1) * map.y[i] + r(1, 2) * map.z[i] + t.y();
+      // Most surfels in front of the camera lie outside its field of view: reject those whose bounding sphere
+      // (with a margin) is outside one of the four side planes before computing their conic. Only a sphere in
+      // front of the camera's plane is tested, where the disc's projection is the ellipse whose extents decide
+      // below, so exactly the same surfels are drawn as without the test.
+      if (z > radius) {
+        const float reach = cull_margin * radius + z * cull_pixel;
+        if (plane_left[0] * x + plane_left[1] * z < -reach || plane_right[0] * x + plane_right[1] * z < -reach ||
+            plane_top[0] * y + plane_top[1] * z < -reach || plane_bottom[0] * y + plane_bottom[1] * z < -reach)
+          continue;
+      }
+      const float nx = r(0, 0) * map.nx[i] + r(0, 1) * map.ny[i] + r(0, 2) * map.nz[i];
+      const float ny = r(1, 0) * map.nx[i] + r(1, 1) * map.ny[i] + r(1, 2) * map.nz[i];
+      const float nz = r(2, 0) * map.nx[i] + r(2, 1) * map.ny[i] + r(2, 2) * map.nz[i];
+      const float plane = nx * x + ny * y + nz * z;
+      if (!(plane < 0.0f)) continue;  // the normal faces away: the back of a surface
+      q.x[count] = x;
+      q.y[count] = y;
+      q.z[count] = z;
+      q.nx[count] = nx;
+      q.ny[count] = ny;
+      q.nz[count] = nz;
+      q.radius[count] = radius;
+      q.plane[count] = plane;
+      q.surfel[count] = static_cast<std::int32_t>(i);
+      if (++count == internal::kConicBlock) {
+        flush(count);
+        count = 0;
+      }
     }
-    const float nx = r(0, 0) * map.nx[i] + r(0, 1) * map.ny[i] + r(0, 2) * map.nz[i];
-    const float ny = r(1, 0) * map.nx[i] + r(1, 1) * map.ny[i] + r(1, 2) * map.nz[i];
-    const float nz = r(2, 0) * map.nx[i] + r(2, 1) * map.ny[i] + r(2, 2) * map.nz[i];
-    const float plane = nx * x + ny * y + nz * z;
-    if (!(plane < 0.0f)) return false;  // the normal faces away: the back of a surface
-    const float r2 = radius * radius;
-    const float inv_z = 1.0f / z, xc = x * inv_z, yc = y * inv_z, w = plane * inv_z;  // w = n . d at the centre
-    // The gradient of (n . p) d - (n . d) p along s and along t.
-    const float e1x = plane - nx * x, e1y = -nx * y, e1z = -nx * z;
-    const float e2x = -ny * x, e2y = plane - ny * y, e2z = -ny * z;
-    const float a = e1x * e1x + e1y * e1y + e1z * e1z - r2 * nx * nx;
-    const float b = 2.0f * (e1x * e2x + e1y * e2y + e1z * e2z - r2 * nx * ny);
-    const float c = e2x * e2x + e2y * e2y + e2z * e2z - r2 * ny * ny;
-    const float d = -2.0f * r2 * nx * w, e = -2.0f * r2 * ny * w, f = -r2 * w * w;
-    const double discriminant = static_cast<double>(b) * b - 4.0 * static_cast<double>(a) * c;
-    float x_lo, x_hi, y_lo, y_hi;
-    if (a > 0.0f && discriminant < 0.0) {  // an ellipse: its exact extents
-      double lo, hi;
-      RootInterval(discriminant, 2.0 * b * e - 4.0 * static_cast<double>(c) * d, static_cast<double>(e) * e - 4.0 * c * f,
-                   &lo, &hi);
-      x_lo = static_cast<float>(xc + lo), x_hi = static_cast<float>(xc + hi);
-      RootInterval(discriminant, 2.0 * b * d - 4.0 * static_cast<double>(a) * e, static_cast<double>(d) * d - 4.0 * a * f,
-                   &lo, &hi);
-      y_lo = static_cast<float>(yc + lo), y_hi = static_cast<float>(yc + hi);
-    } else {  // the disc reaches the camera's plane: its box, axis half extents r sqrt(1 - n_i^2)
-      const float ex = radius * std::sqrt(std::max(0.0f, 1.0f - nx * nx));
-      const float ey = radius * std::sqrt(std::max(0.0f, 1.0f - ny * ny));
-      const float ez = radius * std::sqrt(std::max(0.0f, 1.0f - nz * nz));
-      const float z_near = std::max(z - ez, 0.5f * z), z_far = z + ez;
-      ProjectedRange(x, ex, z_near, z_far, &x_lo, &x_hi);
-      ProjectedRange(y, ey, z_near, z_far, &y_lo, &y_hi);
-    }
-    // Pixel centres are at integer coordinates; clip to the image (as floats first: huge discs near the camera).
-    const float u_lo = std::max(0.0f, fx * x_lo + cx), u_hi = std::min(width - 1.0f, fx * x_hi + cx);
-    const float v_lo = std::max(0.0f, fy * y_lo + cy), v_hi = std::min(height - 1.0f, fy * y_hi + cy);
-    if (!(u_lo <= u_hi && v_lo <= v_hi)) return false;
-    const int u0 = internal::CeilToInt(u_lo), u1 = internal::FloorToInt(u_hi);
-    const int v0 = internal::CeilToInt(v_lo), v1 = internal::FloorToInt(v_hi);
-    if (u0 > u1 || v0 > v1) return false;
-    const float inv_plane = 1.0f / plane;
-    *s = Splat{xc, yc, a, b, c, d, e, f, inv_z, nx * inv_plane, ny * inv_plane, -kMinCos * inv_plane, nx, ny, nz,
-               static_cast<std::int32_t>(i), static_cast<std::int16_t>(u0), static_cast<std::int16_t>(u1)};
-    *rows = internal::PackRows(v0, v1);
-    return true;
+    flush(count);
+    return kept;
   });
   const internal::ChunkedEntries<Splat>& list = scratch.list;
   prediction->surfels_in_view = static_cast<int>(list.total());

@@ -55,10 +55,10 @@ inline std::uint32_t PackRows(int first, int last) {
 inline int FirstRow(std::uint32_t rows) { return static_cast<int>(rows & 0xffffu); }
 inline int LastRow(std::uint32_t rows) { return static_cast<int>(rows >> 16); }
 
-// Calls project(i, &entry, &rows) for every surfel i < n in parallel chunks; an entry is kept when it returns true.
-// No allocation once `out` has grown to the map's size.
-template <typename Entry, typename Project>
-void CollectEntries(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, Project&& project) {
+// body(first, last, entries, rows) for the surfels [first, last) of each of the parallel chunks: it writes the
+// entries it keeps from entries[0] and rows[0] on, in surfel order, and returns their number.
+template <typename Entry, typename ChunkBody>
+void CollectChunks(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, ChunkBody&& body) {
   const int threads = ResolveThreadCount(num_threads);
   const std::size_t chunks = threads == 1 ? 1 : 4 * static_cast<std::size_t>(threads);
   if (out->entries.size() < n) {
@@ -71,13 +71,22 @@ void CollectEntries(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, 
       0, chunks,
       [&](std::size_t c) {
         const std::size_t first = n * c / chunks, last = n * (c + 1) / chunks;
-        std::size_t k = first;
-        for (std::size_t i = first; i < last; ++i)
-          if (project(i, &out->entries[k], &out->rows[k])) ++k;
         out->begin[c] = first;
-        out->count[c] = k - first;
+        out->count[c] = body(first, last, out->entries.data() + first, out->rows.data() + first);
       },
       threads);
+}
+
+// Calls project(i, &entry, &rows) for every surfel i < n in parallel chunks; an entry is kept when it returns true.
+// No allocation once `out` has grown to the map's size.
+template <typename Entry, typename Project>
+void CollectEntries(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, Project&& project) {
+  CollectChunks(n, num_threads, out, [&](std::size_t first, std::size_t last, Entry* entries, std::uint32_t* rows) {
+    std::size_t k = 0;
+    for (std::size_t i = first; i < last; ++i)
+      if (project(i, &entries[k], &rows[k])) ++k;
+    return k;
+  });
 }
 
 // Image rows split into bands, and the entry ids of a ChunkedEntries binned by the bands their row spans overlap
