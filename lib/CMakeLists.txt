@@ -50,5 +50,7 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/tracking.cc
 # select in every lane; GCC vectorises that only without trapping math (it then may evaluate a division whose
 # result a select drops) and without errno for sqrt (nothing reads it). Neither changes a result. The cost model
 # of -O3 also at -O2 (RelWithDebInfo, the tests' build), so that the tests run the vectorised code.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/splat_conics.cc PROPERTIES COMPILE_OPTIONS
+# The same for the unit normals of preprocessing (slam/unit_normals.cc).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/splat_conics.cc
+  ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/unit_normals.cc PROPERTIES COMPILE_OPTIONS
   "-fno-trapping-math;-fno-math-errno;-fvect-cost-model=dynamic")

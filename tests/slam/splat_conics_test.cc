@@ -12,6 +12,8 @@
 
 #include <Eigen/Core>
 
+#include "hdrslam/util/cpu_features.h"
+
 namespace hdrslam::internal {
 namespace {
 
@@ -112,7 +114,7 @@ TEST(SplatConics, BothInstancesGiveThePerSurfelCodesBits) {
     }
     ConicsBaseline(&q, count, k);
     ExpectReferenceBits(q, count, k, "baseline", &ellipses);
-    if (HaveAvx2()) {
+    if (CpuHasAvx2()) {
       ConicBlock avx2 = q;
       std::fill(std::begin(avx2.u_lo), std::end(avx2.u_lo), -1.0f);
       ConicsAvx2(&avx2, count, k);

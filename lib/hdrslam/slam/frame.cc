@@ -12,6 +12,8 @@
 #include "hdrslam/geometry/pinhole.h"
 #include "hdrslam/slam/hdr_colour.h"
 #include "hdrslam/slam/rectify.h"
+#include "hdrslam/slam/unit_normals.h"
+#include "hdrslam/util/cpu_features.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -94,8 +96,7 @@ void BilateralRowInteriorBaseline(
 void BilateralRowInterior(
     const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* sum,
     float* weight_sum, float* out) {
-  static const bool avx2 = __builtin_cpu_supports("avx2");
-  if (avx2) BilateralRowInteriorAvx2(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
+  if (CpuHasAvx2()) BilateralRowInteriorAvx2(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
   else BilateralRowInteriorBaseline(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
 }
 
@@ -170,15 +171,32 @@ void ComputeVertexNormal(const Intrinsics& k, float max_jump, int baseline, int 
   // the one-sided difference over b pixels towards the other: pixels beside a depth edge, a hole or the image
   // border keep their normal (central differences alone drop b pixels on each side of every edge, 1.1 cm at
   // 3 m for b = 2, which the surface's edges then lack). A pixel continuous on neither side has no normal.
+  // Per row: the cross products of the differences (0 where there are none), then their unit normals for the
+  // whole row (internal::UnitNormals).
   const int b = baseline;
   ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
     const int y = static_cast<int>(row);
+    const int width = depth.cols;
+    thread_local std::vector<float> scratch;
+    scratch.resize(9 * static_cast<std::size_t>(width));
+    float* const cx = scratch.data();
+    float* const cy = cx + width;
+    float* const cz = cy + width;
+    float* const px = cz + width;
+    float* const py = px + width;
+    float* const pz = py + width;
+    float* const ux = pz + width;
+    float* const uy = ux + width;
+    float* const uz = uy + width;
     cv::Vec3f* n = level->normal.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < depth.cols; ++x) n[x] = cv::Vec3f(0, 0, 0);
     const cv::Vec3f* up = y >= b ? level->vertex.ptr<cv::Vec3f>(y - b) : nullptr;
     const cv::Vec3f* mid = level->vertex.ptr<cv::Vec3f>(y);
     const cv::Vec3f* down = y + b < depth.rows ? level->vertex.ptr<cv::Vec3f>(y + b) : nullptr;
-    for (int x = 0; x < depth.cols; ++x) {
+    for (int x = 0; x < width; ++x) {
+      cx[x] = cy[x] = cz[x] = 0.0f;
+      px[x] = mid[x][0];
+      py[x] = mid[x][1];
+      pz[x] = mid[x][2];
       const float z = mid[x][2];
       if (z <= 0.0f) continue;
       const float limit = max_jump * z * static_cast<float>(b);
@@ -195,13 +213,13 @@ void ComputeVertexNormal(const Intrinsics& k, float max_jump, int baseline, int 
       if (!difference(x >= b ? &mid[x - b] : nullptr, x + b < depth.cols ? &mid[x + b] : nullptr, &dx) ||
           !difference(up ? &up[x] : nullptr, down ? &down[x] : nullptr, &dy))
         continue;
-      cv::Vec3f normal = dy.cross(dx);
-      const float norm = static_cast<float>(cv::norm(normal));
-      if (!(norm > 0.0f)) continue;
-      normal /= norm;
-      if (normal.dot(mid[x]) > 0.0f) normal = -normal;
-      n[x] = normal;
+      const cv::Vec3f cross = dy.cross(dx);
+      cx[x] = cross[0];
+      cy[x] = cross[1];
+      cz[x] = cross[2];
     }
+    internal::UnitNormals(cx, cy, cz, px, py, pz, width, ux, uy, uz);
+    for (int x = 0; x < width; ++x) n[x] = cv::Vec3f(ux[x], uy[x], uz[x]);
   }, threads);
 }
 

@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "hdrslam/util/cpu_features.h"
+
 namespace hdrslam::internal {
 
 namespace {
@@ -82,13 +84,8 @@ __attribute__((target("avx2"))) void ConicsAvx2(ConicBlock* q, int count, const 
   ConicsOfBlock(q, count, k);
 }
 
-bool HaveAvx2() {
-  static const bool have = __builtin_cpu_supports("avx2");
-  return have;
-}
-
 void Conics(ConicBlock* q, int count, const ImageBounds& k) {
-  if (HaveAvx2())
+  if (CpuHasAvx2())
     ConicsAvx2(q, count, k);
   else
     ConicsBaseline(q, count, k);

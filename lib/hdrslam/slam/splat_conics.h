@@ -34,9 +34,8 @@ struct ImageBounds {
 // AVX2 instance where the CPU has AVX2, else by the baseline one. The two give the same bits.
 void Conics(ConicBlock* block, int count, const ImageBounds& bounds);
 
-// The two instances, for tests: ConicsAvx2 only where the CPU has AVX2 (HaveAvx2).
+// The two instances, for tests: ConicsAvx2 only where the CPU has AVX2 (CpuHasAvx2, util/cpu_features.h).
 void ConicsBaseline(ConicBlock* block, int count, const ImageBounds& bounds);
 void ConicsAvx2(ConicBlock* block, int count, const ImageBounds& bounds);
-bool HaveAvx2();
 
 }  // namespace hdrslam::internal
