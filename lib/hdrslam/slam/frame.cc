@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "hdrslam/geometry/pinhole.h"
+#include "hdrslam/slam/bilateral_row.h"
 #include "hdrslam/slam/hdr_colour.h"
 #include "hdrslam/slam/rectify.h"
 #include "hdrslam/slam/unit_normals.h"
@@ -78,9 +79,13 @@ __attribute__((always_inline)) inline void BilateralRowInteriorBody(
   for (int x = x0; x < x1; ++x) out[x] = centre[x] > 0.0f ? sum[x] / weight_sum[x] : 0.0f;
 }
 
+}  // namespace
+
 // The interior row twice, chosen at run time: for AVX2 (per function, so the rest of the library keeps the
 // baseline ISA; without FMA, so that both give the same floats: the same operations per column in the same
-// order, only more columns per instruction) and for the baseline ISA.
+// order, only more columns per instruction) and for the baseline ISA (bilateral_row.h).
+namespace internal {
+
 __attribute__((target("avx2"))) void BilateralRowInteriorAvx2(
     const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* __restrict sum,
     float* __restrict weight_sum, float* __restrict out) {
@@ -93,11 +98,15 @@ void BilateralRowInteriorBaseline(
   BilateralRowInteriorBody(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
 }
 
+}  // namespace internal
+
+namespace {
+
 void BilateralRowInterior(
     const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* sum,
     float* weight_sum, float* out) {
-  if (CpuHasAvx2()) BilateralRowInteriorAvx2(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
-  else BilateralRowInteriorBaseline(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
+  if (CpuHasAvx2()) internal::BilateralRowInteriorAvx2(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
+  else internal::BilateralRowInteriorBaseline(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
 }
 
 // Edge-preserving smoothing of depth for vertex and normal maps; pixels without depth neither contribute nor
