@@ -46,11 +46,17 @@ install(DIRECTORY hdrslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING
 # relies on; it does not reassociate or change any result). The AVX2 instance is chosen per function.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/tracking.cc PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 # --- end tracking
-# --- prediction: the conics of a block of surfels (slam/splat_conics.cc) are computed with both branches of each
-# select in every lane; GCC vectorises that only without trapping math (it then may evaluate a division whose
-# result a select drops) and without errno for sqrt (nothing reads it). Neither changes a result. The cost model
-# of -O3 also at -O2 (RelWithDebInfo, the tests' build), so that the tests run the vectorised code.
-# The same for the unit normals of preprocessing (slam/unit_normals.cc).
+# --- prediction and preprocessing kernels with a scalar reference or two instances that must give the same bits
+# (slam/splat_row.h in prediction.cc, the bilateral row in frame.cc, slam/splat_conics.cc, slam/unit_normals.cc):
+# no contraction into FMA, should a build add -mfma or -march (the baseline and AVX2 targets have no FMA, so this
+# changes nothing in the default build).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/prediction.cc
+  ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/frame.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# The conics of a block of surfels (slam/splat_conics.cc) and the unit normals (slam/unit_normals.cc) are computed
+# with both arms of each select in every lane; GCC vectorises that only without trapping math (it then may
+# evaluate a division whose result a select drops) and without errno for sqrt (nothing reads it). Neither
+# changes a result. GCC's -O3 cost model also at -O2 (RelWithDebInfo, the tests' build), so that the tests run
+# the vectorised code.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/splat_conics.cc
   ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/unit_normals.cc PROPERTIES COMPILE_OPTIONS
-  "-fno-trapping-math;-fno-math-errno;-fvect-cost-model=dynamic")
+  "-ffp-contract=off;-fno-trapping-math;-fno-math-errno;$<$<CXX_COMPILER_ID:GNU>:-fvect-cost-model=dynamic>")

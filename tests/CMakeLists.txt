@@ -9,6 +9,9 @@ list(FILTER HDRSLAM_TEST_SOURCES EXCLUDE REGEX "/bench/")
 foreach(source ${HDRSLAM_TEST_SOURCES})
   hdrslam_add_test(${source})
 endforeach()
+# The kernel tests' scalar references must round every operation like the kernels (lib/CMakeLists.txt).
+set_source_files_properties(slam/splat_row_test.cc slam/splat_conics_test.cc slam/unit_normals_test.cc
+  slam/bilateral_row_test.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 # The export tests read the EXR outputs back through OpenImageIO itself (channel names, per-channel types).
 foreach(target export_model_export_test export_hdr_merge_test tools_export_test)

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <random>
 #include <vector>
@@ -66,6 +67,7 @@ TEST(BilateralRow, InstancesAgreeBitForBitAndWithTheDefinition) {
         ++compared;
       }
     }
+  if (!CpuHasAvx2()) std::printf("no AVX2 on this CPU: only the baseline instance was checked\n");
   EXPECT_GT(compared, 1800);
 }
 

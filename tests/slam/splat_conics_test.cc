@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <random>
 
@@ -70,16 +71,24 @@ Reference ReferenceConic(float x, float y, float z, float nx, float ny, float nz
   return {xc, yc, a, b, c, d, e, f, inv_z, 1.0f / plane, u_lo, u_hi, v_lo, v_hi, out.ellipse};
 }
 
+void FillOutputs(ConicBlock* q, float value) {
+  for (float* array : {q->xc, q->yc, q->a, q->b, q->c, q->d, q->e, q->f, q->inv_z, q->inv_plane, q->u_lo, q->u_hi,
+                       q->v_lo, q->v_hi})
+    std::fill(array, array + kConicBlock, value);
+}
+
 bool SameBits(float a, float b) { return std::memcmp(&a, &b, sizeof(float)) == 0; }
 
 // Checks every output of the block's first `count` surfels against the reference; counts the ellipses.
 void ExpectReferenceBits(const ConicBlock& q, int count, const ImageBounds& k, const char* instance, int* ellipses) {
   for (int j = 0; j < count; ++j) {
-    const Reference r = ReferenceConic(q.x[j], q.y[j], q.z[j], q.nx[j], q.ny[j], q.nz[j], q.radius[j], q.plane[j], k);
+    const Reference r =
+        ReferenceConic(q.x[j], q.y[j], q.z[j], q.nx[j], q.ny[j], q.nz[j], q.radius[j], q.plane[j], k);
     *ellipses += r.ellipse;
-    const float expected[] = {r.xc, r.yc, r.a, r.b, r.c, r.d, r.e, r.f, r.inv_z, r.inv_plane, r.u_lo, r.u_hi, r.v_lo, r.v_hi};
-    const float actual[] = {q.xc[j], q.yc[j], q.a[j], q.b[j], q.c[j], q.d[j], q.e[j], q.f[j], q.inv_z[j], q.inv_plane[j],
-                            q.u_lo[j], q.u_hi[j], q.v_lo[j], q.v_hi[j]};
+    const float expected[] = {r.xc, r.yc, r.a, r.b, r.c, r.d, r.e, r.f, r.inv_z, r.inv_plane,
+                              r.u_lo, r.u_hi, r.v_lo, r.v_hi};
+    const float actual[] = {q.xc[j], q.yc[j], q.a[j], q.b[j], q.c[j], q.d[j], q.e[j], q.f[j], q.inv_z[j],
+                            q.inv_plane[j], q.u_lo[j], q.u_hi[j], q.v_lo[j], q.v_hi[j]};
     for (int i = 0; i < 14; ++i)
       ASSERT_TRUE(SameBits(expected[i], actual[i]))
           << instance << ", surfel " << j << ", output " << i << ": " << actual[i] << " against " << expected[i]
@@ -95,7 +104,7 @@ TEST(SplatConics, BothInstancesGiveThePerSurfelCodesBits) {
   std::uniform_real_distribution<float> unit(0.0f, 1.0f), signed_unit(-1.0f, 1.0f);
   int ellipses = 0, total = 0;
   for (int block = 0; block < 40; ++block) {
-    ConicBlock q;
+    ConicBlock q{};
     const int count = block == 0 ? 1 : block == 1 ? 7 : kConicBlock;  // also blocks shorter than a vector
     for (int j = 0; j < count; ++j) {
       const float z = 0.02f + 5.0f * unit(rng) * unit(rng);
@@ -112,17 +121,18 @@ TEST(SplatConics, BothInstancesGiveThePerSurfelCodesBits) {
       q.x[j] = x, q.y[j] = y, q.z[j] = z, q.nx[j] = n.x(), q.ny[j] = n.y(), q.nz[j] = n.z();
       q.radius[j] = radius, q.plane[j] = plane, q.surfel[j] = j;
     }
+    FillOutputs(&q, -7.0f);  // so that an output an instance fails to write shows
+    ConicBlock avx2 = q;  // the inputs; the outputs are still the -7 of FillOutputs
     ConicsBaseline(&q, count, k);
     ExpectReferenceBits(q, count, k, "baseline", &ellipses);
     if (CpuHasAvx2()) {
-      ConicBlock avx2 = q;
-      std::fill(std::begin(avx2.u_lo), std::end(avx2.u_lo), -1.0f);
       ConicsAvx2(&avx2, count, k);
       int unused = 0;
       ExpectReferenceBits(avx2, count, k, "avx2", &unused);
     }
     total += count;
   }
+  if (!CpuHasAvx2()) std::printf("no AVX2 on this CPU: only the baseline instance was checked\n");
   // Both branches of the per-surfel code are covered, each many times.
   EXPECT_GT(ellipses, total / 2);
   EXPECT_GT(total - ellipses, 200);

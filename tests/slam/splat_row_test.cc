@@ -62,7 +62,7 @@ TEST(SplatRow, Sse2AndScalarVersionsGiveTheSameBits) {
       ASSERT_EQ(std::memcmp(scalar.distance2.data(), simd.distance2.data(), width * sizeof(float)), 0)
           << "width " << width << ", trial " << trial;
       ASSERT_EQ(scalar.winner, simd.winner) << "width " << width << ", trial " << trial;
-      for (int u = u0; u <= u1; ++u) (scalar.winner[u] == trial ? taken : kept) += 1;
+      for (int u = u0; u <= u1; ++u) (scalar.winner[u] != row.winner[u] ? taken : kept) += 1;
     }
   }
   // Both outcomes occur often, so the comparison covers the selects both ways.

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <random>
 #include <vector>
@@ -67,6 +68,7 @@ TEST(UnitNormals, BothInstancesGiveTheOpenCvCodesBits) {
       }
     }
   }
+  if (!CpuHasAvx2()) std::printf("no AVX2 on this CPU: only the baseline instance was checked\n");
   EXPECT_GT(turned, 200);
   EXPECT_GT(kept, 200);
   EXPECT_GT(none, 50);

@@ -11,7 +11,9 @@ namespace hdrslam::internal {
 namespace {
 
 // Each lane computes what the per-pixel code computed, operation by operation in the same order (no
-// contraction), so the results do not depend on the vector width.
+// contraction), so the results do not depend on the vector width. cv::norm's sum starts from 0, whose addition
+// to the first square (never -0) is exact, so it is left out here; Vec::dot's is kept, as it can turn a -0
+// into +0.
 __attribute__((always_inline)) inline void UnitNormalsBody(const float* __restrict cx, const float* __restrict cy,
                                                            const float* __restrict cz, const float* __restrict px,
                                                            const float* __restrict py, const float* __restrict pz,

@@ -10,7 +10,7 @@ namespace hdrslam::internal {
 // For each of `count` pixels: the cross product c (0 where the pixel has no normal) and the vertex p, as
 // structure of arrays. Writes n = c * (1 / |c|), |c| = sqrt(c.c) in double rounded to float (OpenCV's cv::norm
 // and Vec::operator/=), negated where n . p > 0 (summed as cv::Vec::dot sums), and 0 where |c| is not > 0. The
-// two instances give the same bits.
+// two instances give the same bits. No two of the ten arrays may overlap (they are restrict-qualified).
 void UnitNormals(const float* cx, const float* cy, const float* cz, const float* px, const float* py, const float* pz,
                  int count, float* nx, float* ny, float* nz);
 
