@@ -1,5 +1,6 @@
 // The conics of prediction's splats for a block of surfels (splat_conics.h). Compiled with -fno-trapping-math
-// and -fno-math-errno (lib/CMakeLists.txt), without which GCC does not vectorise the selects below.
+// and -fno-math-errno, without which GCC does not vectorise the selects below, and -ffp-contract=off
+// (lib/CMakeLists.txt).
 #include "hdrslam/slam/splat_conics.h"
 
 #include <cmath>

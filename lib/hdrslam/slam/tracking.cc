@@ -14,6 +14,7 @@
 #include <Eigen/SVD>
 #include <spdlog/fmt/fmt.h>
 
+#include "hdrslam/util/cpu_features.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -416,11 +417,6 @@ void RowBaseline(const RowInput& in, int y, RowTerms* terms, NormalEquations* su
   else RowKernel<false>(in, y, terms, sums);
 }
 
-bool HaveAvx2() {
-  static const bool have = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return have;
-}
-
 RowInput MakeRowInput(const Pass& pass) {
   RowInput in;
   const FrameArrays& f = *pass.frame_arrays;
@@ -455,7 +451,7 @@ NormalEquations Accumulate(const Pass& pass, int num_threads, Workspace* workspa
   const int rows = pass.frame->vertex.rows;
   workspace->rows.resize(static_cast<std::size_t>(rows));
   const RowInput in = MakeRowInput(pass);
-  const bool avx2 = HaveAvx2();
+  const bool avx2 = CpuHasAvx2Fma();
   const std::size_t blocks = std::min<std::size_t>(ResolveThreadCount(num_threads), static_cast<std::size_t>(rows));
   if (workspace->terms.size() < blocks) workspace->terms.resize(blocks);
   for (std::size_t block = 0; block < blocks; ++block)

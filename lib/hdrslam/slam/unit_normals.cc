@@ -1,5 +1,5 @@
-// Unit normals of a row (unit_normals.h). Compiled with -fno-trapping-math and -fno-math-errno
-// (lib/CMakeLists.txt), without which GCC does not vectorise the selects below.
+// Unit normals of a row (unit_normals.h). Compiled with -fno-trapping-math and -fno-math-errno, without which
+// GCC does not vectorise the selects below, and -ffp-contract=off (lib/CMakeLists.txt).
 #include "hdrslam/slam/unit_normals.h"
 
 #include <cmath>

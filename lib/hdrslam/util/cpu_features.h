@@ -14,4 +14,14 @@ inline bool CpuHasAvx2() {
 #endif
 }
 
+// Whether the CPU has AVX2 and FMA (checked once): tracking's AVX2 kernel also uses FMA.
+inline bool CpuHasAvx2Fma() {
+#if defined(__x86_64__) || defined(__i386__)
+  static const bool have = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return have;
+#else
+  return false;
+#endif
+}
+
 }  // namespace hdrslam
