@@ -63,11 +63,12 @@ cv::Mat Histogram(const std::string& title, const std::string& x_label, const st
 }  // namespace
 
 void WriteEvaluationReport(const EvaluationReport& report, const std::filesystem::path& json_path,
-                           const std::filesystem::path& plot_dir) {
+                           const std::filesystem::path& plot_dir, bool overwrite,
+                           const std::vector<std::filesystem::path>& inputs) {
   const bool json_to_stdout = json_path == "-";
   const bool plot_dir_existed = plot_dir.empty() || std::filesystem::exists(plot_dir);
   try {  // the outputs live in this block: their temporaries are gone when the handler runs
-    AtomicOutputs outputs;
+    AtomicOutputs outputs(overwrite, inputs);
     const std::filesystem::path json_temp = json_to_stdout ? std::filesystem::path() : outputs.Add(json_path);
     if (!plot_dir.empty()) PrepareOutputDirectory(plot_dir);
     std::vector<std::filesystem::path> plot_temps;

@@ -26,9 +26,11 @@ struct EvaluationReport {
 };
 
 // Writes `json_path` ("-": stdout; empty: none) and the plots into `plot_dir` (created; empty: none), all
-// through temporaries renamed at the end, then prints the table.
+// through temporaries renamed at the end, then prints the table. No output may be one of `inputs`; an existing
+// output file is refused unless `overwrite` (util/output_paths.h).
 void WriteEvaluationReport(const EvaluationReport& report, const std::filesystem::path& json_path,
-                           const std::filesystem::path& plot_dir);
+                           const std::filesystem::path& plot_dir, bool overwrite,
+                           const std::vector<std::filesystem::path>& inputs);
 
 // An RPE interval: "5f" (frames) or "1s" / "0.5s" (seconds). Throws CLI-independent hdrslam::Error otherwise.
 struct RpeDelta {

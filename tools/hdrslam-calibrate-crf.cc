@@ -26,8 +26,13 @@ int main(int argc, char** argv) {
   std::filesystem::path input, output, plot, report, compare;
   CrfCalibrationOptions options;
   std::vector<int> valid_range;
+  bool overwrite = false;
   app.add_option("INPUT", input, "Exposure stack: list file or sequence directory")->required();
-  app.add_option("-o,--output", output, "Output CRF file (text, docs/formats.md)")->required();
+  app.add_option("-o,--output", output,
+                 "Output CRF file (text, docs/formats.md); refused if it exists, unless --overwrite")->required();
+  app.add_flag("--overwrite", overwrite,
+               "Replace existing output files (-o, --plot, --report); an input (the list file, an image, --compare) "
+               "is never replaced");
   app.add_option("--plot", plot, "Write a PNG plot of the three curves (linear and log axes; a difference panel with --compare)");
   app.add_option("--report", report, "Write a JSON report (samples per level, residuals, Ceres summaries)");
   app.add_option("--compare", compare,
@@ -70,14 +75,16 @@ int main(int argc, char** argv) {
     options.Check();
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the plot is written as PNG (.png)");
     if (!report.empty() && report.extension() != ".json") ThrowFileError(report, "the report is JSON (.json)");
-    AtomicOutputs outputs;  // all or nothing
+    const ExposureStack stack = ReadExposureStack(input);  // the list only: no pixels read yet
+    std::vector<std::filesystem::path> inputs = {input, compare};
+    for (const StackImage& image : stack.images) inputs.push_back(image.path);
+    AtomicOutputs outputs(overwrite, inputs);  // all or nothing
     const auto output_temp = outputs.Add(output);
     const auto plot_temp = outputs.Add(plot);
     const auto report_temp = outputs.Add(report);
     std::optional<InverseResponse> reference;
     if (!compare.empty()) reference = ReadInverseResponse(compare);
 
-    const ExposureStack stack = ReadExposureStack(input);
     const std::vector<cv::Mat> images = LoadStackImages(stack);
     std::vector<double> exposures;
     for (const auto& image : stack.images) exposures.push_back(image.exposure_ms);

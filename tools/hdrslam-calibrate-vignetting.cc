@@ -3,6 +3,7 @@
 
 #include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
+#include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/vignetting_calibration.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
@@ -23,12 +24,17 @@ int main(int argc, char** argv) {
   FlatFieldCalibrationOptions flat;
   SceneCalibrationOptions scene;
   int frame_stride = 1;
-  bool no_radial = false, no_gradient = false;
+  bool no_radial = false, no_gradient = false, overwrite = false;
   auto add_common = [&](CLI::App* sub) {
     sub->add_option("--crf", crf_path,
                     "Inverse response file (docs/formats.md, radical .crf or pcalib.txt) [default: the sequence's "
                     "camera.yaml crf when the input is a sequence directory, else the sRGB curve with a warning]");
-    sub->add_option("-o,--output", output, "Output vignetting map: OpenEXR, float R G B in (0, 1]")->required();
+    sub->add_option("-o,--output", output,
+                    "Output vignetting map: OpenEXR, float R G B in (0, 1]; refused if it exists, unless --overwrite")
+        ->required();
+    sub->add_flag("--overwrite", overwrite,
+                  "Replace existing output files (-o, --plot, --report); an input (the list, a frame, --crf, "
+                  "--compare) is never replaced");
     sub->add_option("--plot", plot, "Write a heat-map PNG of the three channels with a colour bar");
     sub->add_option("--report", report, "Write a JSON report (per-channel fit, frame terms, radial model)");
     sub->add_flag("--no-radial", no_radial, "Skip the comparison fit of the radial polynomial V(r)");
@@ -79,7 +85,24 @@ int main(int argc, char** argv) {
     flat_mode ? flat.Check() : scene.Check();
     if (output.extension() != ".exr") ThrowFileError(output, "the vignetting map is written as OpenEXR (.exr)");
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the heat map is written as PNG (.png)");
-    AtomicOutputs outputs;  // all or nothing
+    // The frames' files (from the list or the sequence's index, no pixels read) are inputs no output may replace.
+    std::vector<fs::path> inputs = {input, crf_path, compare};
+    NamingInput(input, [&] {
+      if (flat_mode) {
+        for (const StackImage& image : ReadExposureStack(input).images) inputs.push_back(image.path);
+        return;
+      }
+      if (!fs::is_directory(input)) ThrowFileError(input, "not a sequence directory");
+      SequenceReadOptions read_options;
+      read_options.require_depth = true;
+      const Sequence sequence = ReadSequence(input, read_options);
+      for (const SequenceFrame& frame : sequence.frames) {
+        inputs.push_back(frame.rgb);
+        if (frame.depth) inputs.push_back(*frame.depth);
+      }
+      if (sequence.camera.crf) inputs.push_back(*sequence.camera.crf);
+    });
+    AtomicOutputs outputs(overwrite, inputs);  // all or nothing
     const auto output_temp = outputs.Add(output);
     const auto plot_temp = outputs.Add(plot);
     const auto report_temp = outputs.Add(report);

@@ -8,6 +8,9 @@
 #include "evaluate_cli.h"
 #include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/camera.h"
+#include "hdrslam/io/sequence.h"
+#include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/output_paths.h"
 #include "hdrslam/sim/virtual_camera.h"
 #include "tool_common.h"
 
@@ -41,9 +44,14 @@ int main(int argc, char** argv) {
   AddCommonOptions(app, context);
   app.require_subcommand(1);
   fs::path json, plots, first, second;
+  bool overwrite = false;
   auto outputs = [&](CLI::App* sub, bool with_plots) {
-    sub->add_option("--json", json, "Write the numbers as JSON to FILE ('-': stdout)");
-    if (with_plots) sub->add_option("--plot", plots, "Write PNG plots into DIR (created if missing)");
+    sub->add_option("--json", json, "Write the numbers as JSON to FILE ('-': stdout); refused if it exists, unless "
+                                    "--overwrite");
+    if (with_plots)
+      sub->add_option("--plot", plots, "Write PNG plots into DIR (created if missing; existing plot files are refused "
+                                       "unless --overwrite)");
+    sub->add_flag("--overwrite", overwrite, "Replace existing --json and plot files (never one of the inputs)");
   };
 
   TrajectoryMetricsOptions trajectory;
@@ -137,6 +145,16 @@ int main(int argc, char** argv) {
   outputs(stack, true);
 
   return RunTool(app, context, argc, argv, [&] {
+    // The outputs are checked before any work: none may be an input; an existing one needs --overwrite.
+    std::vector<fs::path> inputs = {first, second, fs::path(truth), sequence, poses, camera_yaml, stack_crf,
+                                    stack_vignetting};
+    if (stack->parsed())
+      for (const StackImage& image : ReadExposureStack(first).images) inputs.push_back(image.path);
+    if (!json.empty() && json != "-") {
+      CheckNotAnInput(json, inputs, OutputKind::kFile);
+      CheckOverwrite(json, overwrite);
+      CheckOutputPath(json);
+    }
     EvaluationReport report;
     if (ate->parsed() || rpe->parsed()) {
       const std::vector<StampedPose> truth_poses = ReadTumTrajectory(first), estimate = ReadTumTrajectory(second);
@@ -206,7 +224,7 @@ int main(int argc, char** argv) {
     report.json["inputs"] = nlohmann::json::array();
     for (const fs::path& input : {first, second})
       if (!input.empty()) report.json["inputs"].push_back(input.string());
-    WriteEvaluationReport(report, json, plots);
+    WriteEvaluationReport(report, json, plots, overwrite, inputs);
     return 0;
   });
 }

@@ -3,6 +3,9 @@
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/export/hdr_merge.h"
+#include "hdrslam/io/sequence.h"
+#include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/output_paths.h"
 #include "hdrslam/export/model_export.h"
 #include "hdrslam/io/camera.h"
 #include "tool_common.h"
@@ -89,8 +92,11 @@ int main(int argc, char** argv) {
 
   return RunTool(app, context, argc, argv, [&] {
     if (merge->parsed()) {
-      if (fs::exists(merge_output) && !options.overwrite)
-        ThrowFileError(merge_output, "exists (use --overwrite to replace it)");
+      std::vector<fs::path> inputs = {merge_list, merge_crf, merge_vignetting};
+      for (const StackImage& image : ReadExposureStack(merge_list).images) inputs.push_back(image.path);
+      CheckNotAnInput(merge_output, inputs, OutputKind::kFile);
+      CheckOverwrite(merge_output, options.overwrite);
+      CheckOutputPath(merge_output);
       const HdrMergeResult result = MergeExposureStackFiles(merge_list, merge_crf, merge_vignetting);
       WriteHdrMergeExr(merge_output, result);
       spdlog::info("{}; wrote {}", result.BriefReport(), merge_output.string());

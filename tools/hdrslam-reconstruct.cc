@@ -3,6 +3,7 @@
 
 #include "hdrslam/capture/recorder.h"
 #include "hdrslam/slam/reconstruction.h"
+#include "hdrslam/util/output_paths.h"
 #include "slam_cli.h"
 #include "tool_common.h"
 
@@ -23,13 +24,17 @@ int main(int argc, char** argv) {
   ReconstructionOptions options;
   SlamCli slam;
   app.add_option("SEQDIR", input, "Sequence directory or .klg file")->required();
-  app.add_option("-o,--output", output, "Output directory (refused if it exists, unless --overwrite)")->required();
+  app.add_option("-o,--output", output,
+                 "Output directory (refused if it exists, unless --overwrite; never one that is or holds an input)")
+      ->required();
   app.add_option("--world", world,
                  "World frame: first (the first camera's) or groundtruth (the first frame at its groundtruth.txt pose, "
                  "so the model lies in the ground truth's frame)")
       ->capture_default_str()->check(CLI::IsMember({"first", "groundtruth"}));
   app.add_option("--camera", camera, "Intrinsics when the input has no camera.yaml: fr1, fr2, fr3 (TUM) or a camera.yaml");
-  app.add_flag("--overwrite", options.overwrite, "Replace an existing OUTDIR (only once the new one is complete)");
+  app.add_flag("--overwrite", options.overwrite,
+               "Replace an existing OUTDIR (only once the new one is complete; never an input, nor a directory holding "
+               "one)");
   app.add_flag("--all", options.all_surfels, "Write every surfel, not only the stable ones (weight >= --stable-weight)");
   app.add_flag("--predictions", options.write_predictions,
                "Also write OUTDIR/predictions/: per-frame predicted saturation (eq. 5) and radiance maps (EXR)");
@@ -51,9 +56,11 @@ int main(int argc, char** argv) {
       stream_options.camera_preset = camera;
     else if (!camera.empty())
       stream_options.camera_yaml = fs::path(camera);
-    if (fs::exists(output) && !options.overwrite)
-      ThrowFileError(output, "exists (use --overwrite to replace it)");
+    CheckOverwrite(output, options.overwrite);
     const auto stream = OpenRgbdStream(input, stream_options);
+    for (const auto& file : {slam.crf, slam.vignetting, stream_options.camera_yaml, stream->camera().crf,
+                             stream->camera().vignetting})
+      if (file) options.inputs.push_back(*file);
     // The LDR baseline averages raw levels: it neither needs nor checks a CRF or vignetting map.
     const StreamCalibration calibration =
         options.slam.fusion.colour == ColourMode::kLdr

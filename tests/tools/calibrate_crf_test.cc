@@ -80,11 +80,15 @@ TEST(CalibrateCrfTool, WritesCrfPlotAndReport) {
 TEST(CalibrateCrfTool, RerunReplacesTheOutputAtomically) {
   StackFixture f;
   WriteText(f.Out("crf.txt"), "not a crf\n");
-  const auto run = RunToolCommand("calibrate-crf", f.Args(f.list, "--seed 3"));
+  // An existing output needs --overwrite (and is then replaced only once the new file is complete).
+  const auto refused = RunToolCommand("calibrate-crf", f.Args(f.list, "--seed 3"));
+  EXPECT_EQ(refused.exit_code, 1) << refused.output;
+  EXPECT_EQ(ReadText(f.Out("crf.txt")), "not a crf\n");
+  const auto run = RunToolCommand("calibrate-crf", f.Args(f.list, "--seed 3 --overwrite"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   const std::string first = ReadText(f.Out("crf.txt"));
   EXPECT_NO_THROW(ReadInverseResponse(f.Out("crf.txt")));
-  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--seed 3 --smoothness 2")).exit_code, 0);
+  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--seed 3 --smoothness 2 --overwrite")).exit_code, 0);
   EXPECT_NO_THROW(ReadInverseResponse(f.Out("crf.txt")));
   EXPECT_NE(ReadText(f.Out("crf.txt")), first);            // really rewritten
   EXPECT_EQ(ListFiles(f.dir / "out"), std::vector<std::string>{"crf.txt"});  // no temporary left
@@ -114,17 +118,19 @@ TEST(CalibrateCrfTool, SequenceDirectoryConfigFileAndComparePlot) {
   // --compare draws the truth; the plot still has the panel height and at least the two curve panels.
   WriteInverseResponse(f.dir / "truth.txt", f.model.ToInverseResponse());
   const auto compare = RunToolCommand(
-      "calibrate-crf", f.Args(f.list, "--plot " + Quote(f.Out("cmp.png")) + " --compare " + Quote(f.dir / "truth.txt")));
+      "calibrate-crf",
+      f.Args(f.list, "--overwrite --plot " + Quote(f.Out("cmp.png")) + " --compare " + Quote(f.dir / "truth.txt")));
   ASSERT_EQ(compare.exit_code, 0) << compare.output;
   const ImageInfo info = ReadImageInfo(f.Out("cmp.png"));
   EXPECT_EQ(info.height, 480);
   EXPECT_GE(info.width, 1280);
   // The config file's values are really used: the same as the flags, and not the defaults.
-  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--config " + Quote(f.dir / "crf.toml"))).exit_code, 0);
+  ASSERT_EQ(
+      RunToolCommand("calibrate-crf", f.Args(f.list, "--overwrite --config " + Quote(f.dir / "crf.toml"))).exit_code, 0);
   const InverseResponse from_config = ReadInverseResponse(f.Out("crf.txt"));
-  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--smoothness 1.0 --seed 5")).exit_code, 0);
+  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--overwrite --smoothness 1.0 --seed 5")).exit_code, 0);
   EXPECT_EQ(ReadInverseResponse(f.Out("crf.txt")).table(), from_config.table());
-  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list)).exit_code, 0);
+  ASSERT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--overwrite")).exit_code, 0);
   EXPECT_NE(ReadInverseResponse(f.Out("crf.txt")).table(), from_config.table());
 }
 

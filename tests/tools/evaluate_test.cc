@@ -245,7 +245,7 @@ TEST(EvaluateCalibration, CrfScaledPerChannelIsZeroAndABumpIsItsSize) {
   // that (the scale fit moves the other levels by ~1e-5 of the range), R and B stay exact.
   WriteText(dir / "bump.txt", QuadraticCrf({1.0, 1.0, 1.0}, 100));
   run = RunToolCommand("evaluate", "crf " + Quote(dir / "bump.txt") + " " + Quote(dir / "truth.txt") + " --json " +
-                                       Quote(dir / "crf.json"));
+                                       Quote(dir / "crf.json") + " --overwrite");
   ASSERT_EQ(run.exit_code, 0) << run.output;
   json = ReadJson(dir / "crf.json");
   EXPECT_NEAR(json["max_relative"][1].get<double>(), 201.0 / (254.0 * 254.0 - 1.0), 1e-4);

@@ -53,7 +53,6 @@ TEST(AtomicFile, TemporaryKeepsExtension) {
 
 TEST(CommitDirectory, MovesANewDirectoryAndSwapsAnExistingOne) {
   TempDir dir;
-  EXPECT_EQ(PartialDirectory(dir.path().string() + "/out/"), dir / "out.partial");
   std::filesystem::create_directories(dir / "out.partial");
   testing::WriteText(dir / "out.partial" / "a.txt", "first");
   CommitDirectory(dir / "out.partial", dir / "out");

@@ -78,6 +78,15 @@ class BracketedSource final : public FrameSource {
     return true;
   }
 
+  std::vector<std::filesystem::path> files() const override {
+    std::vector<std::filesystem::path> files = {sequence_.directory};
+    for (const BracketedFrame& frame : sequence_.frames) {
+      for (const BracketedShot& shot : frame.shots) files.push_back(shot.rgb);
+      if (frame.depth) files.push_back(*frame.depth);
+    }
+    return files;
+  }
+
  private:
   BracketedSequence sequence_;
   SourceInfo info_;

@@ -21,6 +21,7 @@
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
 #include "hdrslam/util/timer.h"
 
@@ -63,6 +64,15 @@ void CreateDirectory(const fs::path& directory) {
   if (::access(directory.c_str(), W_OK) != 0) ThrowFileError(directory, "output directory is not writable");
 }
 
+// The recording's directory, symlinks followed; it must neither be nor contain what the source reads.
+fs::path PrepareDirectory(const fs::path& directory, const FrameSource& source) {
+  const fs::path resolved = ResolveOutputDirectory(directory);
+  CheckNotAnInput(resolved, source.files(), OutputKind::kDirectory);
+  std::error_code ec;
+  fs::create_directories(resolved.has_parent_path() ? resolved.parent_path() : fs::path("."), ec);  // for the lock
+  return resolved;
+}
+
 // Running statistics of the exposures actually used.
 struct ExposureStats {
   int frames = 0;
@@ -81,7 +91,10 @@ struct ExposureStats {
 class SequenceWriter {
  public:
   SequenceWriter(const fs::path& directory, const FrameSource& source, bool write_depth)
-      : directory_(directory), depth_(source.info().has_depth && write_depth), poses_(source.info().has_poses) {
+      : directory_(PrepareDirectory(directory, source)),
+        lock_(directory_),
+        depth_(source.info().has_depth && write_depth),
+        poses_(source.info().has_poses) {
     const SourceInfo& info = source.info();
     CreateDirectory(directory_);
     const fs::path rgb_index = directory_ / "rgb.txt";
@@ -152,6 +165,7 @@ class SequenceWriter {
 
  private:
   fs::path directory_;
+  OutputLock lock_;  // one recording into a directory at a time; released after the index files are closed
   bool depth_, poses_;
   std::optional<IndexFile> rgb_index_, depth_index_, exposure_index_, groundtruth_index_, log_index_;
   std::string rgb_header_;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <filesystem>
+#include <vector>
 #include <memory>
 #include <optional>
 #include <string>
@@ -58,6 +59,9 @@ class FrameSource {
     (void)directory;
     return std::nullopt;
   }
+  // The files and directories the source reads (a bracketed directory and its images): a recording must not be
+  // written over them (util/output_paths.h). Devices and the simulator read none.
+  virtual std::vector<std::filesystem::path> files() const { return {}; }
 };
 
 // A request clamped to the source's limits; `clamped` (optional) tells whether it changed.

@@ -11,6 +11,7 @@
 #include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
 
 namespace hdrslam {
@@ -135,22 +136,20 @@ ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, cons
   const fs::path output = WithoutTrailingSeparators(output_dir);
   std::error_code ec;
   if (fs::exists(output, ec) && !fs::is_directory(output, ec)) ThrowFileError(output, "exists and is not a directory");
-  if (!options.overwrite)
-    for (const std::string& name : names)
-      if (fs::exists(output / name)) ThrowFileError(output / name, "exists (use --overwrite to replace it)");
-  // Everything is written into OUTDIR.partial/ and moved into OUTDIR at the end (CommitExport), all files at once.
-  const fs::path partial = PartialDirectory(output);
-  fs::remove_all(partial, ec);  // a stale one of a killed run
-  fs::create_directories(partial, ec);
-  if (ec || !fs::is_directory(partial)) ThrowFileError(output, "cannot create the output directory " + partial.string());
-  try {
-    ExportResult result = ExportInto(model, output, partial, names, views, options);
-    CommitExport(partial, output, names);
-    return result;
-  } catch (...) {
-    fs::remove_all(partial, ec);  // never leave a half-written output behind
-    throw;
+  // OUTDIR keeps the files that are not this export's, so only the files written must not be inputs.
+  const std::vector<fs::path> inputs = {model, options.compare_model, options.poses_file};
+  for (const std::string& name : names) {
+    CheckNotAnInput(output / name, inputs, OutputKind::kFile);
+    CheckOverwrite(output / name, options.overwrite);
+    ResolveOutputFile(output / name);  // a regular file or nothing (not a device or a directory)
   }
+  // Everything is written into this run's partial directory, under OUTDIR's lock, and moved into OUTDIR at the end
+  // (CommitExport), all files at once.
+  StagedDirectory staged(output);
+  ExportResult result = ExportInto(model, output, staged.partial(), names, views, options);
+  CommitExport(staged.partial(), staged.target(), names);
+  staged.MarkCommitted();
+  return result;
 }
 
 namespace {

@@ -14,6 +14,7 @@
 #include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
 #include "hdrslam/util/timer.h"
 
@@ -121,8 +122,7 @@ class LossMonitor {
 
 ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseResponse& crf,
                                       const VignettingMap& vignetting, const ReconstructionOptions& options,
-                                      const fs::path& output_directory, const fs::path& partial,
-                                      const std::atomic<bool>* stop);
+                                      StagedDirectory& staged, const std::atomic<bool>* stop);
 
 // max_lost_frames reached: the run stops, with a warning.
 bool StopLost(const LossMonitor& monitor, const ReconstructionOptions& options) {
@@ -163,28 +163,23 @@ std::string ReconstructionSummary::BriefReport() const {
 ReconstructionSummary Reconstruct(const RgbdStream& stream, const InverseResponse& crf, const VignettingMap& vignetting,
                                   const ReconstructionOptions& options, const fs::path& output_directory,
                                   const std::atomic<bool>* stop) {
-  // "model/" names the directory "model": without the trailing separator, or OUTDIR.partial would be model/.partial,
-  // inside the output, which then exists when it is committed.
-  const fs::path output = WithoutTrailingSeparators(output_directory);
-  const fs::path partial = PartialDirectory(output);
-  try {
-    return ReconstructInto(stream, crf, vignetting, options, output, partial, stop);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove_all(partial, ec);  // never leave a half-written output behind
-    throw;
-  }
+  options.Check();
+  // Before any work: OUTDIR replaces a whole directory, so it must neither be nor contain what this run reads.
+  std::vector<fs::path> inputs = stream.files();
+  inputs.insert(inputs.end(), options.inputs.begin(), options.inputs.end());
+  CheckNotAnInput(output_directory, inputs, OutputKind::kDirectory);
+  StagedDirectory staged(output_directory);  // OUTDIR.lock held until the commit; this run's own partial directory
+  return ReconstructInto(stream, crf, vignetting, options, staged, stop);
 }
 
 namespace {
 
 ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseResponse& crf,
                                       const VignettingMap& vignetting, const ReconstructionOptions& options,
-                                      const fs::path& output_directory, const fs::path& partial,
-                                      const std::atomic<bool>* stop) {
-  options.Check();
-  if (fs::exists(output_directory) && !options.overwrite)
-    ThrowFileError(output_directory, "exists (use --overwrite to replace it)");
+                                      StagedDirectory& staged, const std::atomic<bool>* stop) {
+  const fs::path& output_directory = staged.target();
+  const fs::path& partial = staged.partial();
+  CheckOverwrite(output_directory, options.overwrite);
   const int total = options.max_frames > 0 ? std::min(options.max_frames, stream.size()) : stream.size();
 
   DenseSlam slam(stream.camera(), crf, vignetting, options.slam);
@@ -199,10 +194,6 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
     }
   }
 
-  std::error_code ec;
-  fs::remove_all(partial, ec);
-  fs::create_directories(partial, ec);
-  if (ec) ThrowFileError(partial, "cannot create the output directory: " + ec.message());
   if (options.write_predictions) fs::create_directories(partial / "predictions");
 
   ReconstructionSummary summary;
@@ -343,9 +334,8 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
           {"total", summary.mean_ms.total}}}}},
       {"frames", frames}};
   WriteTextFileAtomic(partial / "report.json", report.dump(1) + "\n");  // last: its presence marks completion
-  if (fs::exists(output_directory) && !options.overwrite)  // created by someone else while we ran
-    ThrowFileError(output_directory, "exists (use --overwrite to replace it)");
-  CommitDirectory(partial, output_directory);
+  CheckOverwrite(output_directory, options.overwrite);  // created by someone else (not through hdrslam) while we ran
+  staged.Commit();
   return summary;
 }
 

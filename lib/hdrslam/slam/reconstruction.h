@@ -25,6 +25,9 @@ struct ReconstructionOptions {
   bool all_surfels = false;         // model.ply: every surfel, not only those whose weight reaches stable_weight
   bool write_predictions = false;   // OUTDIR/predictions/: per-frame predicted saturation (EXR) and radiance (EXR)
   bool overwrite = false;           // replace an existing OUTDIR
+  // Files the run reads besides the stream's own (CRF, vignetting map, camera.yaml): OUTDIR is replaced whole, so
+  // it must neither be nor contain one of them, nor one of the stream's files (util/output_paths.h).
+  std::vector<std::filesystem::path> inputs;
   bool preload = false;             // read every frame before the first is processed (benchmarks)
   int max_frames = 0;               // 0 = all
   // Stop (cleanly: the outputs hold the frames done) once this many consecutive frames were lost, i.e. not

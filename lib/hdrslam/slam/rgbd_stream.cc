@@ -62,6 +62,15 @@ class SequenceStream : public RgbdStream {
     return frame;
   }
 
+  std::vector<fs::path> files() const override {
+    std::vector<fs::path> files = {sequence_.directory};
+    for (const SequenceFrame& f : sequence_.frames) {  // index entries may name images outside the directory
+      files.push_back(f.rgb);
+      if (f.depth) files.push_back(*f.depth);
+    }
+    return files;
+  }
+
  private:
   Sequence sequence_;
 };
@@ -98,6 +107,7 @@ class KlgStream : public RgbdStream {
     if (klg.rgb.empty()) *problem = frame.name + ": no colour image";
     return frame;
   }
+  std::vector<fs::path> files() const override { return {reader_->path()}; }
 
  private:
   CameraInfo camera_;

@@ -33,6 +33,9 @@ class RgbdStream {
   // Frame `index` in [0, size()). Throws hdrslam::Error naming the file for unreadable data; a frame that reads
   // but cannot be used (no depth file, colour and depth of different sizes) is returned with `problem` set.
   virtual StreamFrame Read(int index, std::string* problem) const = 0;
+  // Every file and directory the stream reads (the sequence directory, its index files and images, a .klg): what
+  // an output must not replace (util/output_paths.h).
+  virtual std::vector<std::filesystem::path> files() const = 0;
 };
 
 struct StreamOptions {

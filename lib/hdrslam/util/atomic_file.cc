@@ -13,6 +13,7 @@
 #include <system_error>
 
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/output_paths.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -38,14 +39,14 @@ fs::path OutputNamed(const fs::path& path) {
   return name;
 }
 
-AtomicFile::AtomicFile(fs::path target) : target_(std::move(target)) {
+AtomicFile::AtomicFile(const fs::path& target) : requested_(target), target_(ResolveOutputFile(target)) {
   static std::atomic<int> counter{0};
   const fs::path dir = target_.has_parent_path() ? target_.parent_path() : fs::path(".");
   temp_ = dir / fmt::format(".{}.tmp{}-{}{}", target_.stem().string(), ::getpid(), counter++,
                             target_.extension().string());
   TemporaryRegistry& registry = Registry();
   const std::lock_guard<std::mutex> lock(registry.mutex);
-  registry.targets[temp_] = target_;
+  registry.targets[temp_] = requested_;
 }
 
 AtomicFile::~AtomicFile() {
@@ -73,10 +74,11 @@ void SyncPath(const fs::path& path, bool directory) {
 
 void AtomicFile::Commit() {
   std::error_code ec;
-  if (!fs::exists(temp_, ec)) ThrowFileError(target_, "output was not written");
+  if (!fs::exists(temp_, ec)) ThrowFileError(requested_, "output was not written");
+  ResolveOutputFile(target_);  // still a regular file or nothing (not a device or FIFO made while we wrote)
   SyncPath(temp_, false);
   fs::rename(temp_, target_, ec);
-  if (ec) ThrowFileError(target_, "cannot move output into place: " + ec.message());
+  if (ec) ThrowFileError(requested_, "cannot move output into place: " + ec.message());
   committed_ = true;
   SyncPath(target_.has_parent_path() ? target_.parent_path() : fs::path("."), true);
 }
@@ -84,6 +86,13 @@ void AtomicFile::Commit() {
 std::filesystem::path AtomicOutputs::Add(const std::filesystem::path& target) {
   if (target.empty()) return target;
   CheckOutputPath(target);
+  CheckNotAnInput(target, inputs_, OutputKind::kFile);
+  CheckOverwrite(target, overwrite_);
+  // Two outputs of one run naming one file would each replace the other.
+  std::error_code ec;
+  const fs::path real = fs::weakly_canonical(ResolveOutputFile(target), ec);
+  for (const auto& file : files_)
+    if (fs::weakly_canonical(file->target(), ec) == real) ThrowFileError(target, "is named twice among this run's outputs");
   files_.push_back(std::make_unique<AtomicFile>(target));
   return files_.back()->temp_path();
 }
@@ -110,11 +119,11 @@ void WriteTextFileAtomic(const fs::path& path, const std::string& contents) {
 }
 
 void CheckOutputPath(const fs::path& path) {
-  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
+  const fs::path resolved = ResolveOutputFile(path);
+  const fs::path dir = resolved.has_parent_path() ? resolved.parent_path() : fs::path(".");
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) ThrowFileError(path, "output directory does not exist");
   if (::access(dir.c_str(), W_OK) != 0) ThrowFileError(path, "output directory is not writable");
-  if (fs::is_directory(path, ec)) ThrowFileError(path, "output path is a directory");
 }
 
 fs::path WithoutTrailingSeparators(const fs::path& directory) {
@@ -122,10 +131,6 @@ fs::path WithoutTrailingSeparators(const fs::path& directory) {
   fs::path out = directory;
   while (!out.has_filename() && out.has_relative_path()) out = out.parent_path();
   return out;
-}
-
-fs::path PartialDirectory(const fs::path& directory) {
-  return WithoutTrailingSeparators(directory).string() + ".partial";
 }
 
 void CommitDirectory(const fs::path& staged, const fs::path& target) {

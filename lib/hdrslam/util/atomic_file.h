@@ -12,17 +12,20 @@ namespace hdrslam {
 
 class AtomicFile {
  public:
-  // The temporary keeps the target's extension, so writers that choose a format by extension still work.
-  explicit AtomicFile(std::filesystem::path target);
+  // The temporary keeps the target's extension, so writers that choose a format by extension still work. A
+  // symlinked target is followed (the link's target is replaced, the link kept); a target that exists and is no
+  // regular file (a device, FIFO, socket, directory) is an error naming it (util/output_paths.h).
+  explicit AtomicFile(const std::filesystem::path& target);
   ~AtomicFile();  // removes the temporary unless Commit() succeeded
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;
 
   const std::filesystem::path& temp_path() const { return temp_; }
-  const std::filesystem::path& target() const { return target_; }
+  const std::filesystem::path& target() const { return target_; }  // the symlink-resolved target
   void Commit();  // renames temp -> target; throws hdrslam::Error naming the target on failure
 
  private:
+  std::filesystem::path requested_;  // as the caller named it, for messages
   std::filesystem::path target_;
   std::filesystem::path temp_;
   bool committed_ = false;
@@ -30,14 +33,21 @@ class AtomicFile {
 
 // Several outputs of one run: each is written to its own temporary, and all are renamed into place only
 // after every one was written, so a failure half-way leaves none of them (and no temporaries).
+// A tool's outputs follow util/output_paths.h: each must not be one of the run's `inputs` (--overwrite never
+// overrides that), and an existing one is refused unless `overwrite`.
 class AtomicOutputs {
  public:
-  // Checks the target's directory and returns the temporary path to write it to. An empty target (an
-  // optional output not asked for) is returned as is and not registered.
+  AtomicOutputs() = default;  // existing regular files are replaced; no inputs known
+  AtomicOutputs(bool overwrite, std::vector<std::filesystem::path> inputs)
+      : overwrite_(overwrite), inputs_(std::move(inputs)) {}
+  // Checks the target (its directory, its type, the rules above) and returns the temporary path to write it to.
+  // An empty target (an optional output not asked for) is returned as is and not registered.
   std::filesystem::path Add(const std::filesystem::path& target);
   void CommitAll();
 
  private:
+  bool overwrite_ = true;
+  std::vector<std::filesystem::path> inputs_;
   std::vector<std::unique_ptr<AtomicFile>> files_;
 };
 
@@ -51,14 +61,12 @@ void WriteTextFileAtomic(const std::filesystem::path& path, const std::string& c
 // Calls write(temp_path) and commits; the temporary is removed if write throws.
 void WriteFileAtomic(const std::filesystem::path& path, const std::function<void(const std::filesystem::path&)>& write);
 
-// Throws hdrslam::Error naming `path` if its directory does not exist or is not writable.
+// Throws hdrslam::Error naming `path` if its directory does not exist or is not writable, or if `path` exists
+// and is not a regular file (after following symlinks; util/output_paths.h).
 void CheckOutputPath(const std::filesystem::path& path);
 
 // `directory` without trailing separators ("out/" -> "out"), so that OUTDIR.partial lies beside it, not inside.
 std::filesystem::path WithoutTrailingSeparators(const std::filesystem::path& directory);
-// OUTDIR.partial/, where a tool writes OUTDIR's contents before CommitDirectory() moves them into place.
-std::filesystem::path PartialDirectory(const std::filesystem::path& directory);
-
 // Moves the complete directory `staged` to `target`. An existing `target` is swapped with it in one atomic step
 // (renameat2 RENAME_EXCHANGE) and the old contents, now under `staged`, are removed: at every instant `target`
 // names a complete directory, the old or the new one, and a kill at any point leaves at worst a stale `staged`
