@@ -24,6 +24,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using testing::ErrorOf;
+using testing::ReadText;
 using testing::TempDir;
 using testing::WriteText;
 
@@ -69,8 +70,7 @@ TEST(ImageIo, CorruptFilesNameTheFileAndTheFormatOfTheExtension) {
   WriteText(dir / "text.png", "this is a text file, not an image\n");
   std::string message = ErrorOf([&] { ReadImage(dir / "text.png"); });
   EXPECT_THAT(message, HasSubstr((dir / "text.png").string()));
-  EXPECT_THAT(message, HasSubstr("cannot read image as PNG"));
-  EXPECT_THAT(message, HasSubstr("Not a PNG file"));  // OpenImageIO's PNG reader, not the last of 30 others
+  EXPECT_THAT(message, HasSubstr("not a PNG file (no PNG signature)"));  // the structure check, before libpng
   message = ErrorOf([&] { ReadImageInfo(dir / "text.png"); });
   EXPECT_THAT(message, HasSubstr((dir / "text.png").string()));
 
@@ -86,8 +86,31 @@ TEST(ImageIo, CorruptFilesNameTheFileAndTheFormatOfTheExtension) {
   fs::resize_file(dir / "cut.png", size - 20);
   message = ErrorOf([&] { ReadImage(dir / "cut.png"); });
   EXPECT_THAT(message, HasSubstr((dir / "cut.png").string()));
+  EXPECT_THAT(message, HasSubstr("truncated PNG file: it does not end with a complete IEND chunk"));
 
   EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "absent.png"); }), HasSubstr("image file not found"));
+}
+
+// A PNG's frame is checked before libpng sees it (libpng's default handler would print a bare "libpng error:"
+// line first): the signature, IHDR first, a complete IEND at the end. Each break is our message naming the file.
+TEST(ImageIo, ABrokenPngFrameIsRejectedBeforeDecoding) {
+  TempDir dir;
+  WriteImage(dir / "whole.png", Ramp(CV_8UC3));
+  const std::string whole = ReadText(dir / "whole.png");
+  const auto broken = [&](const std::string& name, const std::string& bytes) {
+    WriteText(dir / name, bytes);
+    return ErrorOf([&] { ReadImage(dir / name); });
+  };
+  EXPECT_THAT(broken("short.png", whole.substr(0, 20)), HasSubstr("short.png: truncated PNG file of 20 bytes"));
+  std::string no_ihdr = whole;
+  no_ihdr.replace(12, 4, "IDAT");
+  EXPECT_THAT(broken("no_ihdr.png", no_ihdr), HasSubstr("no_ihdr.png: broken PNG file: the first chunk is not"));
+  EXPECT_THAT(broken("no_iend.png", whole.substr(0, whole.size() - 1)),
+              HasSubstr("no_iend.png: truncated PNG file: it does not end with a complete IEND chunk"));
+  EXPECT_THAT(broken("empty.png", ""), HasSubstr("empty.png: not a PNG file (no PNG signature)"));
+  EXPECT_EQ(ReadImage(dir / "whole.png").cols, Ramp(CV_8UC3).cols);  // an intact one still reads
+  fs::create_directory(dir / "dir.png");
+  EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "dir.png"); }), HasSubstr("dir.png: is a directory, not a regular file"));
 }
 
 // A valid PNG named .jpg used to be read as PNG (OpenImageIO tries all its readers when the extension's one

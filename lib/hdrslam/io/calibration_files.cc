@@ -21,6 +21,7 @@
 #include "hdrslam/io/text_table.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -44,9 +45,7 @@ void CheckMapSize(const fs::path& path, std::int64_t width, std::int64_t height,
 }
 
 std::string ReadPrefix(const fs::path& path, std::size_t count) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) ThrowFileError(path, "file not found");
-  if (fs::is_directory(path, ec)) ThrowFileError(path, "is a directory, expected a file");
+  CheckInputFile(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) ThrowFileError(path, "cannot open for reading");
   std::string prefix(count, '\0');
@@ -99,6 +98,7 @@ cv::Mat ParseRadicalMat(const fs::path& path, const std::string& bytes, std::siz
 }
 
 std::string ReadAllBytes(const fs::path& path) {
+  CheckInputFile(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) ThrowFileError(path, "cannot open for reading");
   std::stringstream buffer;
@@ -274,7 +274,7 @@ VignettingMap ReadRadicalVgn(const fs::path& path, std::optional<cv::Size> size)
     const cv::Size model_size(width, height);
     return FinishImported(path, EvaluatePolynomial(mat, model_size, size.value_or(model_size)), std::nullopt);
   }
-  ThrowFileError(path, 1, fmt::format("unknown radical vignetting model '{}'", name));
+  ThrowFileError(path, 1, fmt::format("unknown radical vignetting model '{}'", Excerpt(name)));
 }
 
 VignettingMap ReadGreyVignette(const fs::path& path, std::optional<cv::Size> size) {

@@ -12,6 +12,7 @@
 #include "hdrslam/io/oiio_error.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 #include "hdrslam/util/provenance.h"
 
 namespace hdrslam {
@@ -20,6 +21,39 @@ namespace {
 
 constexpr std::uint64_t kMaxImageBytes = std::uint64_t{1} << 30;
 constexpr std::int64_t kMaxExrSide = std::int64_t{1} << 16;  // per side of an OpenEXR data window
+
+// `path` opened for the header checks below, once it is known to be a regular file; its size in `file_size`.
+std::ifstream OpenImageFile(const fs::path& path, std::uint64_t* file_size) {
+  CheckInputFile(path, "image file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowFileError(path, "cannot open for reading");
+  std::error_code ec;
+  *file_size = fs::file_size(path, ec);
+  if (ec) ThrowFileError(path, "cannot read the file size: " + ec.message());
+  return in;
+}
+
+// Checks a PNG's frame without decoding it: the signature, an IHDR chunk first, a complete IEND chunk at the end
+// (the first 33 and the last 12 bytes). A broken one throws naming the file; given to libpng it would print a
+// bare "libpng error:" line from libpng's default handler first, which OpenImageIO 2.4 does not let us replace.
+void CheckPngStructure(const fs::path& path) {
+  std::uint64_t file_size = 0;
+  std::ifstream in = OpenImageFile(path, &file_size);
+  // Signature (8), IHDR's length 13 and type (8), its data (13) and CRC (4); at the end IEND: length 0, type, CRC.
+  static const std::string kSignature("\x89PNG\r\n\x1a\n", 8), kIhdr("\0\0\0\x0dIHDR", 8);
+  static const std::string kIend("\0\0\0\0IEND\xae\x42\x60\x82", 12);
+  std::string head(33, '\0'), tail(12, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  if (in.gcount() < 8 || head.compare(0, 8, kSignature) != 0)
+    ThrowFileError(path, "not a PNG file (no PNG signature)");
+  if (file_size < head.size() + tail.size())
+    ThrowFileError(path, fmt::format("truncated PNG file of {} bytes", file_size));
+  if (head.compare(8, 8, kIhdr) != 0) ThrowFileError(path, "broken PNG file: the first chunk is not a 13-byte IHDR");
+  in.seekg(static_cast<std::streamoff>(file_size - tail.size()));
+  in.read(tail.data(), static_cast<std::streamsize>(tail.size()));
+  if (in.gcount() != static_cast<std::streamsize>(tail.size()) || tail != kIend)
+    ThrowFileError(path, "truncated PNG file: it does not end with a complete IEND chunk");
+}
 
 // The OpenImageIO reader of `path`'s extension ("png" for .png and .PNG, "openexr" for .exr), "" if there is no
 // extension or OpenImageIO has no reader for it. From OpenImageIO's own table ("openexr:exr,sxr;png:png;..."),
@@ -47,8 +81,7 @@ std::string ReaderOfExtension(const fs::path& path) {
 // ASan, which made the vignetting fuzz target run at 15 inputs/s), a message from whichever reader failed last,
 // and a file with the wrong extension read as whatever format happens to accept it.
 std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) ThrowFileError(path, "image file not found");
+  CheckInputFile(path, "image file");
   const std::string reader = ReaderOfExtension(path);
   if (reader.empty()) {
     const std::string extension = path.extension().string();
@@ -57,6 +90,7 @@ std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
                              : fmt::format("no image reader for the extension '{}'", extension));
   }
   if (reader == "openexr") CheckExrHeader(path);
+  if (reader == "png") CheckPngStructure(path);
   // create() with a format name, not a file name: it then opens nothing and tries nothing else.
   auto input = OIIO::ImageInput::create(reader);
   if (!input) ThrowFileError(path, fmt::format("no OpenImageIO {} reader: {}", reader, OIIO::geterror()));
@@ -139,11 +173,8 @@ void CheckExrLayout(const fs::path& path, const ExrLayout& layout, std::uint64_t
 }  // namespace
 
 void CheckExrHeader(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) ThrowFileError(path, "cannot open for reading");
-  std::error_code ec;
-  const std::uint64_t file_size = fs::file_size(path, ec);
-  if (ec) ThrowFileError(path, "cannot read the file size: " + ec.message());
+  std::uint64_t file_size = 0;
+  std::ifstream in = OpenImageFile(path, &file_size);
   std::string start(8, '\0');
   in.read(start.data(), 8);
   if (in.gcount() != 8 || start.compare(0, 4, "\x76\x2f\x31\x01") != 0)

@@ -16,6 +16,7 @@
 #include "hdrslam/io/oiio_error.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "the .klg reader assumes a little-endian host (the format is the logger's memory layout)"
@@ -54,6 +55,7 @@ bool KlgWriterOptions::Check() const {
 KlgReader::KlgReader(const std::filesystem::path& path, const KlgOptions& options)
     : path_(path), options_(options) {
   options_.Check();
+  CheckInputFile(path_, ".klg log");
   std::error_code ec;
   const std::uintmax_t file_bytes = std::filesystem::file_size(path_, ec);
   if (ec) ThrowFileError(path_, "cannot open .klg log: " + ec.message());

@@ -16,6 +16,7 @@
 
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -111,10 +112,10 @@ class ValueReader {
     const std::string& token = tokens_[next_token_++];
     char* end = nullptr;
     const double value = std::strtod(token.c_str(), &end);
-    if (end == token.c_str() || *end != '\0') Fail(fmt::format("'{}' is not a number", token));
-    if (IsInteger(type) && value != std::floor(value)) Fail(fmt::format("'{}' is not an integer", token));
+    if (end == token.c_str() || *end != '\0') Fail(fmt::format("'{}' is not a number", Excerpt(token)));
+    if (IsInteger(type) && value != std::floor(value)) Fail(fmt::format("'{}' is not an integer", Excerpt(token)));
     if (IsInteger(type) && (value < RangeOf(type).first || value > RangeOf(type).second))
-      Fail(fmt::format("'{}' is out of range for its integer type", token));
+      Fail(fmt::format("'{}' is out of range for its integer type", Excerpt(token)));
     return type == PlyType::kFloat32 ? static_cast<float>(value) : value;  // the value a binary file would hold
   }
 
@@ -161,8 +162,7 @@ class ValueReader {
 }  // namespace
 
 PlyMesh ReadPlyMesh(const fs::path& path) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) ThrowFileError(path, "PLY file not found");
+  CheckInputFile(path, "PLY file");
   std::ifstream in(path, std::ios::binary);
   if (!in) ThrowFileError(path, "cannot open for reading");
   std::stringstream buffer;
@@ -194,7 +194,7 @@ PlyMesh ReadPlyMesh(const fs::path& path) {
       words >> format >> version;
       if (format == "ascii") binary = false;
       else if (format == "binary_little_endian") binary = true;
-      else ThrowFileError(path, line_number, fmt::format("unsupported PLY format '{}'", format));
+      else ThrowFileError(path, line_number, fmt::format("unsupported PLY format '{}'", Excerpt(format)));
       have_format = true;
     } else if (keyword == "element") {
       PlyElement element;
@@ -212,18 +212,18 @@ PlyMesh ReadPlyMesh(const fs::path& path) {
         property.is_list = true;
         if (!ParseType(count_type, &property.count_type) || !IsInteger(property.count_type) ||
             !ParseType(item_type, &property.type))
-          ThrowFileError(path, line_number, fmt::format("bad list property types '{} {}'", count_type, item_type));
+          ThrowFileError(path, line_number, fmt::format("bad list property types '{} {}'", Excerpt(count_type), Excerpt(item_type)));
       } else {
         words >> property.name;
         if (!ParseType(type, &property.type))
-          ThrowFileError(path, line_number, fmt::format("unknown property type '{}'", type));
+          ThrowFileError(path, line_number, fmt::format("unknown property type '{}'", Excerpt(type)));
       }
       if (property.name.empty()) ThrowFileError(path, line_number, "property without a name");
       elements.back().properties.push_back(property);
     } else if (keyword == "end_header") {
       ended = true;
     } else {
-      ThrowFileError(path, line_number, fmt::format("unknown header keyword '{}'", keyword));
+      ThrowFileError(path, line_number, fmt::format("unknown header keyword '{}'", Excerpt(keyword)));
     }
   }
   if (!ended) ThrowFileError(path, "PLY header has no 'end_header'");
@@ -249,12 +249,13 @@ PlyMesh ReadPlyMesh(const fs::path& path) {
     for (const PlyProperty& property : element.properties)
       min_bytes += SizeOf(property.is_list ? property.count_type : property.type);
     if (element.count > 0 && min_bytes == 0 && binary)
-      ThrowFileError(path, fmt::format("element '{}' has {} instances but no properties", element.name, element.count));
+      ThrowFileError(path, fmt::format("element '{}' has {} instances but no properties", Excerpt(element.name),
+                                       element.count));
     if (!binary) min_bytes = 2;  // a value and a newline (the last line may lack it)
     if (static_cast<std::uint64_t>(element.count) > (reader.remaining() + 1) / std::max<std::size_t>(min_bytes, 1))
       ThrowFileError(path, fmt::format("element '{}' declares {} instances, more than the {} bytes after the header "
                                        "can hold (truncated file?)",
-                                       element.name, element.count, reader.remaining()));
+                                       Excerpt(element.name), element.count, reader.remaining()));
     if (is_vertex) {
       if (xyz[0] < 0 || xyz[1] < 0 || xyz[2] < 0) ThrowFileError(path, "element 'vertex' lacks x, y or z");
       mesh.vertices.reserve(static_cast<std::size_t>(element.count));

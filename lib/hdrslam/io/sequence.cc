@@ -11,6 +11,7 @@
 #include "hdrslam/io/text_table.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -25,9 +26,21 @@ fs::path Resolve(const fs::path& directory, const std::string& relative) {
   return (directory / relative).lexically_normal();
 }
 
+// True for a regular file, false when nothing is there. Anything else (a FIFO, a directory, a symlink loop) is
+// an error naming it, not an optional file silently absent.
 bool Exists(const fs::path& path) {
-  std::error_code ec;
-  return fs::is_regular_file(path, ec);
+  const std::string type = DescribeFileType(path);
+  if (type.empty()) return false;
+  if (type != "a regular file") ThrowFileError(path, "is " + type + ", not a regular file");
+  return true;
+}
+
+// An image the index lists: "INDEX:LINE: image file 'PATH' not found" (or "is a FIFO, not a regular file").
+void CheckListedImage(const TextTable& table, const TextRow& row, const fs::path& path) {
+  const std::string type = DescribeFileType(path);
+  if (type == "a regular file") return;
+  table.Fail(row, type.empty() ? fmt::format("image file '{}' not found", path.string())
+                               : fmt::format("image file '{}' is {}, not a regular file", path.string(), type));
 }
 
 // The path as written into an index: relative to the index file's directory. A relative `path` is taken as
@@ -92,11 +105,7 @@ CameraInfo ReadCamera(const fs::path& directory, const SequenceReadOptions& opti
   ThrowFileError(yaml, "file not found, and no camera preset (fr1|fr2|fr3) was given");
 }
 
-void CheckDirectory(const fs::path& directory) {
-  std::error_code ec;
-  if (!fs::exists(directory, ec)) ThrowFileError(directory, "directory not found");
-  if (!fs::is_directory(directory, ec)) ThrowFileError(directory, "not a directory");
-}
+void CheckDirectory(const fs::path& directory) { CheckInputDirectory(directory); }
 
 std::optional<std::vector<StampedPose>> ReadOptionalGroundTruth(const fs::path& directory) {
   const fs::path file = directory / "groundtruth.txt";
@@ -177,7 +186,7 @@ std::vector<TimedPath> ReadTimedPathIndex(const fs::path& index_file) {
     entry.path = Resolve(directory, row.fields[1]);
     entry.line = row.line;
     if (!entries.empty()) CheckIncreasing(table, row, entry.timestamp, entries.back().timestamp, entries.back().line);
-    if (!Exists(entry.path)) table.Fail(row, fmt::format("image file '{}' not found", entry.path.string()));
+    CheckListedImage(table, row, entry.path);
     entries.push_back(std::move(entry));
   }
   return entries;
@@ -287,7 +296,7 @@ BracketedSequence ReadBracketed(const fs::path& directory, const SequenceReadOpt
     const double exposure_ms = table.Double(row, 1, "exposure_ms");
     if (!(exposure_ms > 0.0)) table.Fail(row, fmt::format("exposure_ms must be > 0, found {}", exposure_ms));
     const fs::path path = Resolve(sequence.directory, row.fields[2]);
-    if (!Exists(path)) table.Fail(row, fmt::format("image file '{}' not found", path.string()));
+    CheckListedImage(table, row, path);
     if (sequence.frames.empty() || timestamp != sequence.frames.back().timestamp) {
       if (!sequence.frames.empty() && timestamp < sequence.frames.back().timestamp)
         table.Fail(row, fmt::format("timestamp {:.6f} is smaller than the previous frame's ({:.6f} on line {}); the "
@@ -328,8 +337,8 @@ BracketedSequence ReadBracketed(const fs::path& directory, const SequenceReadOpt
 }
 
 ExposureStack ReadExposureStack(const fs::path& list_or_directory) {
+  CheckInputFileOrDirectory(list_or_directory);
   std::error_code ec;
-  if (!fs::exists(list_or_directory, ec)) ThrowFileError(list_or_directory, "file or directory not found");
   ExposureStack stack;
   stack.source = fs::absolute(list_or_directory).lexically_normal();
 
@@ -365,7 +374,7 @@ ExposureStack ReadExposureStack(const fs::path& list_or_directory) {
     image.line = row.line;
     if (!(image.exposure_ms > 0.0))
       table.Fail(row, fmt::format("exposure_ms must be > 0, found {}", image.exposure_ms));
-    if (!Exists(image.path)) table.Fail(row, fmt::format("image file '{}' not found", image.path.string()));
+    CheckListedImage(table, row, image.path);
     stack.images.push_back(std::move(image));
   }
   if (stack.images.empty()) ThrowFileError(stack.source, "no images");

@@ -9,18 +9,18 @@
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 
 namespace hdrslam {
 
 TextTable ReadTextTable(const std::filesystem::path& path) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) ThrowFileError(path, "file not found");
-  if (std::filesystem::is_directory(path, ec)) ThrowFileError(path, "is a directory, expected a text file");
+  CheckInputFile(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) ThrowFileError(path, "cannot open for reading");
   std::stringstream buffer;
   buffer << in.rdbuf();
-  const std::string text = buffer.str();
+  std::string text = buffer.str();
+  StripByteOrderMark(text);  // a UTF-8 BOM (Windows editors) is not part of the first field
 
   TextTable table;
   table.path = path;
@@ -64,7 +64,7 @@ double TextTable::Double(const TextRow& row, std::size_t index, const char* what
   double value = 0.0;
   const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
   if (ec != std::errc() || end != s.data() + s.size() || !std::isfinite(value))
-    Fail(row, fmt::format("expected a finite number for {}, found '{}'", what, s));
+    Fail(row, fmt::format("expected a finite number for {}, found '{}'", what, Excerpt(s)));
   return value;
 }
 
@@ -74,7 +74,7 @@ int TextTable::Int(const TextRow& row, std::size_t index, const char* what) cons
   int value = 0;
   const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
   if (ec != std::errc() || end != s.data() + s.size())
-    Fail(row, fmt::format("expected an integer for {}, found '{}'", what, s));
+    Fail(row, fmt::format("expected an integer for {}, found '{}'", what, Excerpt(s)));
   return value;
 }
 

@@ -14,6 +14,7 @@
 #include <string_view>
 
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -93,8 +94,7 @@ int MarkLine(const YAML::Mark& mark) { return mark.is_null() || mark.line < 0 ? 
 // ------------------------------------------------------------------------------------------------ YamlFile
 
 YamlFile::YamlFile(const fs::path& path) : path_(path) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) ThrowFileError(path, "file not found");
+  CheckInputFile(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) ThrowFileError(path, "cannot open for reading");
   std::stringstream buffer;
@@ -175,10 +175,10 @@ YamlMap::YamlMap(const YamlFile& file, const YAML::Node& node, std::string where
     if (!key || key->empty()) file_.Fail(YamlFile::Line(pair.first), Prefix() + "keys must be non-empty strings");
     if (!names.empty() && !names.count(*key))
       file_.Fail(YamlFile::Line(pair.first),
-                 fmt::format("{}unknown key '{}' (expected one of: {})", Prefix(), *key, list));
+                 fmt::format("{}unknown key '{}' (expected one of: {})", Prefix(), Excerpt(*key), list));
     // yaml-cpp keeps both of a repeated key; FileStorage took one of them. Either way one value is lost: an error.
     if (!entries_.emplace(*key, Entry{pair.first, pair.second}).second)
-      file_.Fail(YamlFile::Line(pair.first), fmt::format("{}key '{}' is repeated", Prefix(), *key));
+      file_.Fail(YamlFile::Line(pair.first), fmt::format("{}key '{}' is repeated", Prefix(), Excerpt(*key)));
   }
 }
 

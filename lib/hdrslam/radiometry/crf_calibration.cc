@@ -638,16 +638,26 @@ std::vector<cv::Mat> LoadStackImages(const ExposureStack& stack) {
     ThrowFileError(stack.source, fmt::format("need at least 3 distinct exposure times, found {}", distinct.size()));
   std::vector<cv::Mat> images(stack.images.size());
   Progress progress("reading stack", images.size());
+  // An image of a list file is named with its line there: "list.txt:LINE: IMAGE: message".
+  const auto fail = [&](const StackImage& image, const std::string& message) {
+    if (image.line > 0) ThrowFileError(stack.source, image.line, message);
+    throw Error(message);
+  };
   ParallelFor(0, images.size(), [&](std::size_t k) {
-    images[k] = ReadRgb8(stack.images[k].path);
+    try {
+      images[k] = ReadRgb8(stack.images[k].path);
+    } catch (const Error& e) {
+      fail(stack.images[k], e.what());
+    }
     progress.Step();
   });
   progress.Done();
   for (std::size_t k = 1; k < images.size(); ++k) {
     if (images[k].size() != images[0].size())
-      ThrowFileError(stack.images[k].path, fmt::format("image is {}x{}, but {} is {}x{}", images[k].cols,
+      fail(stack.images[k], FormatLocation(stack.images[k].path, 0,
+                                           fmt::format("image is {}x{}, but {} is {}x{}", images[k].cols,
                                                        images[k].rows, stack.images[0].path.filename().string(),
-                                                       images[0].cols, images[0].rows));
+                                                       images[0].cols, images[0].rows)));
   }
   return images;
 }

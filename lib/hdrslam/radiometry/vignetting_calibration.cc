@@ -15,6 +15,7 @@
 #include "hdrslam/radiometry/vignetting.h"
 #include "hdrslam/radiometry/vignetting_costs.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/progress.h"
 #include "hdrslam/util/timer.h"
@@ -240,7 +241,7 @@ bool SceneCalibrationOptions::Check() const {
 
 // ------------------------------------------------------------------------------------------------ loading
 std::vector<FlatFieldFrame> LoadFlatFieldFrames(const fs::path& list_or_directory) {
-  if (!fs::exists(list_or_directory)) ThrowFileError(list_or_directory, "no such file or directory");
+  CheckInputFileOrDirectory(list_or_directory);
   const ExposureStack stack = ReadExposureStack(list_or_directory);
   if (stack.images.empty()) ThrowFileError(stack.source, "no flat-field images listed");
   // Everything is checked before any pixel is read.

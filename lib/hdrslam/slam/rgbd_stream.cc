@@ -9,6 +9,7 @@
 #include "hdrslam/io/klg.h"
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 
 namespace hdrslam {
 namespace {
@@ -124,7 +125,7 @@ bool StreamOptions::Check() const {
 
 std::unique_ptr<RgbdStream> OpenRgbdStream(const fs::path& path, const StreamOptions& options) {
   options.Check();
-  HDRSLAM_CHECK(fs::exists(path), "{}: no such file or directory", path.string());
+  CheckInputFileOrDirectory(path);
   if (fs::is_directory(path)) {
     SequenceReadOptions read;
     read.camera_preset = options.camera_preset;

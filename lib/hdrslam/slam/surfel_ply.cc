@@ -11,6 +11,7 @@
 #include "hdrslam/radiometry/display.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 #include "hdrslam/util/soa.h"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
@@ -214,6 +215,7 @@ SurfelPlyWriteResult WriteSurfelPly(const std::filesystem::path& path, const Sur
 }
 
 SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
+  CheckInputFile(path, "surfel PLY");
   std::error_code ec;
   const auto file_size = std::filesystem::file_size(path, ec);
   std::ifstream file(path, std::ios::binary);
@@ -236,7 +238,7 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
       if (line != "ply") ThrowFileError(path, 1, "not a PLY file (the first line is not 'ply')");
     } else if (line_number == 2) {
       if (line != "format binary_little_endian 1.0")
-        ThrowFileError(path, 2, "expected 'format binary_little_endian 1.0', got '" + line + "'");
+        ThrowFileError(path, 2, "expected 'format binary_little_endian 1.0', got '" + Excerpt(line) + "'");
     } else if (line.rfind("comment", 0) == 0) {
       data.comments.push_back(line.size() > 8 ? line.substr(8) : std::string());
     } else if (line.rfind("obj_info", 0) == 0) {
@@ -252,7 +254,7 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
         long long count = -1;
         std::string rest;
         if (!(in >> element >> name >> count) || element != "element" || name != "vertex" || count < 0 || (in >> rest))
-          ThrowFileError(path, line_number, "expected 'element vertex N', got '" + line + "'");
+          ThrowFileError(path, line_number, "expected 'element vertex N', got '" + Excerpt(line) + "'");
         // Before allocating: a corrupt count must not exhaust memory.
         if (static_cast<unsigned long long>(count) > file_size / kRecordBytes)
           ThrowFileError(path, line_number, fmt::format("truncated: {} vertices need {} bytes, the file has {} in all",
@@ -265,7 +267,7 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
       if (index >= expected.size())
         ThrowFileError(path, line_number, "unexpected header line '" + line + "' (a surfel PLY has one element)");
       if (line != expected[index])
-        ThrowFileError(path, line_number, "expected '" + expected[index] + "', got '" + line + "' (the surfel PLY's "
+        ThrowFileError(path, line_number, "expected '" + expected[index] + "', got '" + Excerpt(line) + "' (the surfel PLY's "
                                           "properties are fixed, docs/formats.md \"Surfel PLY\")");
     }
   }
