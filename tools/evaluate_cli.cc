@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <limits>
 
 #include <spdlog/fmt/fmt.h>
 
@@ -13,6 +14,7 @@
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/heatmap.h"
+#include "hdrslam/util/input_file.h"
 #include "hdrslam/util/plot.h"
 #include "tool_common.h"
 
@@ -102,7 +104,10 @@ RpeDelta ParseRpeDelta(const std::string& text) {
   HDRSLAM_CHECK(parsed && (unit == 's' || unit == 'f') && std::isfinite(delta.value) && delta.value > 0.0 &&
                     (delta.seconds || delta.value == std::floor(delta.value)),
                 "--delta '{}': expected a number and a unit, frames ('5f', a whole number) or seconds ('1s', "
-                "'0.5s')", text);
+                "'0.5s')", Excerpt(text));
+  // The frame count becomes an int (TrajectoryMetricsOptions.rpe_delta_frames): no silent wrap-around.
+  HDRSLAM_CHECK(delta.seconds || delta.value <= std::numeric_limits<int>::max(),
+                "--delta '{}': at most {} frames", Excerpt(text), std::numeric_limits<int>::max());
   return delta;
 }
 

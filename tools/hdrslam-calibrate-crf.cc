@@ -61,13 +61,15 @@ int main(int argc, char** argv) {
                  "Fail when the per-pixel residual RMS exceeds this (log units; good stacks give 0.05-0.2)")
       ->capture_default_str()->check(CLI::PositiveNumber);
 
-  return RunTool(app, context, argc, argv, [&] {
+  auto check_options = [&] {
     if (valid_range.size() == 2) {
       if (valid_range[1] - valid_range[0] < 8)
         throw CLI::ValidationError("--valid-range", "needs LO < HI and at least 8 levels");
       options.valid_min = valid_range[0], options.valid_max = valid_range[1];
     }
     options.Check();
+  };
+  return RunTool(app, context, argc, argv, check_options, [&] {
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the plot is written as PNG (.png)");
     if (!report.empty() && report.extension() != ".json") ThrowFileError(report, "the report is JSON (.json)");
     AtomicOutputs outputs;  // all or nothing

@@ -71,12 +71,15 @@ int main(int argc, char** argv) {
   scene_cmd->add_option("--depth-tolerance", scene.depth_tolerance, "Occlusion test, relative depth difference")
       ->capture_default_str()->check(CLI::Range(0.001, 0.5));
 
-  return RunTool(app, context, argc, argv, [&] {
-    // Everything is validated before any work: options, output paths, the CRF, then all inputs.
-    const bool flat_mode = flat_cmd->parsed();
+  auto check_options = [&] {
     flat.fit_gradient = !no_gradient;
     flat.radial.enabled = scene.radial.enabled = !no_radial;
-    flat_mode ? flat.Check() : scene.Check();
+    flat.Check();
+    scene.Check();
+  };
+  return RunTool(app, context, argc, argv, check_options, [&] {
+    // Everything is validated before any work: options (check_options), output paths, the CRF, then all inputs.
+    const bool flat_mode = flat_cmd->parsed();
     if (output.extension() != ".exr") ThrowFileError(output, "the vignetting map is written as OpenEXR (.exr)");
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the heat map is written as PNG (.png)");
     AtomicOutputs outputs;  // all or nothing

@@ -107,7 +107,18 @@ int main(int argc, char** argv) {
     command->add_option("-o,--output", output, "Output directory")->required();
   for (CLI::App* command : {scene_file, radiance}) command->add_option("-o,--output", output, "Output file")->required();
 
-  return RunTool(app, context, argc, argv, [&]() -> int {
+  auto check_options = [&] {  // every mode's options; those of the modes not run keep their (valid) defaults
+    crf.Check();
+    flat.Check();
+    brackets.Check();
+    stack_options.Check();
+    record.Check();
+    cli.fixed.Check();
+    cli.schedule.Check();
+    cli.automatic.Check();
+    FinishSlamOptions(cli.map);
+  };
+  return RunTool(app, context, argc, argv, check_options, [&]() -> int {
     const std::string response = cli.synthetic.response;
     if (crf_stack->parsed() || flat_field->parsed()) {
       if (std::filesystem::exists(response))

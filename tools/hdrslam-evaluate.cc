@@ -136,7 +136,12 @@ int main(int argc, char** argv) {
                     "Vignetting map: EXR, radical .vgn or TUM vignette.png [default: none]");
   outputs(stack, true);
 
-  return RunTool(app, context, argc, argv, [&] {
+  auto check_options = [&] {
+    trajectory.Check();
+    model_options.Check();
+    seen_options.Check();
+  };
+  return RunTool(app, context, argc, argv, check_options, [&] {
     EvaluationReport report;
     if (ate->parsed() || rpe->parsed()) {
       const std::vector<StampedPose> truth_poses = ReadTumTrajectory(first), estimate = ReadTumTrajectory(second);

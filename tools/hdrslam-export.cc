@@ -87,7 +87,31 @@ int main(int argc, char** argv) {
   merge->add_option("-o,--output", merge_output, "Output EXR (refused if it exists, unless --overwrite)")->required();
   merge->add_flag("--overwrite", options.overwrite, "Replace an existing output");
 
-  return RunTool(app, context, argc, argv, [&] {
+  auto check_options = [&] {  // the options from the flags, before the camera file is read
+    if (ply || exr || preview) options.write_ply = ply, options.write_exr = exr, options.write_previews = preview;
+    options.tonemap.op = TonemapOperatorFromString(tonemap);
+    options.ply_encoding = ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian;
+    options.exr_type = exr_float ? ExrPixelType::kFloat : ExrPixelType::kHalf;
+    if (!states.empty()) {
+      auto has = [&](const char* s) { return std::find(states.begin(), states.end(), s) != states.end(); };
+      options.filter.keep_valid = has("valid"), options.filter.keep_underexposed = has("under");
+      options.filter.keep_overexposed = has("over");
+    }
+    options.filter.box.reset();
+    if (box.size() == 6)
+      options.filter.box = {{Eigen::Vector3f(box[0], box[1], box[2]), Eigen::Vector3f(box[3], box[4], box[5])}};
+    options.poses.clear();
+    if (pose.size() == 7) {
+      const Eigen::Quaterniond q(pose[6], pose[3], pose[4], pose[5]);
+      if (!Eigen::Vector4d(pose.data() + 3).allFinite() || !Eigen::Vector3d(pose.data()).allFinite() ||
+          std::abs(q.norm() - 1.0) > 1e-3)
+        throw CLI::ValidationError("--pose", "needs 7 finite numbers with a unit quaternion QX QY QZ QW");
+      options.poses.push_back(Eigen::Translation3d(pose[0], pose[1], pose[2]) * q.normalized());
+    }
+    if (up.size() == 3) options.orbit.up = Eigen::Vector3d(up[0], up[1], up[2]);
+    options.Check();
+  };
+  return RunTool(app, context, argc, argv, check_options, [&] {
     if (merge->parsed()) {
       if (fs::exists(merge_output) && !options.overwrite)
         ThrowFileError(merge_output, "exists (use --overwrite to replace it)");
@@ -98,25 +122,6 @@ int main(int argc, char** argv) {
     }
     if (model.empty()) throw CLI::RequiredError("MODEL");
     if (output.empty()) throw CLI::RequiredError("--output");
-    if (ply || exr || preview) options.write_ply = ply, options.write_exr = exr, options.write_previews = preview;
-    options.tonemap.op = TonemapOperatorFromString(tonemap);
-    options.ply_encoding = ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian;
-    options.exr_type = exr_float ? ExrPixelType::kFloat : ExrPixelType::kHalf;
-    if (!states.empty()) {
-      auto has = [&](const char* s) { return std::find(states.begin(), states.end(), s) != states.end(); };
-      options.filter.keep_valid = has("valid"), options.filter.keep_underexposed = has("under");
-      options.filter.keep_overexposed = has("over");
-    }
-    if (box.size() == 6)
-      options.filter.box = {{Eigen::Vector3f(box[0], box[1], box[2]), Eigen::Vector3f(box[3], box[4], box[5])}};
-    if (pose.size() == 7) {
-      const Eigen::Quaterniond q(pose[6], pose[3], pose[4], pose[5]);
-      if (!Eigen::Vector4d(pose.data() + 3).allFinite() || !Eigen::Vector3d(pose.data()).allFinite() ||
-          std::abs(q.norm() - 1.0) > 1e-3)
-        throw CLI::ValidationError("--pose", "needs 7 finite numbers with a unit quaternion QX QY QZ QW");
-      options.poses.push_back(Eigen::Translation3d(pose[0], pose[1], pose[2]) * q.normalized());
-    }
-    if (up.size() == 3) options.orbit.up = Eigen::Vector3d(up[0], up[1], up[2]);
     if (!camera.empty()) {
       const CameraInfo info = ReadCameraYaml(camera);
       options.intrinsics = {info.width, info.height, static_cast<float>(info.fx), static_cast<float>(info.fy),

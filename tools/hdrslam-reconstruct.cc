@@ -43,9 +43,12 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   AddSlamOptions(app, slam);
 
-  return RunTool(app, context, argc, argv, [&] {
+  auto check_options = [&] {
     options.slam = FinishSlamOptions(slam);
     options.world = WorldFrameFromString(world);
+    options.Check();
+  };
+  return RunTool(app, context, argc, argv, check_options, [&] {
     StreamOptions stream_options;
     if (camera == "fr1" || camera == "fr2" || camera == "fr3")
       stream_options.camera_preset = camera;
