@@ -9,6 +9,7 @@
 #include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/camera.h"
 #include "hdrslam/sim/virtual_camera.h"
+#include "hdrslam/util/input_file.h"
 #include "tool_common.h"
 
 namespace {
@@ -25,6 +26,7 @@ SceneDescription TruthScene(const std::string& truth) {
 double RecordingTexel(const fs::path& sequence) {
   const fs::path path = sequence / "truth" / "truth.json";
   if (sequence.empty() || !fs::exists(path)) return SceneOptions{}.cache_texel_m;
+  CheckInputFile(path);  // not a FIFO, which would block the read
   std::ifstream in(path);
   const nlohmann::json json = nlohmann::json::parse(in, nullptr, false);
   if (json.is_discarded() || !json.contains("cache_texel_m") || !json["cache_texel_m"].is_number())
