@@ -12,6 +12,7 @@
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/output_paths.h"
 #include "hdrslam/sim/virtual_camera.h"
+#include "hdrslam/util/input_file.h"
 #include "tool_common.h"
 
 namespace {
@@ -28,6 +29,7 @@ SceneDescription TruthScene(const std::string& truth) {
 double RecordingTexel(const fs::path& sequence) {
   const fs::path path = sequence / "truth" / "truth.json";
   if (sequence.empty() || !fs::exists(path)) return SceneOptions{}.cache_texel_m;
+  CheckInputFile(path);  // not a FIFO, which would block the read
   std::ifstream in(path);
   const nlohmann::json json = nlohmann::json::parse(in, nullptr, false);
   if (json.is_discarded() || !json.contains("cache_texel_m") || !json["cache_texel_m"].is_number())
@@ -144,7 +146,12 @@ int main(int argc, char** argv) {
                     "Vignetting map: EXR, radical .vgn or TUM vignette.png [default: none]");
   outputs(stack, true);
 
-  return RunTool(app, context, argc, argv, [&] {
+  auto check_options = [&] {
+    trajectory.Check();
+    model_options.Check();
+    seen_options.Check();
+  };
+  return RunTool(app, context, argc, argv, check_options, [&] {
     // The outputs are checked before any work: none may be an input; an existing one needs --overwrite.
     std::vector<fs::path> inputs = {first, second, fs::path(truth), sequence, poses, camera_yaml, stack_crf,
                                     stack_vignetting};

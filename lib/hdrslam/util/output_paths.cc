@@ -13,6 +13,7 @@
 
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -51,20 +52,6 @@ std::string PidIn(int fd) {
 
 }  // namespace
 
-std::string DescribeFileType(fs::file_type type) {
-  switch (type) {
-    case fs::file_type::regular: return "a regular file";
-    case fs::file_type::directory: return "a directory";
-    case fs::file_type::symlink: return "a symlink";
-    case fs::file_type::block: return "a block device";
-    case fs::file_type::character: return "a character device";
-    case fs::file_type::fifo: return "a FIFO";
-    case fs::file_type::socket: return "a socket";
-    case fs::file_type::not_found: return "not found";
-    default: return "a special file";
-  }
-}
-
 fs::path FollowSymlinks(const fs::path& path) {
   fs::path current = path;
   for (int links = 0; links <= kMaxSymlinks; ++links) {
@@ -85,7 +72,7 @@ fs::path ResolveOutputFile(const fs::path& path) {
   if (type == fs::file_type::not_found || type == fs::file_type::regular) return resolved;
   const std::string via = resolved == path ? "" : " (the symlink's target " + resolved.string() + ")";
   ThrowFileError(path, fmt::format("is {}{}, not a regular file: outputs only replace regular files",
-                                   DescribeFileType(type), via));
+                                   DescribeFileType(resolved), via));
 }
 
 fs::path ResolveOutputDirectory(const fs::path& path) {
@@ -95,7 +82,7 @@ fs::path ResolveOutputDirectory(const fs::path& path) {
   const fs::file_type type = fs::status(resolved, ec).type();
   if (type == fs::file_type::not_found || type == fs::file_type::directory) return resolved;
   const std::string via = resolved == path ? "" : " (the symlink's target " + resolved.string() + ")";
-  ThrowFileError(path, fmt::format("exists and is {}{}, not a directory", DescribeFileType(type), via));
+  ThrowFileError(path, fmt::format("exists and is {}{}, not a directory", DescribeFileType(resolved), via));
 }
 
 void CheckNotAnInput(const fs::path& output, const std::vector<fs::path>& inputs, OutputKind kind) {

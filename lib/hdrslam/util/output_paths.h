@@ -13,9 +13,6 @@
 
 namespace hdrslam {
 
-// "a FIFO", "a character device", "a directory", ... for messages.
-std::string DescribeFileType(std::filesystem::file_type type);
-
 // The path that `path` finally names once every symlink in the chain at its end is followed (relative links
 // against the link's directory); it may not exist yet (a dangling link names its target). A path that is no
 // symlink is returned as is. Throws hdrslam::Error naming `path` when the chain loops or is longer than 40 links.
