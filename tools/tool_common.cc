@@ -23,7 +23,8 @@ void AddCommonOptions(CLI::App& app, ToolContext& context) {
       "-q,--quiet", [&context](std::int64_t) { context.verbosity = -1; }, "Only warnings and errors on stderr");
   app.add_option("--threads", context.threads,
                  "Worker threads of the parallel loops and fits (0 = the environment variable HDRSLAM_THREADS if set, "
-                 "else all cores); the outputs are the same for any count, only the speed differs")
+                 "else all cores; at most 4 x the cores, a larger count is capped with a warning); the outputs are "
+                 "the same for any count, only the speed differs")
       ->capture_default_str()->check(CLI::Range(0, 4096));
   app.footer("Exit status: 0 success, 1 failure (bad input, failed fit), 2 usage error.");
 }
@@ -52,8 +53,13 @@ int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const st
       spdlog::error("HDRSLAM_THREADS='{}' must be a whole number of threads in [1, 4096] (or unset)", env);
       return 2;
     }
+    if (context.threads == 0 && value > MaxThreadCount())
+      spdlog::warn("HDRSLAM_THREADS={} is above the maximum of {} threads (4 x the hardware concurrency); using {}",
+                   value, MaxThreadCount(), MaxThreadCount());
   }
-  SetDefaultThreadCount(context.threads);
+  if (SetDefaultThreadCount(context.threads) < context.threads)
+    spdlog::warn("--threads {} is above the maximum of {} threads (4 x the hardware concurrency); using {}",
+                 context.threads, MaxThreadCount(), MaxThreadCount());
   try {
     return run();
   } catch (const CLI::Error& e) {  // a usage error only found after parsing (e.g. two flags that conflict)

@@ -7,8 +7,11 @@
 
 #include "hdrslam/util/error.h"
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cstdint>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -149,6 +152,69 @@ TEST(ParallelPool, TheDefaultThreadCountStandsForZero) {
   EXPECT_THROW(SetDefaultThreadCount(-1), Error);
   SetDefaultThreadCount(0);  // back to HDRSLAM_THREADS or the hardware
   EXPECT_GE(DefaultThreadCount(), 1);
+}
+
+TEST(ParallelPool, ThreadCountsAreCappedAtFourTimesTheHardwareConcurrency) {
+  const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  EXPECT_EQ(MaxThreadCount(), 4 * hardware);
+  // --threads 4096 (SetDefaultThreadCount) and an explicit count alike.
+  EXPECT_EQ(SetDefaultThreadCount(4096), 4 * hardware);
+  EXPECT_EQ(DefaultThreadCount(), 4 * hardware);
+  EXPECT_EQ(ResolveThreadCount(0), 4 * hardware);
+  EXPECT_EQ(SetDefaultThreadCount(4 * hardware), 4 * hardware);  // the cap itself is allowed
+  EXPECT_EQ(SetDefaultThreadCount(2), 2);
+  EXPECT_EQ(ResolveThreadCount(100000), 4 * hardware);
+  EXPECT_EQ(ResolveThreadCount(3), std::min(3, 4 * hardware));
+  // What runs at once: never more than the hardware.
+  EXPECT_EQ(ConcurrentThreadCount(4096), hardware);
+  EXPECT_EQ(ConcurrentThreadCount(1), 1);
+  EXPECT_EQ(SetDefaultThreadCount(0), 0);
+  EXPECT_LE(DefaultThreadCount(), 4 * hardware);
+}
+
+TEST(ParallelPool, MoreChunksThanCoresQueueOnThePoolInsteadOfStartingThreads) {
+  // Oversubscription (the cause of --threads 16 running 35x slower than 2 on two cores): a loop of 4 x the
+  // hardware concurrency chunks used to start a thread per extra chunk, on every call, all running at once. The
+  // chunks now queue on the pool: at most the hardware concurrency run at once, on the same threads call after
+  // call. Each index sleeps, so that chunks on threads of their own would overlap.
+  const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const std::size_t chunks = static_cast<std::size_t>(MaxThreadCount());
+  std::atomic<int> running{0}, most{0};
+  std::mutex mutex;
+  std::vector<std::thread::id> threads;
+  for (int repeat = 0; repeat < 5; ++repeat) {
+    ParallelFor(0, chunks, [&](std::size_t) {
+      const int now = running.fetch_add(1) + 1;
+      for (int seen = most.load(); now > seen && !most.compare_exchange_weak(seen, now);) {
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      running.fetch_sub(1);
+      const std::lock_guard<std::mutex> lock(mutex);
+      if (std::find(threads.begin(), threads.end(), std::this_thread::get_id()) == threads.end())
+        threads.push_back(std::this_thread::get_id());
+    }, static_cast<int>(chunks));
+  }
+  EXPECT_LE(most.load(), hardware) << "chunks ran at once, on " << hardware << " hardware threads";
+  EXPECT_LE(static_cast<int>(threads.size()), hardware) << "distinct threads ran the chunks of 5 loops";
+}
+
+TEST(ParallelPool, ParallelTasksRunsEveryTaskOnAThreadOfItsOwn) {
+  // Three long tasks on any machine run at once (the CRF's channels): each waits until all three have started.
+  std::atomic<int> started{0};
+  std::vector<std::thread::id> ids(3);
+  ParallelTasks(3, [&](std::size_t t) {
+    started.fetch_add(1);
+    for (int wait = 0; started.load() < 3 && wait < 5000; ++wait)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    ids[t] = std::this_thread::get_id();
+  });
+  EXPECT_EQ(started.load(), 3);
+  EXPECT_NE(ids[0], ids[1]);
+  EXPECT_NE(ids[1], ids[2]);
+  EXPECT_NE(ids[0], ids[2]);
+  EXPECT_THROW(ParallelTasks(2, [](std::size_t t) {
+    if (t == 1) throw std::runtime_error("task 1");
+  }), std::runtime_error);
 }
 
 }  // namespace

@@ -511,13 +511,15 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
   CrfCalibrationResult result;
   std::array<ChannelFit, 3> fits;
   Progress progress("fitting response (3 channels)", 3);
-  ParallelFor(0, 3, [&](std::size_t c) {
+  const auto fit = [&](std::size_t c) {
     const ChannelData data{images, masks, log_exposures, static_cast<int>(c), lo, hi};
     fits[c] = FitChannel(data, pixels, options);
     progress.Step();
+  };
   // One thread per channel unless told to use fewer: three equal tasks on two cores finish sooner
   // interleaved than as two rounds.
-  }, options.num_threads > 0 ? std::min(options.num_threads, 3) : 3);
+  if (options.num_threads > 0 && options.num_threads < 3) ParallelFor(0, 3, fit, options.num_threads);
+  else ParallelTasks(3, fit);
   progress.Done();
 
   InverseResponse::Table table{};

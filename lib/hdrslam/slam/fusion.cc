@@ -183,7 +183,7 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   // body(v) for every row, in parallel: bands of rows interleaved over the threads (ForEachBandOf), as the work
   // per row follows the scene (a far wall holds several surfels per pixel, the floor nearby one), and the two
   // halves of the image that a plain ParallelFor gives the two threads can differ by a third.
-  const int row_bands = std::min(height, 16 * ResolveThreadCount(threads));
+  const int row_bands = std::min(height, 16 * ConcurrentThreadCount(threads));
   scratch.row_band_first.resize(row_bands + 1);
   for (int b = 0; b <= row_bands; ++b)
     scratch.row_band_first[b] = static_cast<int>(static_cast<long>(height) * b / row_bands);
@@ -369,7 +369,8 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
   // bucket's surfels share them. Each surfel merges at most one pixel, so the order changes nothing.
   constexpr int kBucketShift = 10;  // 1024 surfels: 4 KiB of each array
   const std::size_t buckets = (old_size >> kBucketShift) + 1;
-  const std::size_t row_chunks = std::min<std::size_t>(height, 4 * static_cast<std::size_t>(ResolveThreadCount(threads)));
+  const std::size_t row_chunks =
+      std::min<std::size_t>(height, 4 * static_cast<std::size_t>(ConcurrentThreadCount(threads)));
   scratch.new_per_row.assign(height, 0);
   scratch.bucket_cursor.assign(row_chunks * buckets, 0);
   // body(c, v) for the rows v of row chunk c, chunks in parallel.

@@ -59,7 +59,7 @@ inline int LastRow(std::uint32_t rows) { return static_cast<int>(rows >> 16); }
 // entries it keeps from entries[0] and rows[0] on, in surfel order, and returns their number.
 template <typename Entry, typename ChunkBody>
 void CollectChunks(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, ChunkBody&& body) {
-  const int threads = ResolveThreadCount(num_threads);
+  const int threads = ConcurrentThreadCount(num_threads);  // the threads that run at once, not a --threads above
   const std::size_t chunks = threads == 1 ? 1 : 4 * static_cast<std::size_t>(threads);
   if (out->entries.size() < n) {
     out->entries.resize(n);
@@ -104,7 +104,7 @@ struct BandBins {
 // Number of bands for `height` rows on `num_threads` threads: 4 per thread, interleaved over the threads (see
 // ForEachBand), so that an empty top or bottom of the image does not leave a thread idle.
 inline int BandCount(int height, int num_threads) {
-  const int threads = ResolveThreadCount(num_threads);
+  const int threads = ConcurrentThreadCount(num_threads);
   return std::max(1, std::min(height, threads == 1 ? 1 : 4 * threads));
 }
 
@@ -162,7 +162,7 @@ void BinByBand(const ChunkedEntries<Entry>& list, int height, int num_threads, B
 template <typename Body>
 void ForEachBandOf(int bands, const std::vector<int>& first_row, int num_threads, Body&& body) {
   if (bands <= 0) return;
-  const int workers = std::min(ResolveThreadCount(num_threads), bands);
+  const int workers = std::min(ConcurrentThreadCount(num_threads), bands);
   ParallelFor(
       0, static_cast<std::size_t>(workers),
       [&](std::size_t t) {

@@ -452,7 +452,7 @@ NormalEquations Accumulate(const Pass& pass, int num_threads, Workspace* workspa
   workspace->rows.resize(static_cast<std::size_t>(rows));
   const RowInput in = MakeRowInput(pass);
   const bool avx2 = CpuHasAvx2Fma();
-  const std::size_t blocks = std::min<std::size_t>(ResolveThreadCount(num_threads), static_cast<std::size_t>(rows));
+  const std::size_t blocks = std::min<std::size_t>(ConcurrentThreadCount(num_threads), static_cast<std::size_t>(rows));
   if (workspace->terms.size() < blocks) workspace->terms.resize(blocks);
   for (std::size_t block = 0; block < blocks; ++block)
     if (workspace->terms[block].padded < in.width) workspace->terms[block].Resize(in.width);

@@ -1,5 +1,8 @@
 // The worker pool behind ParallelFor: hardware concurrency - 1 threads that sleep on a condition variable
-// between loops; the caller claims chunks alongside them.
+// between loops; the caller claims chunks alongside them. Chunks beyond the pool's threads queue on it: before,
+// a loop of more chunks than cores started a thread per extra chunk on every call (some fifty calls a frame),
+// and the loops that cut their work by the thread count cut it into slivers, so that --threads 16 on two cores
+// ran the pipeline 35x slower than --threads 2.
 #include "hdrslam/util/parallel.h"
 
 #include <atomic>
@@ -16,6 +19,11 @@ namespace hdrslam {
 namespace {
 
 thread_local bool in_parallel_for = false;
+
+int HardwareThreads() {
+  static const int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  return threads;
+}
 
 // Marks the current thread as running chunks, for the nesting rule (restored on exit, also by an exception).
 class ChunkScope {
@@ -64,8 +72,7 @@ class Pool {
   static Pool& Instance() {
     // Never destroyed, so that a ParallelFor from another static object's destructor still finds it; the
     // sleeping workers end with the process.
-    static Pool* const pool =
-        new Pool(static_cast<int>(std::max(1u, std::thread::hardware_concurrency())) - 1);
+    static Pool* const pool = new Pool(HardwareThreads() - 1);
     return *pool;
   }
 
@@ -81,7 +88,13 @@ class Pool {
       job_ = job;
       ++generation_;
     }
-    work_.notify_all();
+    // Wake only as many workers as there are chunks for them (a worker woken for nothing costs a switch).
+    const std::size_t helpers = std::min(job->chunks - 1, threads_.size());
+    if (helpers == threads_.size()) {
+      work_.notify_all();
+    } else {
+      for (std::size_t w = 0; w < helpers; ++w) work_.notify_one();
+    }
     job->RunChunks();
     // Every chunk has been claimed; wait for the workers still running one, then retire the job so that a
     // worker waking late cannot reach it.
@@ -127,7 +140,7 @@ std::atomic<int> default_thread_count{0};  // 0: not set
 int EnvironmentOrHardwareThreads() {
   // Read once: the environment does not change under a running process's feet.
   static const int threads = [] {
-    const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const int hardware = HardwareThreads();
     const char* value = std::getenv("HDRSLAM_THREADS");
     if (value == nullptr || *value == '\0') return hardware;
     char* end = nullptr;
@@ -135,21 +148,41 @@ int EnvironmentOrHardwareThreads() {
     // An unusable value is not fatal here (a library call has no user to tell): the hardware count is used,
     // and the tools check the variable up front (tool_common.cc) to report it.
     if (*end != '\0' || parsed < 1 || parsed > 4096) return hardware;
-    return static_cast<int>(parsed);
+    return std::min(static_cast<int>(parsed), MaxThreadCount());
   }();
   return threads;
 }
+
+// Runs the chunks of `job` on `threads` threads started for it (the caller is one of them).
+void RunOnOwnThreads(Job* job, std::size_t threads) {
+  std::vector<std::thread> started;
+  started.reserve(threads - 1);
+  for (std::size_t t = 1; t < threads; ++t) started.emplace_back([job] { job->RunChunks(); });
+  job->RunChunks();
+  for (auto& thread : started) thread.join();
+}
+
+void RethrowFirst(const Job& job) {
+  for (const auto& error : job.errors)
+    if (error) std::rethrow_exception(error);
+}
 }  // namespace
+
+int MaxThreadCount() { return 4 * HardwareThreads(); }
 
 int DefaultThreadCount() {
   const int set = default_thread_count.load(std::memory_order_relaxed);
   return set > 0 ? set : EnvironmentOrHardwareThreads();
 }
 
-void SetDefaultThreadCount(int threads) {
+int SetDefaultThreadCount(int threads) {
   HDRSLAM_CHECK(threads >= 0, "thread count {} must be >= 0 (0 = HDRSLAM_THREADS or all cores)", threads);
-  default_thread_count.store(threads, std::memory_order_relaxed);
+  const int capped = std::min(threads, MaxThreadCount());
+  default_thread_count.store(capped, std::memory_order_relaxed);
+  return capped;
 }
+
+int ConcurrentThreadCount(int num_threads) { return std::min(ResolveThreadCount(num_threads), HardwareThreads()); }
 
 void ParallelFor(std::size_t begin, std::size_t end, const std::function<void(std::size_t)>& body, int num_threads) {
   if (end <= begin) return;
@@ -167,19 +200,29 @@ void ParallelFor(std::size_t begin, std::size_t end, const std::function<void(st
     for (std::size_t t = 0; t < chunks; ++t) job.RunChunk(t);
   } else {
     Pool& pool = Pool::Instance();
-    // More chunks than the pool and the caller can run at once (a caller that oversubscribes on purpose: three
-    // equal CRF channels on two cores finish sooner interleaved than in two rounds), a single core, or a pool
-    // that serves another thread: threads of this call's own.
-    if (!pool.has_workers() || chunks > pool.workers() + 1 || !pool.TryRun(&job)) {
-      std::vector<std::thread> threads;
-      threads.reserve(chunks - 1);
-      for (std::size_t t = 1; t < chunks; ++t) threads.emplace_back([&job] { job.RunChunks(); });
-      job.RunChunks();
-      for (auto& thread : threads) thread.join();
-    }
+    // A single core, or a pool that serves another thread: threads of this call's own, no more than the
+    // hardware runs at once (the chunks queue on them as on the pool).
+    if (!pool.has_workers() || !pool.TryRun(&job))
+      RunOnOwnThreads(&job, std::min<std::size_t>(chunks, static_cast<std::size_t>(HardwareThreads())));
   }
-  for (const auto& error : job.errors)
-    if (error) std::rethrow_exception(error);
+  RethrowFirst(job);
+}
+
+void ParallelTasks(std::size_t tasks, const std::function<void(std::size_t)>& task) {
+  if (tasks == 0) return;
+  Job job;
+  job.body = &task;
+  job.begin = 0;
+  job.count = tasks;
+  job.chunks = tasks;
+  job.errors.resize(tasks);
+  if (in_parallel_for) {
+    const ChunkScope scope;
+    for (std::size_t t = 0; t < tasks; ++t) job.RunChunk(t);
+  } else {
+    RunOnOwnThreads(&job, tasks);
+  }
+  RethrowFirst(job);
 }
 
 }  // namespace hdrslam
