@@ -5,6 +5,7 @@
 #include "hdrslam/export/hdr_merge.h"
 #include "hdrslam/export/model_export.h"
 #include "hdrslam/io/camera.h"
+#include "hdrslam/util/interrupt.h"
 #include "tool_common.h"
 
 int main(int argc, char** argv) {
@@ -122,6 +123,7 @@ int main(int argc, char** argv) {
       options.intrinsics = {info.width, info.height, static_cast<float>(info.fx), static_cast<float>(info.fy),
                             static_cast<float>(info.cx), static_cast<float>(info.cy)};
     }
+    options.stop = InstallInterruptFlag();  // Ctrl-C: stop at the next view, remove the partial output, exit 130
     const ExportResult result = ExportModel(model, output, options);  // its errors name their files
     spdlog::info("{}", result.BriefReport());
     spdlog::info("wrote {}", output.string());

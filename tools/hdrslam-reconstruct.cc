@@ -15,7 +15,8 @@ int main(int argc, char** argv) {
                "or an ElasticFusion .klg log. Without exposure.txt the exposure of every frame is estimated against "
                "the model. OUTDIR receives model.ply (surfels, docs/formats.md), trajectory.txt (TUM, camera-to-world) "
                "and report.json; it is written as OUTDIR.partial/ and renamed when complete. Ctrl-C stops after the "
-               "current frame and still writes the outputs of the frames done."};
+               "current frame and still writes the outputs of the frames done (partial: exit status 130 for SIGINT, 143 for "
+               "SIGTERM)."};
   ToolContext context;
   AddCommonOptions(app, context);
   fs::path input, output;
@@ -68,6 +69,13 @@ int main(int argc, char** argv) {
     spdlog::info("wrote {}", output.string());
     if (summary.stopped_lost) spdlog::warn("stopped early: tracking was lost ({})", output.string());
     if (summary.frames_fused == 0) spdlog::warn("no frame was fused: {} holds an empty model", output.string());
-    return 0;  // the outputs are complete and consistent for the frames done (Ctrl-C included)
+    if (summary.interrupted) {
+      // Consistent for the frames done, but not the whole sequence: scripts and Slurm must see the interruption.
+      const int signal_number = InterruptSignal();
+      spdlog::warn("interrupted by {}: the outputs in {} are partial ({} frames processed); exit status {}",
+                   SignalName(signal_number), output.string(), summary.frames, InterruptExitCode(signal_number));
+      return InterruptExitCode(signal_number);
+    }
+    return 0;
   });
 }

@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/interrupt.h"
 #include "hdrslam/util/logging.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/version.h"
@@ -26,7 +27,9 @@ void AddCommonOptions(CLI::App& app, ToolContext& context) {
                  "else all cores; at most 4 x the cores, a larger count is capped with a warning); the outputs are "
                  "the same for any count, only the speed differs")
       ->capture_default_str()->check(CLI::Range(0, 4096));
-  app.footer("Exit status: 0 success, 1 failure (bad input, failed fit), 2 usage error.");
+  app.footer("Exit status: 0 success, 1 failure (bad input, failed fit), 2 usage error, 130/143 interrupted by "
+             "SIGINT/SIGTERM (reconstruct: partial outputs written; export: nothing written; capture: Ctrl-C is its "
+             "normal stop, 0).");
 }
 
 void PrepareOutputDirectory(const std::filesystem::path& directory) {
@@ -65,6 +68,9 @@ int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const st
   } catch (const CLI::Error& e) {  // a usage error only found after parsing (e.g. two flags that conflict)
     spdlog::error("{}: {}", e.get_name(), e.what());
     return 2;
+  } catch (const Interrupted& e) {  // a run that stops at SIGINT/SIGTERM and keeps nothing (export)
+    spdlog::warn("{}; nothing was written", e.what());
+    return InterruptExitCode(e.signal());
   } catch (const Error& e) {
     spdlog::error("{}", e.what());
   } catch (const std::exception& e) {

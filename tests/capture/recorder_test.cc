@@ -17,6 +17,7 @@
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/io/text_table.h"
 #include "hdrslam/radiometry/vignetting_calibration.h"
+#include "hdrslam/util/error.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -248,6 +249,49 @@ TEST(RecordSequence, AFailedFirstFrameLeavesNoRecordingInTheWayOfARetry) {
   FakeSource source(fake);
   EXPECT_EQ(RecordSequence(source, *controller, dir / "rec").frames, 4);
   EXPECT_EQ(ReadSequence(dir / "rec").frames.size(), 4u);
+}
+
+// A camera that fails on its first grab (a device that stops responding).
+class FailingSource : public FakeSource {
+ public:
+  using FakeSource::FakeSource;
+  bool Grab(const ExposureRequest&, CapturedFrame*) override { throw Error("fake: the camera stopped responding"); }
+};
+
+TEST(RecordSequence, AStartThatFailsBeforeTheFirstFrameRemovesWhatItCreated) {
+  TempDir dir;
+  FakeSource::Options fake;
+  fake.depth = true;
+  fake.poses = true;
+  const auto controller = MakeFixedController({});
+  // A directory the capture creates (with its parent) is removed whole.
+  {
+    FailingSource source(fake);
+    EXPECT_THAT(ErrorOf([&] { RecordSequence(source, *controller, dir / "new" / "rec/"); }),
+                HasSubstr("stopped responding"));
+  }
+  EXPECT_FALSE(fs::exists(dir / "new"));
+  // In a directory that existed, only the capture's own entries go; the others stay as they were.
+  fs::create_directories(dir / "mine" / "notes");
+  testing::WriteText(dir / "mine" / "notes" / "a.txt", "mine");
+  testing::WriteText(dir / "mine" / "readme.txt", "mine");
+  {
+    FailingSource source(fake);
+    EXPECT_THAT(ErrorOf([&] { RecordSequence(source, *controller, dir / "mine"); }), HasSubstr("stopped responding"));
+  }
+  EXPECT_EQ(testing::ListFiles(dir / "mine"), std::vector<std::string>{"readme.txt"});
+  EXPECT_EQ(testing::ReadText(dir / "mine" / "notes" / "a.txt"), "mine");
+  std::size_t entries = 0;
+  for ([[maybe_unused]] const auto& entry : fs::directory_iterator(dir / "mine")) ++entries;
+  EXPECT_EQ(entries, 2u);  // notes/ and readme.txt: no camera.yaml, rgb/, depth/ or index files
+  // A calibration stack likewise.
+  {
+    FailingSource source(fake);
+    StackCaptureOptions stack;
+    stack.settle_frames = 0;
+    EXPECT_THAT(ErrorOf([&] { RecordStack(source, dir / "stack", stack); }), HasSubstr("stopped responding"));
+  }
+  EXPECT_FALSE(fs::exists(dir / "stack"));
 }
 
 TEST(RecordStack, CrfSweepIsGeometricAndReadable) {

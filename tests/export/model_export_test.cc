@@ -18,6 +18,7 @@
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/trajectory.h"
 #include "hdrslam/slam/surfel_ply.h"
+#include "hdrslam/util/interrupt.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -258,6 +259,21 @@ TEST(ModelExport, RefusesExistingOutputsUnlessOverwrite) {
   options.overwrite = true;
   ExportModel(f.model, f.out, options);
   EXPECT_EQ(ReadRgb8(f.out / "view_000_saturation.png").cols, 80);
+}
+
+TEST(ModelExport, AStopRequestEndsTheExportAndLeavesNothing) {
+  // The stop flag (SIGINT/SIGTERM in hdrslam-export) is checked between views: the export throws Interrupted and
+  // removes its partial directory, as on any error; OUTDIR keeps only what it held.
+  Fixture f;
+  fs::create_directories(f.out);
+  testing::WriteText(f.out / "notes.txt", "mine");
+  const std::atomic<bool> stop{true};
+  ExportOptions options = f.Options();
+  options.stop = &stop;
+  EXPECT_THROW(ExportModel(f.model, f.out, options), Interrupted);
+  EXPECT_EQ(testing::ListFiles(f.out), std::vector<std::string>{"notes.txt"});
+  for (const auto& entry : fs::directory_iterator(f.dir.path()))
+    EXPECT_EQ(entry.path().filename().string().find(".partial"), std::string::npos) << entry.path();
 }
 
 TEST(ModelExport, OrbitLooksAtTheModelFromEveryView) {

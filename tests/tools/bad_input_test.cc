@@ -489,6 +489,17 @@ std::vector<BadInputCase> Corpus() {
            EXPECT_NO_THROW(ReadSequence(c.dir / "seq"));
          }
        }},
+      // A start that fails before its first frame (the disk fills while the ground truth is written) removes what
+      // it created: the directory it made, and in a directory that existed only its own entries.
+      {"capture/disk_full_before_first_frame", {}, "capture", cap_args, 1, "{d}/seq", {"{d}/seq"}, {}, 1},
+      {"capture/disk_full_before_first_frame_keeps_existing_files",
+       [](CaseContext& c) {
+         fs::create_directories(c.dir / "seq");
+         WriteText(c.dir / "seq" / "notes.txt", "not the capture's\n");
+       },
+       "capture", cap_args, 1, "{d}/seq",
+       {"{d}/seq/truth", "{d}/seq/camera.yaml", "{d}/seq/rgb", "{d}/seq/depth", "{d}/seq/exposure.txt"},
+       {"{d}/seq/notes.txt"}, 1},
       {"capture/unwritable_output", FileInTheWay, "capture",
        "-q --source synthetic:office --camera {b}/camera.yaml --duration 0.2 --texel 0.03 -o {d}/file/seq", 1,
        "{d}/file/seq", {}},

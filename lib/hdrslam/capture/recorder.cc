@@ -12,11 +12,12 @@
 #include <cmath>
 #include <array>
 #include <cerrno>
-#include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <limits>
 #include <optional>
+#include <vector>
 
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/image_io.h"
@@ -63,6 +64,53 @@ void CreateDirectory(const fs::path& directory) {
   if (::access(directory.c_str(), W_OK) != 0) ThrowFileError(directory, "output directory is not writable");
 }
 
+// What a capture creates in its directory before the first frame is recorded (camera.yaml, truth/, the index
+// files but rgb.txt), removed again if the capture fails before that frame, so that a failed start (a full disk,
+// a source that cannot grab) leaves the directory as it found it: the directory itself (and the parents created
+// with it) if it did not exist, else only the entries that were not there before; an entry that existed is never
+// touched. Removal happens in the destructor during an exception's unwinding, after the index files have closed.
+class StartCleanup {
+ public:
+  explicit StartCleanup(const fs::path& directory) : exceptions_(std::uncaught_exceptions()) {
+    fs::path path = fs::absolute(directory).lexically_normal();
+    if (!path.has_filename()) path = path.parent_path();  // "seq/"
+    std::error_code ec;
+    for (fs::path p = path; !p.empty() && !fs::exists(fs::symlink_status(p, ec)); p = p.parent_path()) {
+      created_ = p;  // the topmost ancestor that does not exist yet
+      if (p == p.parent_path()) break;
+    }
+    if (created_.empty() && fs::is_directory(path, ec)) {
+      directory_ = path;
+      for (const auto& entry : fs::directory_iterator(path, ec)) before_.push_back(entry.path().filename());
+    }
+  }
+  ~StartCleanup() {
+    if (recorded_ || std::uncaught_exceptions() == exceptions_) return;
+    std::error_code ec;
+    if (!created_.empty()) {
+      fs::remove_all(created_, ec);
+      return;
+    }
+    if (directory_.empty()) return;
+    std::vector<fs::path> added;
+    for (const auto& entry : fs::directory_iterator(directory_, ec))
+      if (std::find(before_.begin(), before_.end(), entry.path().filename()) == before_.end())
+        added.push_back(entry.path());
+    for (const fs::path& path : added) fs::remove_all(path, ec);
+  }
+  StartCleanup(const StartCleanup&) = delete;
+  StartCleanup& operator=(const StartCleanup&) = delete;
+
+  void FrameRecorded() { recorded_ = true; }
+
+ private:
+  int exceptions_;
+  fs::path created_;              // removed whole
+  fs::path directory_;            // existed: only the entries not in before_ are removed
+  std::vector<fs::path> before_;  // its entries' names at the start
+  bool recorded_ = false;
+};
+
 // Running statistics of the exposures actually used.
 struct ExposureStats {
   int frames = 0;
@@ -81,7 +129,7 @@ struct ExposureStats {
 class SequenceWriter {
  public:
   SequenceWriter(const fs::path& directory, const FrameSource& source, bool write_depth)
-      : directory_(directory), depth_(source.info().has_depth && write_depth), poses_(source.info().has_poses) {
+      : cleanup_(directory), directory_(directory), depth_(source.info().has_depth && write_depth), poses_(source.info().has_poses) {
     const SourceInfo& info = source.info();
     CreateDirectory(directory_);
     const fs::path rgb_index = directory_ / "rgb.txt";
@@ -146,11 +194,13 @@ class SequenceWriter {
                                    requested.gain, frame.exposure_ms, frame.gain, clamped ? 1 : 0));
     last_stamp_ = written;
     stats_.Add(frame.exposure_ms);
+    cleanup_.FrameRecorded();
   }
 
   const ExposureStats& stats() const { return stats_; }
 
  private:
+  StartCleanup cleanup_;  // first: constructed before anything is created, destroyed after the index files close
   fs::path directory_;
   bool depth_, poses_;
   std::optional<IndexFile> rgb_index_, depth_index_, exposure_index_, groundtruth_index_, log_index_;
@@ -205,16 +255,6 @@ double GreenPercentile(const cv::Mat& rgb, double fraction) {
     if (static_cast<double>(cumulative) >= wanted) return level;
   }
   return 255.0;
-}
-
-std::atomic<bool> g_interrupted{false};
-static_assert(std::atomic<bool>::is_always_lock_free, "the interrupt flag is set from a signal handler");
-
-extern "C" void OnInterrupt(int signal_number) {
-  if (g_interrupted.exchange(true) && signal_number == SIGINT) {
-    std::signal(SIGINT, SIG_DFL);
-    std::raise(SIGINT);
-  }
 }
 
 }  // namespace
@@ -369,20 +409,6 @@ RecordResult RecordStack(FrameSource& source, const fs::path& directory, const S
   RecordResult result = MakeResult(writer, clamps.count, interrupted, timer);
   spdlog::info("{}: {}", directory.string(), result.BriefReport());
   return result;
-}
-
-const std::atomic<bool>* InstallInterruptFlag() {
-  static const bool installed = [] {
-    struct sigaction action {};
-    action.sa_handler = OnInterrupt;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = 0;
-    sigaction(SIGINT, &action, nullptr);
-    sigaction(SIGTERM, &action, nullptr);
-    return true;
-  }();
-  (void)installed;
-  return &g_interrupted;
 }
 
 }  // namespace hdrslam

@@ -11,6 +11,7 @@
 
 #include "hdrslam/capture/controller.h"
 #include "hdrslam/capture/source.h"
+#include "hdrslam/util/interrupt.h"  // InstallInterruptFlag, for RecordOptions::stop
 
 namespace hdrslam {
 
@@ -54,9 +55,5 @@ struct StackCaptureOptions {
 // hdrslam-calibrate-vignetting read as a stack / flat-field set.
 RecordResult RecordStack(FrameSource& source, const std::filesystem::path& directory,
                          const StackCaptureOptions& options);
-
-// A flag that SIGINT and SIGTERM set (handlers installed on the first call; later calls return the same
-// flag), for RecordOptions::stop. A second SIGINT restores the default handler and re-raises, so it kills.
-const std::atomic<bool>* InstallInterruptFlag();
 
 }  // namespace hdrslam

@@ -11,6 +11,7 @@
 #include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/interrupt.h"
 #include "hdrslam/util/progress.h"
 
 namespace hdrslam {
@@ -168,6 +169,7 @@ ExportResult ExportInto(const fs::path& model, const fs::path& output_dir, const
   };
 
   SurfelPlyData data = ReadSurfelPly(model);
+  ThrowIfInterrupted(options.stop);
   result.surfels_read = data.size();
   FilterSurfels(options.filter, &data);
   result.surfels_kept = data.size();
@@ -199,6 +201,7 @@ ExportResult ExportInto(const fs::path& model, const fs::path& output_dir, const
   Progress progress("render", views.size(), "views");
   ModelPrediction scratch;
   for (int k = 0; k < static_cast<int>(views.size()); ++k) {
+    ThrowIfInterrupted(options.stop);  // between views: ExportModel removes the partial directory
     const ModelView view = RenderModelView(map, views[k].world_from_camera, options.intrinsics, options.render, &scratch);
     if (options.write_exr) WriteModelViewExr(add(ViewFileName(k, ".exr")), view, options.intrinsics, options.exr_type);
     if (options.write_previews) {
@@ -215,6 +218,7 @@ ExportResult ExportInto(const fs::path& model, const fs::path& output_dir, const
                               Title(model)));
       }
     }
+    spdlog::debug("view {} written ({} of {})", k, k + 1, views.size());
     progress.Step();
   }
   progress.Done();

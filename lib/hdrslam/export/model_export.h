@@ -2,6 +2,7 @@
 // multi-channel EXR renders and PNG previews in one output directory, all renamed into place together at the end.
 #pragma once
 
+#include <atomic>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -33,6 +34,9 @@ struct ExportOptions {
   Intrinsics intrinsics{640, 480, 525.0f, 525.0f, 319.5f, 239.5f};
   // A second model of the same scene (e.g. the LDR baseline): view_NNN_ldr_hdr.png shows it beside this one.
   std::filesystem::path compare_model;
+  // Set (e.g. by SIGINT, InstallInterruptFlag) to stop at the next view: ExportModel then throws Interrupted and,
+  // as on any error, leaves nothing behind.
+  const std::atomic<bool>* stop = nullptr;
   bool Check() const;
 };
 
