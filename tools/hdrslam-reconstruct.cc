@@ -15,8 +15,8 @@ int main(int argc, char** argv) {
                "or an ElasticFusion .klg log. Without exposure.txt the exposure of every frame is estimated against "
                "the model. OUTDIR receives model.ply (surfels, docs/formats.md), trajectory.txt (TUM, camera-to-world) "
                "and report.json; it is written as OUTDIR.partial/ and renamed when complete. Ctrl-C stops after the "
-               "current frame and still writes the outputs of the frames done (partial: exit status 130 for SIGINT, 143 for "
-               "SIGTERM)."};
+               "current frame and still writes the outputs of the frames done (partial: exit status 130 for "
+               "SIGINT, 143 for SIGTERM)."};
   ToolContext context;
   AddCommonOptions(app, context);
   fs::path input, output;

@@ -33,10 +33,10 @@ int RunAndSignal(const std::string& tool, const std::string& args, const std::st
                  const std::string& signal_name, const fs::path& log_file, std::string* log) {
   // The log is created first: the background job's own redirection may come after the first poll.
   const std::string command =
-      ": > " + Quote(log_file) + "; '" + (testing::ToolsDir() / ("hdrslam-" + tool)).string() + "' -v " + args + " > " + Quote(log_file) +
-      " 2>&1 & pid=$!; i=0; while [ \"$(grep -c '" + progress + "' " + Quote(log_file) + ")\" -lt " +
-      std::to_string(lines) + " ] && [ $i -lt 3000 ]; do sleep 0.02; i=$((i + 1)); done; kill -" + signal_name +
-      " $pid; wait $pid; echo \"rc=$?\"";
+      ": > " + Quote(log_file) + "; '" + (testing::ToolsDir() / ("hdrslam-" + tool)).string() + "' -v " + args +
+      " > " + Quote(log_file) + " 2>&1 & pid=$!; i=0; while [ \"$(grep -c '" + progress + "' " + Quote(log_file) +
+      ")\" -lt " + std::to_string(lines) + " ] && [ $i -lt 3000 ]; do sleep 0.02; i=$((i + 1)); done; kill -" +
+      signal_name + " $pid; wait $pid; echo \"rc=$?\"";
   const auto run = RunShellCommand(command);
   *log = ReadText(log_file);
   const std::size_t at = run.output.rfind("rc=");

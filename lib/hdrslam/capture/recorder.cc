@@ -129,7 +129,10 @@ struct ExposureStats {
 class SequenceWriter {
  public:
   SequenceWriter(const fs::path& directory, const FrameSource& source, bool write_depth)
-      : cleanup_(directory), directory_(directory), depth_(source.info().has_depth && write_depth), poses_(source.info().has_poses) {
+      : cleanup_(directory),
+        directory_(directory),
+        depth_(source.info().has_depth && write_depth),
+        poses_(source.info().has_poses) {
     const SourceInfo& info = source.info();
     CreateDirectory(directory_);
     const fs::path rgb_index = directory_ / "rgb.txt";
