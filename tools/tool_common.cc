@@ -13,6 +13,7 @@
 
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
+#include "hdrslam/util/interrupt.h"
 #include "hdrslam/util/logging.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/version.h"
@@ -48,9 +49,12 @@ void AddCommonOptions(CLI::App& app, ToolContext& context) {
       "-q,--quiet", [&context](std::int64_t) { context.verbosity = -1; }, "Only warnings and errors on stderr");
   app.add_option("--threads", context.threads,
                  "Worker threads of the parallel loops and fits (0 = the environment variable HDRSLAM_THREADS if set, "
-                 "else all cores); the outputs are the same for any count, only the speed differs")
+                 "else all cores; at most 4 x the cores, a larger count is capped with a warning); the outputs are "
+                 "the same for any count, only the speed differs")
       ->capture_default_str()->check(CLI::Range(0, 4096));
-  app.footer("Exit status: 0 success, 1 failure (bad input, failed fit), 2 usage error.");
+  app.footer("Exit status: 0 success, 1 failure (bad input, failed fit), 2 usage error, 130/143 interrupted by "
+             "SIGINT/SIGTERM (reconstruct: partial outputs written; export: nothing written; capture: Ctrl-C is its "
+             "normal stop, 0).");
 }
 
 void PrepareOutputDirectory(const std::filesystem::path& directory) {
@@ -310,8 +314,13 @@ int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const st
       spdlog::error("HDRSLAM_THREADS='{}' must be a whole number of threads in [1, 4096] (or unset)", env);
       return 2;
     }
+    if (context.threads == 0 && value > MaxThreadCount())
+      spdlog::warn("HDRSLAM_THREADS={} is above the maximum of {} threads (4 x the hardware concurrency); using {}",
+                   value, MaxThreadCount(), MaxThreadCount());
   }
-  SetDefaultThreadCount(context.threads);
+  if (SetDefaultThreadCount(context.threads) < context.threads)
+    spdlog::warn("--threads {} is above the maximum of {} threads (4 x the hardware concurrency); using {}",
+                 context.threads, MaxThreadCount(), MaxThreadCount());
   try {
     if (const std::string usage = CheckOptions(app, defaults, argc, argv, check_options); !usage.empty()) {
       spdlog::error("{}", usage);
@@ -321,6 +330,9 @@ int RunTool(CLI::App& app, ToolContext& context, int argc, char** argv, const st
   } catch (const CLI::Error& e) {  // a usage error only found after parsing (e.g. two flags that conflict)
     spdlog::error("{}: {}", e.get_name(), e.what());
     return 2;
+  } catch (const Interrupted& e) {  // a run that stops at SIGINT/SIGTERM and keeps nothing (export)
+    spdlog::warn("{}; nothing was written", e.what());
+    return InterruptExitCode(e.signal());
   } catch (const Error& e) {
     spdlog::error("{}", e.what());
   } catch (const std::exception& e) {
