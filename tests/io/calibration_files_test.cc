@@ -264,6 +264,18 @@ TEST(InverseResponseFile, RejectsBadFilesNamingFileAndLine) {
   WriteText(file, head + Row(zero_top) + Row(Ramp(1)) + Row(Ramp(1)));
   EXPECT_THAT(ErrorOf([&] { ReadInverseResponse(file); }), HasSubstr(Loc(file, 3)));
 
+  // Issue 19: a constant curve (every value 1) was accepted and made every surfel one colour.
+  std::array<double, 256> constant;
+  constant.fill(1.0);
+  WriteText(file, head + Row(Ramp(1)) + Row(Ramp(1)) + Row(constant));
+  message = ErrorOf([&] { ReadInverseResponse(file); });
+  EXPECT_THAT(message, HasSubstr(Loc(file, 5)));
+  EXPECT_THAT(message, HasSubstr("row B does not increase over the valid range [1, 254]"));
+  std::array<double, 256> flat_inside = Ramp(1);  // rises only outside [LO, HI]
+  for (int i = 10; i <= 200; ++i) flat_inside[i] = flat_inside[10];
+  WriteText(file, "valid_range 10 200\n" + Row(flat_inside) + Row(Ramp(1)) + Row(Ramp(1)));
+  EXPECT_THAT(ErrorOf([&] { ReadInverseResponse(file); }), HasSubstr(Loc(file, 2)));
+
   EXPECT_THAT(ErrorOf([&] { ReadInverseResponse(dir / "none.crf.txt"); }), HasSubstr("none.crf.txt"));
 }
 

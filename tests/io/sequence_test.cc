@@ -5,6 +5,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+
+#include <sstream>
+
 #include "hdrslam/util/error.h"
 #include "support/docs_examples.h"
 #include "support/test_support.h"
@@ -236,6 +241,92 @@ TEST(Sequence, RejectsBadExposures) {
 
   WriteText(exposure, "1305031102.175304 10\n1305031102.175304 10\n");
   EXPECT_THAT(ErrorOf([&] { ReadExposureIndex(exposure); }), HasSubstr(Loc(exposure, 2)));
+}
+
+// Issue 19: one exposure line of 1e308 among 8 ms ones cut the model's radiance a thousandfold, with exit 0.
+// Exposures outside 1 us .. 60 s and gains outside 0.01 .. 1000 are errors naming the line, in every reader.
+TEST(Sequence, RejectsExposuresAndGainsOutsideThePhysicalRange) {
+  TempDir dir;
+  WriteDocSequence(dir.path());
+  const fs::path exposure = fs::absolute(dir / "exposure.txt").lexically_normal();
+  const auto write_line2 = [&](const std::string& fields) {
+    WriteText(exposure, "1305031102.175304 10\n1305031102.211214 " + fields + "\n1305031102.243211 20\n");
+  };
+  const auto line2 = [&](const std::string& fields) {
+    write_line2(fields);
+    return ErrorOf([&] { ReadSequence(dir.path()); });
+  };
+  for (const char* bad : {"1e308", "60001", "0.0009", "1e-300"}) {
+    SCOPED_TRACE(bad);
+    const std::string message = line2(bad);
+    EXPECT_THAT(message, HasSubstr(Loc(exposure, 2)));
+    EXPECT_THAT(message, HasSubstr("outside the physical range"));
+  }
+  for (const char* bad : {"10 1e4", "10 0.001"}) {
+    SCOPED_TRACE(bad);
+    const std::string message = line2(bad);
+    EXPECT_THAT(message, HasSubstr(Loc(exposure, 2)));
+    EXPECT_THAT(message, HasSubstr("gain"));
+  }
+  write_line2("60000 1000");  // the bounds themselves are physical
+  EXPECT_NO_THROW(ReadSequence(dir.path()));
+  write_line2("0.001 0.01");
+  EXPECT_NO_THROW(ReadSequence(dir.path()));
+
+  // A list file and a bracketed directory read the same range.
+  const fs::path list = fs::absolute(dir / "stack.txt").lexically_normal();
+  Touch(dir / "a.png");
+  WriteText(list, "a.png 10\na.png 1e308\n");
+  EXPECT_THAT(ErrorOf([&] { ReadExposureStack(list); }), HasSubstr(Loc(list, 2)));
+  WriteText(list, "a.png 10\na.png 60000\n");
+  EXPECT_NO_THROW(ReadExposureStack(list));
+
+  TempDir bracketed;
+  WriteText(bracketed / "depth.txt", "100.001 depth/100.png\n");
+  WriteText(bracketed / "camera.yaml", testing::kDocCameraYaml);
+  Touch(bracketed / "shots" / "a.png");
+  Touch(bracketed / "shots" / "b.png");
+  Touch(bracketed / "depth" / "100.png");
+  const fs::path brackets = fs::absolute(bracketed / "brackets.txt").lexically_normal();
+  WriteText(brackets, "100.0 5 shots/a.png\n100.0 8e4 shots/b.png\n");
+  EXPECT_THAT(ErrorOf([&] { ReadBracketed(bracketed.path()); }), HasSubstr(Loc(brackets, 2)));
+}
+
+// The default logger's warnings while `f` runs.
+template <typename F>
+std::string WarningsOf(F&& f) {
+  std::ostringstream stream;
+  const auto previous = spdlog::default_logger();
+  auto logger = std::make_shared<spdlog::logger>("capture", std::make_shared<spdlog::sinks::ostream_sink_mt>(stream));
+  logger->set_level(spdlog::level::warn);
+  spdlog::set_default_logger(logger);
+  f();
+  spdlog::set_default_logger(previous);
+  return stream.str();
+}
+
+// Issue 19: 8000 ms among 8 ms frames is most likely a typo: a warning naming the line, not an error, and only
+// for a sequence (a stack sweeps its exposures by nature).
+TEST(Sequence, WarnsAboutAnExposureFarFromBothNeighbours) {
+  TempDir dir;
+  WriteDocSequence(dir.path());
+  const fs::path exposure = fs::absolute(dir / "exposure.txt").lexically_normal();
+  WriteText(exposure, "# t e g\n1305031102.175304 8\n1305031102.211214 8000\n1305031102.243211 8\n");
+  std::string warnings = WarningsOf([&] { EXPECT_EQ(ReadSequence(dir.path()).frames.size(), 3u); });
+  EXPECT_THAT(warnings, HasSubstr(Loc(exposure, 3) + " exposure 8000 ms"));
+  // exposure x gain is what counts: 8 ms x gain 1000 is the same jump, and 1000 ms x gain 0.01 is none.
+  WriteText(exposure, "1305031102.175304 8\n1305031102.211214 8 1000\n1305031102.243211 8\n");
+  EXPECT_THAT(WarningsOf([&] { ReadSequence(dir.path()); }), HasSubstr(Loc(exposure, 2)));
+  WriteText(exposure, "1305031102.175304 8\n1305031102.211214 1000 0.01\n1305031102.243211 8\n");
+  EXPECT_EQ(WarningsOf([&] { ReadSequence(dir.path()); }), "");
+  // 64x from one neighbour only (a step, not a spike), or exactly 64x, is no typo.
+  WriteText(exposure, "1305031102.175304 8\n1305031102.211214 8000\n1305031102.243211 8000\n");
+  EXPECT_EQ(WarningsOf([&] { ReadSequence(dir.path()); }), "");
+  WriteText(exposure, "1305031102.175304 8\n1305031102.211214 512\n1305031102.243211 8\n");
+  EXPECT_EQ(WarningsOf([&] { ReadSequence(dir.path()); }), "");
+  // The same file as an exposure stack: no warning.
+  WriteText(exposure, "1305031102.175304 8\n1305031102.211214 8000\n1305031102.243211 8\n");
+  EXPECT_EQ(WarningsOf([&] { ReadExposureStack(dir.path()); }), "");
 }
 
 TEST(Sequence, IndexWritersRoundTrip) {

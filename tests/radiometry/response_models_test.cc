@@ -220,6 +220,19 @@ TEST(InverseResponse, ValidateRejectsEmptyOrOutOfBoundsRangesAndAZeroTop) {
   EXPECT_THAT(InverseResponse::Validate(table, 1, 50), HasSubstr("row G is zero at the top valid level"));
 }
 
+// Issue 19: a constant CRF (every value 1) passed every check; a curve must increase over the valid range.
+TEST(InverseResponse, ValidateRejectsACurveWithoutIncreaseOverTheValidRange) {
+  InverseResponse::Table table = LinearTable();
+  table[2].fill(1.0);
+  EXPECT_THAT(InverseResponse::Validate(table, 1, 254), HasSubstr("row B does not increase over the valid range"));
+  EXPECT_THAT(ErrorOf(table, 1, 254), HasSubstr("row B does not increase"));
+  // Flat inside [LO, HI], rising outside it: as useless.
+  table = LinearTable();
+  for (int i = 10; i <= 200; ++i) table[0][i] = table[0][10];
+  EXPECT_THAT(InverseResponse::Validate(table, 10, 200), HasSubstr("row R does not increase"));
+  EXPECT_EQ(InverseResponse::Validate(table, 1, 254), "");
+}
+
 TEST(InverseResponse, ChannelNames) {
   EXPECT_STREQ(ChannelName(0), "R");
   EXPECT_STREQ(ChannelName(1), "G");

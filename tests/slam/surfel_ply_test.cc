@@ -6,9 +6,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <random>
 #include <tuple>
+#include <vector>
 
 #include "support/test_support.h"
 
@@ -297,6 +299,43 @@ TEST(SurfelPly, MalformedFilesNameTheFile) {
   EXPECT_THAT(testing::ErrorOf([&] { ReadSurfelPly(bad); }), HasSubstr("no end_header"));
 
   EXPECT_THAT(testing::ErrorOf([&] { ReadSurfelPly(dir / "missing.ply"); }), HasSubstr("missing.ply"));
+}
+
+// Issue 19: models with zero normals, radii <= 0 or positions beyond 1e6 m were accepted, and every render came
+// out empty. The reader names the first bad vertex.
+TEST(SurfelPly, UnrenderableVerticesNameTheFirstBadOne) {
+  testing::TempDir dir;
+  SurfelPlyOptions options;
+  options.all = true;
+  WriteSurfelPly(dir / "m.ply", RandomMap(30, 4), options);
+  const std::string good = testing::ReadText(dir / "m.ply");
+  const std::size_t data = good.find("end_header\n") + 11;
+  const auto bad = dir / "model.ply";
+  // Floats of the record (x y z nx ny nz radius ...) from `first` on set to `values`, in vertex `vertex` and
+  // in vertex 25 (only the first is named).
+  const auto write = [&](int vertex, int first, std::vector<float> values) {
+    std::string bytes = good;
+    for (int v : {vertex, 25})
+      std::memcpy(&bytes[data + 64 * v + 4 * first], values.data(), 4 * values.size());
+    testing::WriteText(bad, bytes);
+  };
+  const auto with = [&](int vertex, int first, std::vector<float> values) {
+    write(vertex, first, values);
+    return testing::ErrorOf([&] { ReadSurfelPly(bad); });
+  };
+  EXPECT_THAT(with(17, 3, {0.0f, 0.0f, 0.0f}), HasSubstr(bad.string() + ": vertex 17: zero normal"));
+  EXPECT_THAT(with(4, 3, {0.0f, 0.5f, 0.0f}), HasSubstr("vertex 4: normal (0, 0.5, 0) has length 0.5"));
+  EXPECT_THAT(with(9, 6, {0.0f}), HasSubstr("vertex 9: radius 0 must be > 0"));
+  EXPECT_THAT(with(9, 6, {-0.01f}), HasSubstr("vertex 9: radius -0.01 must be > 0"));
+  EXPECT_THAT(with(2, 0, {2e6f}), HasSubstr("vertex 2: x = 2000000 m is beyond 1000000 m"));
+  EXPECT_THAT(with(3, 2, {-1.5e6f}), HasSubstr("vertex 3: z = -1500000 m is beyond"));
+  // Within the bounds: a normal of length 1.005 (rounding), a position at 1e6 m, a tiny radius.
+  write(0, 3, {0.0f, 0.0f, 1.005f});
+  EXPECT_NO_THROW(ReadSurfelPly(bad));
+  write(0, 0, {1e6f, -1e6f, 1e6f});
+  EXPECT_NO_THROW(ReadSurfelPly(bad));
+  write(0, 6, {1e-6f});
+  EXPECT_NO_THROW(ReadSurfelPly(bad));
 }
 
 }  // namespace

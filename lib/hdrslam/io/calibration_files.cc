@@ -186,6 +186,10 @@ InverseResponse ReadTextResponse(const fs::path& path) {
   for (int c = 0; c < 3; ++c) {
     rgb[c] = ParseResponseRow(table, *data_rows[c], ChannelName(c));
     if (!(rgb[c][hi] > 0.0)) table.Fail(*data_rows[c], fmt::format("row {} is zero at HI = {}", ChannelName(c), hi));
+    if (!(rgb[c][hi] > rgb[c][lo]))
+      table.Fail(*data_rows[c], fmt::format("row {} does not increase over the valid range [{}, {}] (U = {} at both "
+                                            "ends): a constant response",
+                                            ChannelName(c), lo, hi, rgb[c][lo]));
   }
   // Warned only once the rows are valid, so a file that is no CRF at all gets one message, not two.
   if (range_row == nullptr) spdlog::warn("{}: no valid_range line, assuming valid_range {} {}", path.string(), lo, hi);

@@ -19,6 +19,17 @@ namespace {
 // An exposure.txt line belongs to the rgb frame whose timestamp is within this window (docs/formats.md).
 constexpr double kExposureMatchS = 0.001;
 
+// The physical range of a recorded exposure (docs/formats.md "exposure.txt"): 1 us to 60 s, and a gain of 0.01 to
+// 1000. Every reader of exposure.txt, brackets.txt and exposure-stack list files rejects values outside it, naming
+// the line: one `1e308` among 8 ms lines cut a model's radiance a thousandfold, with exit 0.
+constexpr double kMinExposureMs = 0.001;
+constexpr double kMaxExposureMs = 60000.0;
+constexpr double kMinGain = 0.01;
+constexpr double kMaxGain = 1000.0;
+// ReadSequence warns about a frame whose effective exposure (exposure_ms x gain) is more than this factor away
+// from both its neighbours' (a typo such as 8000 among 8 ms frames); stacks sweep by nature and are not checked.
+constexpr double kExposureJumpWarning = 64.0;
+
 fs::path DirectoryOf(const fs::path& file) { return fs::absolute(file).parent_path(); }
 
 fs::path Resolve(const fs::path& directory, const std::string& relative) {
@@ -53,6 +64,18 @@ std::string StampForIndex(const fs::path& file, double timestamp, double& previo
                                      entry, stamp));
   previous = written;
   return stamp;
+}
+
+// Exposure and gain in their physical range (sequence.h), or an error naming the line.
+void CheckExposure(const TextTable& table, const TextRow& row, double exposure_ms) {
+  if (!(exposure_ms >= kMinExposureMs && exposure_ms <= kMaxExposureMs))
+    table.Fail(row, fmt::format("exposure_ms {} is outside the physical range [{}, {}] ms (1 us to 60 s)", exposure_ms,
+                                kMinExposureMs, kMaxExposureMs));
+}
+
+void CheckGain(const TextTable& table, const TextRow& row, double gain) {
+  if (!(gain >= kMinGain && gain <= kMaxGain))
+    table.Fail(row, fmt::format("gain {} is outside the physical range [{}, {}]", gain, kMinGain, kMaxGain));
 }
 
 void CheckIncreasing(const TextTable& table, const TextRow& row, double timestamp, double previous, int previous_line) {
@@ -116,9 +139,8 @@ std::vector<ExposureRecord> ParseExposures(const TextTable& table) {
     record.timestamp = table.Double(row, 0, "timestamp");
     record.exposure_ms = table.Double(row, 1, "exposure_ms");
     if (row.fields.size() == 3) record.gain = table.Double(row, 2, "gain");
-    if (!(record.exposure_ms > 0.0))
-      table.Fail(row, fmt::format("exposure_ms must be > 0, found {}", record.exposure_ms));
-    if (!(record.gain > 0.0)) table.Fail(row, fmt::format("gain must be > 0, found {}", record.gain));
+    CheckExposure(table, row, record.exposure_ms);
+    CheckGain(table, row, record.gain);
     if (!records.empty()) CheckIncreasing(table, row, record.timestamp, records.back().timestamp, previous_line);
     previous_line = row.line;
     records.push_back(record);
@@ -126,9 +148,25 @@ std::vector<ExposureRecord> ParseExposures(const TextTable& table) {
   return records;
 }
 
-// Pairs each rgb frame with its exposure line: one line per frame, in order, within kExposureMatchS.
+// A frame whose effective exposure is more than kExposureJumpWarning x away from both neighbours' is most
+// likely a typo (8000 among 8 ms frames); a camera may do it, so it is a warning naming the line, not an error.
+void WarnExposureJumps(const TextTable& table, const std::vector<ExposureRecord>& records) {
+  const auto effective = [&](std::size_t k) { return records[k].exposure_ms * records[k].gain; };
+  const auto far = [](double a, double b) { return std::max(a, b) > kExposureJumpWarning * std::min(a, b); };
+  for (std::size_t i = 1; i + 1 < records.size(); ++i) {
+    if (!far(effective(i), effective(i - 1)) || !far(effective(i), effective(i + 1))) continue;
+    spdlog::warn("{}:{}: exposure {:g} ms x gain {:g} is more than {:g}x away from both neighbouring frames' ({:g} ms "
+                 "on line {}, {:g} ms on line {}, exposure x gain); a typo?",
+                 table.path.string(), table.rows[i].line, records[i].exposure_ms, records[i].gain,
+                 kExposureJumpWarning, effective(i - 1), table.rows[i - 1].line, effective(i + 1),
+                 table.rows[i + 1].line);
+  }
+}
+
+// Pairs each rgb frame with its exposure line: one line per frame, in order, within kExposureMatchS. A sequence
+// (not a stack, whose exposures sweep by nature) also warns about exposure jumps.
 std::vector<ExposureRecord> MatchExposures(const fs::path& rgb_file, const std::vector<TimedPath>& rgb,
-                                           const fs::path& exposure_file) {
+                                           const fs::path& exposure_file, bool warn_jumps) {
   TextTable table = ReadTextTable(exposure_file);
   DropTornLastRow(table, 2);
   const std::vector<ExposureRecord> records = ParseExposures(table);
@@ -149,6 +187,7 @@ std::vector<ExposureRecord> MatchExposures(const fs::path& rgb_file, const std::
                                "exposure line(s)",
                                rgb_file.string(), rgb[records.size()].line, rgb[records.size()].timestamp,
                                rgb_file.filename().string(), rgb.size(), records.size()));
+  if (warn_jumps) WarnExposureJumps(table, records);
   return records;
 }
 
@@ -239,7 +278,7 @@ Sequence ReadSequence(const fs::path& directory, const SequenceReadOptions& opti
   std::vector<ExposureRecord> exposures;
   const fs::path exposure_file = sequence.directory / "exposure.txt";
   sequence.has_exposures = Exists(exposure_file);
-  if (sequence.has_exposures) exposures = MatchExposures(rgb_file, rgb, exposure_file);
+  if (sequence.has_exposures) exposures = MatchExposures(rgb_file, rgb, exposure_file, true);
 
   const auto groundtruth = ReadOptionalGroundTruth(sequence.directory);
   sequence.has_groundtruth = groundtruth.has_value();
@@ -285,7 +324,7 @@ BracketedSequence ReadBracketed(const fs::path& directory, const SequenceReadOpt
       table.Fail(row, fmt::format("expected 'timestamp exposure_ms path', found {} field(s)", row.fields.size()));
     const double timestamp = table.Double(row, 0, "timestamp");
     const double exposure_ms = table.Double(row, 1, "exposure_ms");
-    if (!(exposure_ms > 0.0)) table.Fail(row, fmt::format("exposure_ms must be > 0, found {}", exposure_ms));
+    CheckExposure(table, row, exposure_ms);
     const fs::path path = Resolve(sequence.directory, row.fields[2]);
     if (!Exists(path)) table.Fail(row, fmt::format("image file '{}' not found", path.string()));
     if (sequence.frames.empty() || timestamp != sequence.frames.back().timestamp) {
@@ -339,7 +378,7 @@ ExposureStack ReadExposureStack(const fs::path& list_or_directory) {
     const std::vector<TimedPath> rgb = ReadTimedPathIndex(rgb_file);
     if (!Exists(exposure_file))
       ThrowFileError(exposure_file, "file not found; an exposure stack directory needs exposure times");
-    const std::vector<ExposureRecord> exposures = MatchExposures(rgb_file, rgb, exposure_file);
+    const std::vector<ExposureRecord> exposures = MatchExposures(rgb_file, rgb, exposure_file, false);
     bool warned = false;
     for (std::size_t i = 0; i < rgb.size(); ++i) {
       if (exposures[i].gain != 1.0 && !warned) {
@@ -363,8 +402,7 @@ ExposureStack ReadExposureStack(const fs::path& list_or_directory) {
     image.path = Resolve(directory, row.fields[0]);
     image.exposure_ms = table.Double(row, 1, "exposure_ms");
     image.line = row.line;
-    if (!(image.exposure_ms > 0.0))
-      table.Fail(row, fmt::format("exposure_ms must be > 0, found {}", image.exposure_ms));
+    CheckExposure(table, row, image.exposure_ms);
     if (!Exists(image.path)) table.Fail(row, fmt::format("image file '{}' not found", image.path.string()));
     stack.images.push_back(std::move(image));
   }

@@ -35,6 +35,11 @@ std::string InverseResponse::Validate(const Table& table, int valid_min, int val
                            table[c][i - 1]);
     }
     if (!(table[c][valid_max] > 0.0)) return fmt::format("row {} is zero at the top valid level", ChannelName(c));
+    // A constant curve (every value 1 passed the checks above) maps every level to the same radiance: the
+    // model comes out one flat colour, and eq. (3)'s weights see no saturation.
+    if (!(table[c][valid_max] > table[c][valid_min]))
+      return fmt::format("row {} does not increase over the valid range [{}, {}] (U = {} at both ends)",
+                         ChannelName(c), valid_min, valid_max, table[c][valid_min]);
   }
   return {};
 }

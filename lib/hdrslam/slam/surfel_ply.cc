@@ -27,6 +27,26 @@ constexpr std::size_t kRecordBytes = 64;
 // Preview colours of invalid surfels: what the camera saw.
 constexpr std::uint8_t kOverPreview = 255, kUnderPreview = 0;
 
+// A surfel farther from the origin than this on some axis is a corrupt or foreign file, not a room or a
+// building: the renderer's depth range and float precision (0.06 m steps at 1e6 m) end long before.
+constexpr float kMaxCoordinateM = 1e6f;
+// How far a normal's length may be from 1: the writer's are unit to float precision.
+constexpr float kNormalLengthTolerance = 0.01f;
+
+// The first thing that makes a finite vertex unusable (every render of it came out empty), or "".
+// a: x y z nx ny nz radius (the record's first floats).
+std::string VertexProblem(const float* a) {
+  for (int k = 0; k < 3; ++k)
+    if (std::abs(a[k]) > kMaxCoordinateM)
+      return fmt::format("{} = {} m is beyond {:.0f} m from the origin", "xyz"[k], a[k], kMaxCoordinateM);
+  const float length = std::sqrt(a[3] * a[3] + a[4] * a[4] + a[5] * a[5]);
+  if (length == 0.0f) return "zero normal";
+  if (std::abs(length - 1.0f) > kNormalLengthTolerance)
+    return fmt::format("normal ({}, {}, {}) has length {}, expected a unit vector", a[3], a[4], a[5], length);
+  if (!(a[6] > 0.0f)) return fmt::format("radius {} must be > 0", a[6]);
+  return {};
+}
+
 }  // namespace
 
 void SurfelPlyData::Resize(std::size_t n) {
@@ -303,6 +323,8 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
         if (!std::isfinite(c[k]))
           ThrowFileError(path, fmt::format("vertex {}: exposure_{}_ms is {} (every float must be finite)", i,
                                            k == 0 ? "min" : "max", c[k]));
+      if (const std::string problem = VertexProblem(a); !problem.empty())
+        ThrowFileError(path, fmt::format("vertex {}: {}", i, problem));
       data.x[i] = a[0];
       data.y[i] = a[1];
       data.z[i] = a[2];
