@@ -13,8 +13,9 @@ endforeach()
 set_source_files_properties(slam/splat_row_test.cc slam/splat_conics_test.cc slam/unit_normals_test.cc
   slam/bilateral_row_test.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
-# The export tests read the EXR outputs back through OpenImageIO itself (channel names, per-channel types).
-foreach(target export_model_export_test export_hdr_merge_test tools_export_test)
+# The export and image IO tests read the EXR outputs back through OpenImageIO itself (channel names, per-channel
+# types).
+foreach(target export_model_export_test export_hdr_merge_test tools_export_test io_image_io_test)
   if(TARGET ${target})
     target_link_libraries(${target} PRIVATE OpenImageIO::OpenImageIO)
   endif()

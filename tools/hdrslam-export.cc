@@ -122,7 +122,9 @@ int main(int argc, char** argv) {
       options.intrinsics = {info.width, info.height, static_cast<float>(info.fx), static_cast<float>(info.fy),
                             static_cast<float>(info.cx), static_cast<float>(info.cy)};
     }
-    const ExportResult result = ExportModel(model, output, options);  // its errors name their files
+    // Its errors name their files; an allocation failure (a huge --camera) names the model.
+    const ExportResult result =
+        NamingInputOnAllocationFailure(model, [&] { return ExportModel(model, output, options); });
     spdlog::info("{}", result.BriefReport());
     spdlog::info("wrote {}", output.string());
     return 0;

@@ -6,6 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -37,7 +38,7 @@ SurfelPlyColourState StateAt(float x) {
                     : x < 0.45f ? SurfelPlyColourState::kOverexposed : SurfelPlyColourState::kUnderexposed;
 }
 
-SurfelMap PlaneModel() {
+SurfelMap PlaneModel(const Eigen::Vector3f& radiance = kRadiance, double confidence = kConfidence) {
   SurfelMap map;
   for (float y = -1.2f; y <= 1.2f; y += kSpacing)
     for (float x = -1.6f; x <= 1.6f; x += kSpacing) {
@@ -47,7 +48,7 @@ SurfelMap PlaneModel() {
       s.radius = kSpacing;
       s.weight = y < -1.0f ? 5.0f : 20.0f;  // a band of unstable surfels at the top, outside the view
       switch (StateAt(x)) {
-        case SurfelPlyColourState::kValid: s.colour = HdrColour::Valid(kRadiance, kConfidence); break;
+        case SurfelPlyColourState::kValid: s.colour = HdrColour::Valid(radiance, confidence); break;
         case SurfelPlyColourState::kOverexposed:
           s.colour = HdrColour::Saturated(ColourState::kOver, kOverLongest);
           FuseColour({ColourState::kOver, {}, 1.0, kOverShortest}, &s.colour);
@@ -115,8 +116,9 @@ TEST(ModelExport, ExrHasTheNamedChannelsWithTheModelsValues) {
   std::map<std::string, int> index;
   for (int c = 0; c < spec.nchannels; ++c) {
     index[names[c]] = c;
-    // Half by default, Z float.
-    EXPECT_EQ(spec.channelformat(c), names[c] == "Z" ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::HALF) << names[c];
+    // Half by default, Z and confidence float.
+    const bool is_float = names[c] == "Z" || names[c] == "confidence";
+    EXPECT_EQ(spec.channelformat(c), is_float ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::HALF) << names[c];
   }
   std::vector<float> pixels(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
   ASSERT_TRUE(input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, pixels.data()));
@@ -151,6 +153,41 @@ TEST(ModelExport, ExrHasTheNamedChannelsWithTheModelsValues) {
   const std::string info = RunShell("oiiotool --info -v '" + exr.string() + "'");
   for (const std::string& name : ModelViewExrChannels()) EXPECT_THAT(info, HasSubstr(name)) << info;
   EXPECT_THAT(info, HasSubstr("hdrslam:world_from_camera"));
+}
+
+// Issue 19: an ordinary model's colour confidence passes half's largest value, 65504, and the half channel
+// stored +Inf (117-195 pixels per 160x120 view of a 21-frame model). Confidence is float now, and a half
+// channel whose values pass 65504 (radiance here) is stored as float in that file.
+TEST(ModelExport, ExrIsFiniteWhenValuesPassHalfsRange) {
+  Fixture f;
+  constexpr double kLargeConfidence = 2e5;
+  const Eigen::Vector3f bright(1e5f, 0.25f, 0.125f);
+  SurfelPlyOptions ply;
+  ply.all = true;
+  WriteSurfelPly(f.model, PlaneModel(bright, kLargeConfidence), ply);
+  ExportOptions options = f.Options();  // half channels, the default
+  options.write_ply = options.write_previews = false;
+  ExportModel(f.model, f.out, options);
+
+  auto input = OIIO::ImageInput::open((f.out / "view_000.exr").string());
+  ASSERT_TRUE(input);
+  const OIIO::ImageSpec& spec = input->spec();
+  std::vector<float> pixels(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
+  ASSERT_TRUE(input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, pixels.data()));
+  input->close();
+  std::map<std::string, int> index, non_finite;
+  for (int c = 0; c < spec.nchannels; ++c) index[spec.channelnames[c]] = c;
+  for (std::size_t i = 0; i < pixels.size(); ++i)
+    if (!std::isfinite(pixels[i])) ++non_finite[spec.channelnames[i % spec.nchannels]];
+  EXPECT_EQ(non_finite, (std::map<std::string, int>{})) << "non-finite pixels per channel";
+  EXPECT_EQ(spec.channelformat(index.at("confidence")), OIIO::TypeDesc::FLOAT);
+  EXPECT_EQ(spec.channelformat(index.at("R")), OIIO::TypeDesc::FLOAT);  // 1e5 > 65504
+  EXPECT_EQ(spec.channelformat(index.at("G")), OIIO::TypeDesc::HALF);
+  const auto at = [&](int u, int v, const std::string& name) {
+    return pixels[(static_cast<std::size_t>(v) * spec.width + u) * spec.nchannels + index.at(name)];
+  };
+  EXPECT_NEAR(at(10, 30, "confidence"), kLargeConfidence, 1e-3 * kLargeConfidence);
+  EXPECT_NEAR(at(10, 30, "R"), bright.x(), 1e-3 * bright.x());
 }
 
 TEST(ModelExport, FloatExrAndTheViewsFile) {

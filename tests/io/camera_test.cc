@@ -4,6 +4,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <utility>
+
 #include "hdrslam/util/error.h"
 #include "support/docs_examples.h"
 #include "support/test_support.h"
@@ -221,6 +223,33 @@ TEST(CameraYaml, RejectsBadValues) {
   EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(file); }), HasSubstr(file.string()));
 
   EXPECT_THAT(ErrorOf([&] { ReadCameraYaml(dir / "absent.yaml"); }), HasSubstr("absent.yaml"));
+}
+
+// Issue 19: a camera.yaml of 16000x12000 or 1e6x1e6 made capture and export allocate gigabytes and fail in
+// OpenCV without naming the file. Each side is at most 16384 pixels and the image at most 64 Mpx (2^26).
+TEST(CameraYaml, ImageSizeIsBoundedNamingTheLine) {
+  TempDir dir;
+  const fs::path file = dir / "camera.yaml";
+  const auto error_with = [&](int width, int height) {
+    WriteText(file, fmt::format("%YAML:1.0\nwidth: {}\nheight: {}\nfx: 500\nfy: 500\ncx: 320\ncy: 240\n"
+                                "depth_scale: 5000\n",
+                                width, height));
+    return ErrorOf([&] { ReadCameraYaml(file); });
+  };
+  EXPECT_THAT(error_with(1000000, 1000000), HasSubstr(Loc(file, 2) + " key 'width' = 1000000 is beyond"));
+  EXPECT_THAT(error_with(640, 16385), HasSubstr(Loc(file, 3) + " key 'height' = 16385 is beyond"));
+  EXPECT_THAT(error_with(16000, 12000), HasSubstr(Loc(file, 3) + " key 'height' = 12000: the image 16000x12000 has"));
+  EXPECT_THAT(error_with(16384, 4097), HasSubstr("64 Mpx"));
+  // The largest accepted sizes.
+  for (const auto& [width, height] : {std::pair{16384, 4096}, std::pair{8192, 8192}, std::pair{1, 16384}}) {
+    WriteText(file, fmt::format("width: {}\nheight: {}\nfx: 500\nfy: 500\ncx: 320\ncy: 240\ndepth_scale: 5000\n",
+                                width, height));
+    EXPECT_EQ(ReadCameraYaml(file).width, width);
+  }
+  // A camera made in code is held to the same bound.
+  CameraInfo camera;
+  camera.width = 20000;
+  EXPECT_THAT(ErrorOf([&] { camera.Check(); }), HasSubstr("beyond 16384 pixels a side"));
 }
 
 TEST(CameraYaml, WriterRefusesInvalidCameraAndWritesNothing) {

@@ -6,22 +6,29 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <OpenImageIO/imageio.h>
+
+#include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <limits>
 #include <string>
 #include <tuple>
 #include <vector>
 
 #include "hdrslam/io/calibration_files.h"
+#include "support/png_declaring_size.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
 namespace {
 namespace fs = std::filesystem;
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 using testing::ErrorOf;
 using testing::TempDir;
@@ -185,6 +192,52 @@ TEST(ImageIo, ExrAttributesLargerThanTheFileAreErrors) {
   EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "cut.exr"); }), HasSubstr("OpenEXR header cut short"));
   WriteBytes(dir / "magic.exr", "v/1");
   EXPECT_THAT(ErrorOf([&] { ReadImage(dir / "magic.exr"); }), HasSubstr("not an OpenEXR file"));
+}
+
+// Issue 19: a 746 KB PNG declaring 16000x16000 was decoded (893 MB, 4.5 s) before being skipped as the wrong
+// size. The header is compared first: this one's pixels are garbage, so any attempt to decode them would fail.
+TEST(ImageIo, TheSizeIsComparedBeforeAnyPixelIsDecoded) {
+  TempDir dir;
+  const fs::path bomb = dir / "bomb.png";
+  WriteText(bomb, testing::PngDeclaringSize(16000, 16000));
+  EXPECT_EQ(ReadImageInfo(bomb).width, 16000);
+  cv::Size found;
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_TRUE(ReadRgb8OfSize(bomb, {160, 120}, &found).empty());
+  EXPECT_TRUE(ReadImageOfSize(bomb, {160, 120}, nullptr).empty());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_EQ(found, cv::Size(16000, 16000));
+  EXPECT_LT(seconds, 0.5);
+  // An image of the expected size is read as ReadRgb8 / ReadImage read it.
+  WriteImage(dir / "ramp.png", Ramp(CV_8UC3));
+  WriteImage(dir / "ramp16.png", Ramp(CV_16UC1));
+  EXPECT_EQ(cv::norm(ReadRgb8OfSize(dir / "ramp.png", {8, 6}, &found), Ramp(CV_8UC3), cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(ReadImageOfSize(dir / "ramp16.png", {8, 6}, &found), Ramp(CV_16UC1), cv::NORM_INF), 0.0);
+  EXPECT_TRUE(ReadRgb8OfSize(dir / "ramp.png", {6, 8}, &found).empty());
+  EXPECT_EQ(found, cv::Size(8, 6));
+}
+
+// Issue 19: no EXR channel hdrslam writes holds NaN or Inf; a half channel beyond half's range is float.
+TEST(ImageIo, ExrChannelsAreFiniteAndHalfOnlyWithinItsRange) {
+  TempDir dir;
+  cv::Mat small(6, 8, CV_32F, cv::Scalar(2.0)), large(6, 8, CV_32F, cv::Scalar(1.0));
+  large.at<float>(3, 5) = 1e6f;  // half's largest is 65504
+  // Named in alphabetical order: OpenEXR stores channels sorted by name.
+  WriteExrChannels(dir / "a.exr", {{"a_small", small, true}, {"b_large", large, true}});
+  auto input = OIIO::ImageInput::open((dir / "a.exr").string());
+  ASSERT_TRUE(input);
+  EXPECT_EQ(input->spec().channelformat(0), OIIO::TypeDesc::HALF);
+  EXPECT_EQ(input->spec().channelformat(1), OIIO::TypeDesc::FLOAT);
+  std::vector<float> pixels(6 * 8 * 2);
+  ASSERT_TRUE(input->read_image(0, 0, 0, 2, OIIO::TypeDesc::FLOAT, pixels.data()));
+  input->close();
+  EXPECT_EQ(pixels[(3 * 8 + 5) * 2 + 1], 1e6f);
+
+  cv::Mat bad = small.clone();
+  bad.at<float>(4, 2) = std::numeric_limits<float>::infinity();
+  EXPECT_THAT(ErrorOf([&] { WriteExrChannels(dir / "b.exr", {{"a_small", small, true}, {"bad", bad, false}}); }),
+              AllOf(HasSubstr((dir / "b.exr").string()), HasSubstr("channel 'bad', pixel (2, 4) is inf")));
+  EXPECT_FALSE(fs::exists(dir / "b.exr"));
 }
 
 }  // namespace

@@ -20,13 +20,16 @@ cv::Mat ReadListedImage(const fs::path& path, bool depth, const CameraInfo& came
   std::error_code ec;
   if (!fs::is_regular_file(path, ec))
     ThrowFileError(path, "image file not found (it was there when the directory was read)");
-  cv::Mat image = depth ? ReadImage(path) : ReadRgb8(path);
+  // The size is compared with the header before any pixel is decoded.
+  const cv::Size size(camera.width, camera.height);
+  cv::Size found;
+  cv::Mat image = depth ? ReadImageOfSize(path, size, &found) : ReadRgb8OfSize(path, size, &found);
+  if (image.empty())
+    ThrowFileError(path, fmt::format("image is {}x{}, the camera (camera.yaml) is {}x{}", found.width, found.height,
+                                     camera.width, camera.height));
   if (depth && image.type() != CV_16UC1)
     ThrowFileError(path, fmt::format("expected a 16-bit single-channel depth image, found {} channel(s) of {} bits",
                                      image.channels(), image.elemSize1() * 8));
-  if (image.cols != camera.width || image.rows != camera.height)
-    ThrowFileError(path, fmt::format("image is {}x{}, the camera (camera.yaml) is {}x{}", image.cols, image.rows,
-                                     camera.width, camera.height));
   return image;
 }
 

@@ -134,7 +134,10 @@ void WriteModelViewExr(const std::filesystem::path& path, const ModelView& view,
   const std::vector<cv::Mat> planes = {radiance[0], radiance[1], radiance[2], view.depth, normal[0],
                                        normal[1],   normal[2],   view.confidence, view.saturation};
   std::vector<ExrChannel> channels;
-  for (std::size_t c = 0; c < names.size(); ++c) channels.push_back({names[c], planes[c], half && names[c] != "Z"});
+  // Z and confidence are float either way: half steps 4 mm at 4 m, and confidence passes half's 65504 in an
+  // ordinary model (117-195 Inf pixels per 160x120 view of a 21-frame one).
+  for (std::size_t c = 0; c < names.size(); ++c)
+    channels.push_back({names[c], planes[c], half && names[c] != "Z" && names[c] != "confidence"});
   WriteExrChannels(path, channels,
                    {{"hdrslam:world_from_camera", PoseString(view.world_from_camera)},
                     {"hdrslam:intrinsics", fmt::format("{} {} {:.9g} {:.9g} {:.9g} {:.9g}", intrinsics.width,

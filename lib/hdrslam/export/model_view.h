@@ -57,8 +57,10 @@ std::vector<Eigen::Isometry3d> OrbitPoses(const SurfelMap& map, const Intrinsics
 enum class ExrPixelType { kHalf, kFloat };
 
 // One OpenEXR with channels R, G, B, Z, normal.X, normal.Y, normal.Z, confidence, saturation (docs/formats.md
-// "Export renders"); with kHalf every channel but Z is half (Z stays float: half's 11-bit mantissa would step
-// 4 mm at 4 m). The camera pose and intrinsics are written as header attributes. Atomic.
+// "Export renders"); with kHalf every channel but Z and confidence is half (Z stays float: half's 11-bit
+// mantissa would step 4 mm at 4 m; confidence often exceeds half's largest value, 65504). A half channel with
+// a value beyond 65504 is stored as float (WriteExrChannels), so no channel holds Inf. The camera pose and
+// intrinsics are written as header attributes. Atomic.
 void WriteModelViewExr(const std::filesystem::path& path, const ModelView& view, const Intrinsics& intrinsics,
                        ExrPixelType type);
 

@@ -5,6 +5,7 @@
 #include <spdlog/fmt/fmt.h>
 
 #include <cmath>
+#include <string_view>
 #include <opencv2/core.hpp>
 
 #include "hdrslam/io/yaml_file.h"
@@ -14,6 +15,11 @@
 namespace hdrslam {
 namespace fs = std::filesystem;
 namespace {
+
+// The largest image a camera may declare: 16384 pixels a side and 64 Mpx (2^26) in all. A camera.yaml of
+// 1e6x1e6 made capture and export allocate gigabytes and fail in OpenCV without naming the file.
+constexpr int kMaxImageSide = 16384;
+constexpr long long kMaxImagePixels = 64LL << 20;
 
 constexpr const char* kDistortionKeys[5] = {"k1", "k2", "p1", "p2", "k3"};
 
@@ -34,6 +40,10 @@ std::string RelativeTo(const fs::path& yaml, const fs::path& file) {
 
 bool CameraInfo::Check() const {
   HDRSLAM_CHECK(width > 0 && height > 0, "camera: width and height must be > 0 (got {}x{})", width, height);
+  HDRSLAM_CHECK(width <= kMaxImageSide && height <= kMaxImageSide &&
+                    static_cast<long long>(width) * height <= kMaxImagePixels,
+                "camera: image size {}x{} is beyond {} pixels a side or {} pixels (64 Mpx) in all", width, height,
+                kMaxImageSide, kMaxImagePixels);
   HDRSLAM_CHECK(std::isfinite(fx) && fx > 0.0, "camera: fx must be finite and > 0 (got {})", fx);
   HDRSLAM_CHECK(std::isfinite(fy) && fy > 0.0, "camera: fy must be finite and > 0 (got {})", fy);
   HDRSLAM_CHECK(std::isfinite(cx), "camera: cx must be finite (got {})", cx);
@@ -53,6 +63,17 @@ CameraInfo ReadCameraYaml(const fs::path& path) {
   CameraInfo camera;
   camera.width = yaml.Int("width");
   camera.height = yaml.Int("height");
+  // Bounded here, with the key's line, before any image of this size is allocated.
+  for (const char* key : {"width", "height"}) {
+    const int side = std::string_view(key) == "width" ? camera.width : camera.height;
+    if (side > kMaxImageSide)
+      yaml.FailKey(key, fmt::format("= {} is beyond the largest image side hdrslam reads, {} pixels", side,
+                                    kMaxImageSide));
+  }
+  if (static_cast<long long>(camera.width) * camera.height > kMaxImagePixels)
+    yaml.FailKey("height", fmt::format("= {}: the image {}x{} has {} pixels, more than {} (64 Mpx)", camera.height,
+                                       camera.width, camera.height,
+                                       static_cast<long long>(camera.width) * camera.height, kMaxImagePixels));
   camera.fx = yaml.Number("fx");
   camera.fy = yaml.Number("fy");
   camera.cx = yaml.Number("cx");

@@ -4,6 +4,7 @@
 #include <OpenImageIO/imageio.h>
 #include <OpenImageIO/strutil.h>
 
+#include <cmath>
 #include <cstdint>
 #include <fstream>
 #include <string>
@@ -19,6 +20,7 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr std::uint64_t kMaxImageBytes = std::uint64_t{1} << 30;
+constexpr float kMaxHalf = 65504.0f;  // the largest finite half; beyond it a half channel holds +-Inf
 constexpr std::int64_t kMaxExrSide = std::int64_t{1} << 16;  // per side of an OpenEXR data window
 
 // The OpenImageIO reader of `path`'s extension ("png" for .png and .PNG, "openexr" for .exr), "" if there is no
@@ -67,6 +69,20 @@ std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
                                      internal::TakeOiioError(*input)));
   }
   return input;
+}
+
+// Where a CV_32F image first holds NaN or Inf, as "pixel (x, y) is V" (with "channel C at " before it for more
+// than one channel); "" if nowhere.
+std::string FirstNonFinite(const cv::Mat& image) {
+  const int channels = image.channels();
+  for (int y = 0; y < image.rows; ++y) {
+    const float* row = image.ptr<float>(y);
+    for (int i = 0; i < image.cols * channels; ++i)
+      if (!std::isfinite(row[i]))
+        return fmt::format("{}pixel ({}, {}) is {}", channels == 1 ? "" : fmt::format("channel {} at ", i % channels),
+                           i / channels, y, row[i]);
+  }
+  return {};
 }
 
 int CvDepth(OIIO::TypeDesc format) {
@@ -134,6 +150,54 @@ void CheckExrLayout(const fs::path& path, const ExrLayout& layout, std::uint64_t
     ThrowFileError(path, fmt::format("OpenEXR header declares {} chunks, whose offsets alone need more than the "
                                      "file's {} bytes (truncated, or corrupt header)",
                                      chunks, file_size));
+}
+
+// The pixels of an opened image, in the file's own type.
+cv::Mat Decode(const fs::path& path, OIIO::ImageInput& input) {
+  const OIIO::ImageSpec& spec = input.spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels < 1 || spec.nchannels > 4)
+    ThrowFileError(path, fmt::format("unsupported image layout {}x{}x{}", spec.width, spec.height, spec.nchannels));
+  const int depth = CvDepth(spec.format);
+  // The header's size is checked before the pixels are allocated: a corrupt or hostile header must not make us
+  // ask for terabytes (found by fuzzing). 1 GiB is far beyond any frame or map hdrslam works with.
+  const std::uint64_t bytes = static_cast<std::uint64_t>(spec.width) * static_cast<std::uint64_t>(spec.height) *
+                              static_cast<std::uint64_t>(spec.nchannels) * CV_ELEM_SIZE1(depth);
+  if (bytes > kMaxImageBytes)
+    ThrowFileError(path, fmt::format("image header declares {}x{}x{} pixels ({} bytes), more than the {} bytes "
+                                     "hdrslam reads (corrupt header?)",
+                                     spec.width, spec.height, spec.nchannels, bytes, kMaxImageBytes));
+  cv::Mat image(spec.height, spec.width, CV_MAKETYPE(depth, spec.nchannels));
+  // Scanline files row by row into the image: read_image() goes through a 64 MB scratch buffer per call
+  // (OpenImageIO 2.4's read_scanlines chunk), whatever the image size. Tiled files take read_image().
+  bool ok = true;
+  if (spec.tile_width == 0) {
+    for (int y = 0; y < spec.height && ok; ++y)
+      ok = input.read_scanline(spec.y + y, spec.z, OiioType(depth), image.ptr(y));
+  } else {
+    ok = input.read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data);
+  }
+  if (!ok) ThrowFileError(path, "corrupt or truncated image: " + internal::TakeOiioError(input));
+  input.close();
+  return image;
+}
+
+// The header's size against `expected`, before a pixel is decoded; false (and *found set) if they differ.
+bool HasSize(const OIIO::ImageInput& input, cv::Size expected, cv::Size* found) {
+  const cv::Size size(input.spec().width, input.spec().height);
+  if (size == expected) return true;
+  if (found) *found = size;
+  return false;
+}
+
+cv::Mat ToRgb8(const fs::path& path, const cv::Mat& image) {
+  if (image.depth() != CV_8U)
+    ThrowFileError(path, fmt::format("expected 8 bits per channel, found {}", image.elemSize1() * 8));
+  if (image.channels() == 3) return image;
+  cv::Mat rgb(image.rows, image.cols, CV_8UC3);
+  const int from_alpha[] = {0, 0, 1, 1, 2, 2};
+  const int from_grey[] = {0, 0, 0, 1, 0, 2};
+  cv::mixChannels(&image, 1, &rgb, 1, image.channels() >= 3 ? from_alpha : from_grey, 3);
+  return rgb;
 }
 
 }  // namespace
@@ -230,45 +294,18 @@ ImageInfo ReadImageInfo(const fs::path& path) {
   return info;
 }
 
-cv::Mat ReadImage(const fs::path& path) {
-  auto input = Open(path);
-  const OIIO::ImageSpec& spec = input->spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels < 1 || spec.nchannels > 4)
-    ThrowFileError(path, fmt::format("unsupported image layout {}x{}x{}", spec.width, spec.height, spec.nchannels));
-  const int depth = CvDepth(spec.format);
-  // The header's size is checked before the pixels are allocated: a corrupt or hostile header must not make us
-  // ask for terabytes (found by fuzzing). 1 GiB is far beyond any frame or map hdrslam works with.
-  const std::uint64_t bytes = static_cast<std::uint64_t>(spec.width) * static_cast<std::uint64_t>(spec.height) *
-                              static_cast<std::uint64_t>(spec.nchannels) * CV_ELEM_SIZE1(depth);
-  if (bytes > kMaxImageBytes)
-    ThrowFileError(path, fmt::format("image header declares {}x{}x{} pixels ({} bytes), more than the {} bytes "
-                                     "hdrslam reads (corrupt header?)",
-                                     spec.width, spec.height, spec.nchannels, bytes, kMaxImageBytes));
-  cv::Mat image(spec.height, spec.width, CV_MAKETYPE(depth, spec.nchannels));
-  // Scanline files row by row into the image: read_image() goes through a 64 MB scratch buffer per call
-  // (OpenImageIO 2.4's read_scanlines chunk), whatever the image size. Tiled files take read_image().
-  bool ok = true;
-  if (spec.tile_width == 0) {
-    for (int y = 0; y < spec.height && ok; ++y)
-      ok = input->read_scanline(spec.y + y, spec.z, OiioType(depth), image.ptr(y));
-  } else {
-    ok = input->read_image(0, 0, 0, spec.nchannels, OiioType(depth), image.data);
-  }
-  if (!ok) ThrowFileError(path, "corrupt or truncated image: " + internal::TakeOiioError(*input));
-  input->close();
-  return image;
+cv::Mat ReadImage(const fs::path& path) { return Decode(path, *Open(path)); }
+
+cv::Mat ReadImageOfSize(const fs::path& path, cv::Size expected, cv::Size* found) {
+  const auto input = Open(path);
+  return HasSize(*input, expected, found) ? Decode(path, *input) : cv::Mat();
 }
 
-cv::Mat ReadRgb8(const fs::path& path) {
-  cv::Mat image = ReadImage(path);
-  if (image.depth() != CV_8U)
-    ThrowFileError(path, fmt::format("expected 8 bits per channel, found {}", image.elemSize1() * 8));
-  if (image.channels() == 3) return image;
-  cv::Mat rgb(image.rows, image.cols, CV_8UC3);
-  const int from_alpha[] = {0, 0, 1, 1, 2, 2};
-  const int from_grey[] = {0, 0, 0, 1, 0, 2};
-  cv::mixChannels(&image, 1, &rgb, 1, image.channels() >= 3 ? from_alpha : from_grey, 3);
-  return rgb;
+cv::Mat ReadRgb8(const fs::path& path) { return ToRgb8(path, ReadImage(path)); }
+
+cv::Mat ReadRgb8OfSize(const fs::path& path, cv::Size expected, cv::Size* found) {
+  const cv::Mat image = ReadImageOfSize(path, expected, found);
+  return image.empty() ? image : ToRgb8(path, image);
 }
 
 void WriteImage(const fs::path& path, const cv::Mat& image) {
@@ -307,6 +344,18 @@ void WriteExrChannels(const fs::path& path, const std::vector<ExrChannel>& chann
                   "{}: EXR channel '{}' must be a non-empty CV_32F plane of the first one's size", path.string(),
                   channel.name);
   const int n = static_cast<int>(channels.size());
+  // Finite values only, and a half channel holding a value beyond half's range (which would become +-Inf: the
+  // confidence of an ordinary model reached 1e5) is stored as float in this file instead.
+  std::vector<bool> half(channels.size());
+  for (int c = 0; c < n; ++c) {
+    const ExrChannel& channel = channels[c];
+    if (const std::string where = FirstNonFinite(channel.plane); !where.empty())
+      ThrowFileError(path, fmt::format("refusing to write a non-finite value: EXR channel '{}', {}", channel.name,
+                                       where));
+    double largest = 0.0;
+    cv::minMaxLoc(cv::abs(channel.plane), nullptr, &largest);
+    half[c] = channel.half && largest <= kMaxHalf;
+  }
   std::vector<float> pixels(static_cast<std::size_t>(size.area()) * n);
   for (int c = 0; c < n; ++c)
     for (int y = 0; y < size.height; ++y) {
@@ -322,7 +371,7 @@ void WriteExrChannels(const fs::path& path, const std::vector<ExrChannel>& chann
     spec.channelformats.clear();
     for (int c = 0; c < n; ++c) {
       spec.channelnames.push_back(channels[c].name);
-      spec.channelformats.push_back(channels[c].half ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT);
+      spec.channelformats.push_back(half[c] ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT);
       if (channels[c].name == "Z") spec.z_channel = c;
     }
     spec.attribute("compression", "zip");

@@ -27,6 +27,13 @@ cv::Mat ReadImage(const std::filesystem::path& path);
 // Throws if the file is not 8 bits per channel.
 cv::Mat ReadRgb8(const std::filesystem::path& path);
 
+// As ReadImage / ReadRgb8 for an image that must be `expected` in size (a camera's frame, the rest of a stack):
+// the header's size is compared before any pixel is decoded, and on a mismatch an empty Mat is returned with
+// *found (if not null) set to the header's size. A 746 KB PNG declaring 16000x16000 took 893 MB and 4.5 s to
+// decode before it was skipped as the wrong size.
+cv::Mat ReadImageOfSize(const std::filesystem::path& path, cv::Size expected, cv::Size* found);
+cv::Mat ReadRgb8OfSize(const std::filesystem::path& path, cv::Size expected, cv::Size* found);
+
 // Walks the attributes of an OpenEXR file's header(s) and throws hdrslam::Error naming the file if one declares
 // more bytes than the file holds, or the header is cut short. OpenEXR 3.1 allocates an attribute of unknown
 // type at the size its header declares before reading it: a 500-byte file declaring 1.7 GB (found by fuzzing).
@@ -34,7 +41,7 @@ cv::Mat ReadRgb8(const std::filesystem::path& path);
 void CheckExrHeader(const std::filesystem::path& path);
 
 // Writes CV_8U / CV_16U / CV_32F with 1, 3 or 4 channels (RGB[A]); the format follows the extension.
-// Atomic: the file appears complete or not at all.
+// Atomic: the file appears complete or not at all. Writes NaN and Inf as they are (the tests' hostile inputs).
 void WriteImage(const std::filesystem::path& path, const cv::Mat& image);
 
 // One named channel of a multi-channel OpenEXR: a CV_32F plane, stored as half or float.
@@ -45,7 +52,9 @@ struct ExrChannel {
 };
 
 // Writes the channels in this order into one OpenEXR (zip compression) with string header attributes; the
-// channel named "Z", if any, is marked as the depth channel. Atomic.
+// channel named "Z", if any, is marked as the depth channel. Atomic. A channel holding NaN or Inf is refused,
+// naming it and the pixel; a `half` channel with a value beyond half's range (|v| > 65504, which half would
+// store as Inf) is stored as float in that file instead.
 void WriteExrChannels(const std::filesystem::path& path, const std::vector<ExrChannel>& channels,
                       const std::vector<std::pair<std::string, std::string>>& attributes = {});
 

@@ -636,19 +636,21 @@ std::vector<cv::Mat> LoadStackImages(const ExposureStack& stack) {
   }
   if (distinct.size() < 3)
     ThrowFileError(stack.source, fmt::format("need at least 3 distinct exposure times, found {}", distinct.size()));
+  // Every image the first one's size, compared with the headers before any pixel is decoded.
+  const ImageInfo first = ReadImageInfo(stack.images[0].path);
+  const cv::Size size(first.width, first.height);
   std::vector<cv::Mat> images(stack.images.size());
   Progress progress("reading stack", images.size());
   ParallelFor(0, images.size(), [&](std::size_t k) {
-    images[k] = ReadRgb8(stack.images[k].path);
+    cv::Size found;
+    images[k] = ReadRgb8OfSize(stack.images[k].path, size, &found);
+    if (images[k].empty())
+      ThrowFileError(stack.images[k].path, fmt::format("image is {}x{}, but {} is {}x{}", found.width, found.height,
+                                                       stack.images[0].path.filename().string(), size.width,
+                                                       size.height));
     progress.Step();
   });
   progress.Done();
-  for (std::size_t k = 1; k < images.size(); ++k) {
-    if (images[k].size() != images[0].size())
-      ThrowFileError(stack.images[k].path, fmt::format("image is {}x{}, but {} is {}x{}", images[k].cols,
-                                                       images[k].rows, stack.images[0].path.filename().string(),
-                                                       images[0].cols, images[0].rows));
-  }
   return images;
 }
 

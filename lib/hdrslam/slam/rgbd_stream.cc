@@ -40,25 +40,29 @@ class SequenceStream : public RgbdStream {
       input.exposure_ms = f.exposure->exposure_ms;
       input.gain = f.exposure->gain;
     }
-    input.rgb = ReadRgb8(f.rgb);
+    // Sizes are compared with the headers before any pixel is decoded (image_io.h, ReadImageOfSize).
+    const cv::Size camera_size(sequence_.camera.width, sequence_.camera.height);
+    cv::Size found;
+    input.rgb = ReadRgb8OfSize(f.rgb, camera_size, &found);
+    if (input.rgb.empty()) {
+      *problem = fmt::format("{} is {}x{} but the camera is {}x{}", f.rgb.string(), found.width, found.height,
+                             camera_size.width, camera_size.height);
+      return frame;
+    }
     if (!f.depth) {
       *problem = fmt::format("{}: no depth image within the association window", f.rgb.string());
       return frame;
     }
-    input.depth = ReadImage(*f.depth);
-    if (input.depth.type() != CV_16UC1) {
-      *problem = fmt::format("{}: depth must be a 16-bit single-channel image", f.depth->string());
-      input.depth.release();
-      return frame;
-    }
-    if (input.depth.size() != input.rgb.size()) {
-      *problem = fmt::format("{} is {}x{} but {} is {}x{}", f.depth->string(), input.depth.cols, input.depth.rows,
+    input.depth = ReadImageOfSize(*f.depth, camera_size, &found);
+    if (input.depth.empty()) {
+      *problem = fmt::format("{} is {}x{} but {} is {}x{}", f.depth->string(), found.width, found.height,
                              f.rgb.string(), input.rgb.cols, input.rgb.rows);
       return frame;
     }
-    if (input.rgb.cols != sequence_.camera.width || input.rgb.rows != sequence_.camera.height)
-      *problem = fmt::format("{} is {}x{} but the camera is {}x{}", f.rgb.string(), input.rgb.cols, input.rgb.rows,
-                             sequence_.camera.width, sequence_.camera.height);
+    if (input.depth.type() != CV_16UC1) {
+      *problem = fmt::format("{}: depth must be a 16-bit single-channel image", f.depth->string());
+      input.depth.release();
+    }
     return frame;
   }
 
