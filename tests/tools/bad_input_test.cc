@@ -11,6 +11,8 @@
 #include <map>
 #include <random>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include <opencv2/core.hpp>
 #include <spdlog/fmt/fmt.h>
@@ -18,6 +20,7 @@
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
+#include "support/png_declaring_size.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -211,6 +214,29 @@ auto Trajectories = [](CaseContext& c) {
   Copy(c.base / "seq" / "groundtruth.txt", c.dir / "gt.txt");
   Copy(c.base / "seq" / "groundtruth.txt", c.dir / "est.txt");
 };
+// The base model with floats `first`.. of vertex `vertex`'s record (x y z nx ny nz radius ...) replaced.
+auto PlyVertex(int vertex, int first, std::vector<float> values) {
+  return [=](CaseContext& c) {
+    std::string ply = ReadText(c.base / "model" / "model.ply");
+    const std::size_t at = ply.find("end_header\n") + 11 + 64 * static_cast<std::size_t>(vertex) + 4 * first;
+    ply.replace(at, 4 * values.size(), reinterpret_cast<const char*>(values.data()), 4 * values.size());
+    WriteText(c.dir / "m.ply", ply);
+  };
+}
+// The base camera.yaml with another image size; the line of `width`.
+auto CameraOfSize(int width, int height) {
+  return [=](CaseContext& c) {
+    std::string yaml = ReadText(c.base / "camera.yaml");
+    for (const auto& [key, value] : {std::pair{std::string("width:"), width}, std::pair{std::string("height:"), height}}) {
+      const std::size_t at = yaml.find(key);
+      yaml.replace(at, yaml.find('\n', at) - at, key + " " + std::to_string(value));
+    }
+    WriteText(c.dir / "camera.yaml", yaml);
+    const auto lines = Lines(c.dir / "camera.yaml");
+    for (std::size_t i = 0; i < lines.size(); ++i)
+      if (lines[i].rfind("width:", 0) == 0) c.line = static_cast<int>(i) + 1;
+  };
+}
 template <typename... F>
 std::function<void(CaseContext&)> All(F... f) {
   return [=](CaseContext& c) { (f(c), ...); };
@@ -492,6 +518,68 @@ std::vector<BadInputCase> Corpus() {
       {"capture/unwritable_output", FileInTheWay, "capture",
        "-q --source synthetic:office --camera {b}/camera.yaml --duration 0.2 --texel 0.03 -o {d}/file/seq", 1,
        "{d}/file/seq", {}},
+
+      // ---- issue 19, items 6 and 8: absurd values, and sizes checked before anything of that size is allocated
+      {"reconstruct/huge_exposure", All(CopySeq, edit("seq/exposure.txt", 5, 1, "1e308")), "reconstruct", rec_args, 1,
+       "{d}/seq/exposure.txt:{line}: exposure_ms 1e+308 is outside the physical range", rec_outputs},
+      {"reconstruct/tiny_exposure", All(CopySeq, edit("seq/exposure.txt", 3, 1, "1e-5")), "reconstruct", rec_args, 1,
+       "{d}/seq/exposure.txt:{line}:", rec_outputs},
+      {"reconstruct/huge_gain", All(CopySeq, edit("seq/exposure.txt", 4, 2, "1e6")), "reconstruct", rec_args, 1,
+       "{d}/seq/exposure.txt:{line}: gain 1000000 is outside", rec_outputs},
+      {"reconstruct/exposure_jump",  // 8000 ms among 8 ms frames: warned, naming the line, and reconstructed
+       All(CopySeq, edit("seq/exposure.txt", 5, 1, "8000")), "reconstruct", "{d}/seq -o {d}/out", 0,
+       "{d}/seq/exposure.txt:{line}: exposure 8000 ms", {"{d}/out.partial"}, {"{d}/out/report.json"}},
+      {"crf/huge_exposure", All(CopyStack, out_dir, edit("stack.txt", 2, 1, "1e308")), "calibrate-crf", crf_args, 1,
+       "{d}/stack.txt:{line}: exposure_ms 1e+308 is outside", crf_outputs},
+      {"vignetting/long_exposure", All(CopyFlat, out_dir, edit("flat.txt", 3, 1, "61000")), "calibrate-vignetting",
+       vig_args, 1, "{d}/flat.txt:{line}:", vig_outputs},
+      {"reconstruct/constant_crf",  // every value 1: accepted before, every surfel came out one colour
+       All(CopySeq,
+           [](CaseContext& c) {
+             std::string row;
+             for (int i = 0; i < 256; ++i) row += i == 0 ? "1" : " 1";
+             WriteText(c.dir / "crf.txt", "valid_range 1 254\n" + row + "\n" + row + "\n" + row + "\n");
+             c.line = 2;
+           }),
+       "reconstruct", rec_args + " --crf {d}/crf.txt", 1, "{d}/crf.txt:{line}: row R does not increase", rec_outputs},
+      {"export/merge_constant_crf",
+       All(CopyStack, out_dir, [](CaseContext& c) {
+         for (int level = 0; level < 256; ++level) c.line = SetField(c.dir / "crf_true.txt", 2, level, "0.5");
+       }),
+       "export", merge_args, 1, "{d}/crf_true.txt:{line}: row G does not increase", {"{d}/out/merged.exr"}},
+      {"export/zero_normal_ply", PlyVertex(17, 3, {0.0f, 0.0f, 0.0f}), "export",
+       "-q {d}/m.ply -o {d}/out --orbit 2 --camera {b}/camera.yaml", 1, "{d}/m.ply: vertex 17: zero normal",
+       {"{d}/out", "{d}/out.partial"}},
+      {"export/zero_radius_ply", PlyVertex(3, 6, {0.0f}), "export",
+       "-q {d}/m.ply -o {d}/out --orbit 2 --camera {b}/camera.yaml", 1, "{d}/m.ply: vertex 3: radius 0",
+       {"{d}/out", "{d}/out.partial"}},
+      {"export/far_position_ply", PlyVertex(5, 1, {-3e7f}), "export",
+       "-q {d}/m.ply -o {d}/out --orbit 2 --camera {b}/camera.yaml", 1, "{d}/m.ply: vertex 5: y = -30000000 m",
+       {"{d}/out", "{d}/out.partial"}},
+      {"evaluate/colour_zero_normal_ply", All(out_dir, PlyVertex(0, 3, {0.0f, 0.0f, 0.0f})), "evaluate",
+       "-q colour {d}/m.ply --truth builtin:office --sequence {b}/seq --json {d}/out/e.json", 1,
+       "{d}/m.ply: vertex 0: zero normal", {"{d}/out/e.json"}},
+      {"export/huge_camera",  // OpenCV's "Failed to allocate" without a file name before
+       CameraOfSize(1000000, 1000000), "export",
+       "-q {b}/model/model.ply -o {d}/out --orbit 2 --camera {d}/camera.yaml", 1,
+       "{d}/camera.yaml:{line}: key 'width' = 1000000 is beyond", {"{d}/out", "{d}/out.partial"}},
+      {"capture/huge_camera", CameraOfSize(16000, 12000), "capture",
+       "-q --source synthetic:office --camera {d}/camera.yaml --duration 0.2 -o {d}/seq", 1,
+       "{d}/camera.yaml:", {"{d}/seq"}},
+      {"reconstruct/png_declaring_16000x16000",  // skipped as the wrong size, from its header: no decode
+       All(CopySeq, frame_file("seq/rgb.txt", 5,
+                               [](const fs::path& p) { WriteText(p, testing::PngDeclaringSize(16000, 16000)); })),
+       "reconstruct", "{d}/seq -o {d}/out", 0, "is 16000x16000 but the camera is 160x120", {"{d}/out.partial"},
+       {"{d}/out/report.json"}},
+      {"reconstruct/preload_png_declaring_16000x16000",
+       All(CopySeq, frame_file("seq/depth.txt", 2,
+                               [](const fs::path& p) { WriteText(p, testing::PngDeclaringSize(16000, 16000)); })),
+       "reconstruct", "{d}/seq -o {d}/out --preload", 0, "is 16000x16000 but", {"{d}/out.partial"},
+       {"{d}/out/report.json"}},
+      {"crf/png_declaring_16000x16000",
+       All(CopyStack, out_dir,
+           [](CaseContext& c) { WriteText(c.dir / "stack_04.png", testing::PngDeclaringSize(16000, 16000)); }),
+       "calibrate-crf", crf_args, 1, "{d}/stack_04.png: image is 16000x16000", crf_outputs},
   };
   return cases;
 }
