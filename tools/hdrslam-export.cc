@@ -135,7 +135,9 @@ int main(int argc, char** argv) {
                             static_cast<float>(info.cx), static_cast<float>(info.cy)};
     }
     options.stop = InstallInterruptFlag();  // Ctrl-C: stop at the next view, remove the partial output, exit 130
-    const ExportResult result = ExportModel(model, output, options);  // its errors name their files
+    // Its errors name their files; an allocation failure (a huge --camera) names the model.
+    const ExportResult result =
+        NamingInputOnAllocationFailure(model, [&] { return ExportModel(model, output, options); });
     spdlog::info("{}", result.BriefReport());
     spdlog::info("wrote {}", output.string());
     return 0;
