@@ -158,9 +158,9 @@ int main(int argc, char** argv) {
     if (stack->parsed())
       for (const StackImage& image : ReadExposureStack(first).images) inputs.push_back(image.path);
     if (!json.empty() && json != "-") {
+      CheckOutputPath(json);  // first: a device or FIFO is named as such, with or without --overwrite
       CheckNotAnInput(json, inputs, OutputKind::kFile);
       CheckOverwrite(json, overwrite);
-      CheckOutputPath(json);
     }
     EvaluationReport report;
     if (ate->parsed() || rpe->parsed()) {

@@ -119,9 +119,9 @@ int main(int argc, char** argv) {
     if (merge->parsed()) {
       std::vector<fs::path> inputs = {merge_list, merge_crf, merge_vignetting};
       for (const StackImage& image : ReadExposureStack(merge_list).images) inputs.push_back(image.path);
+      CheckOutputPath(merge_output);  // first: a device or FIFO is named as such, with or without --overwrite
       CheckNotAnInput(merge_output, inputs, OutputKind::kFile);
       CheckOverwrite(merge_output, options.overwrite);
-      CheckOutputPath(merge_output);
       const HdrMergeResult result = MergeExposureStackFiles(merge_list, merge_crf, merge_vignetting);
       WriteHdrMergeExr(merge_output, result);
       spdlog::info("{}; wrote {}", result.BriefReport(), merge_output.string());

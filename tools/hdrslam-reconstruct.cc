@@ -60,6 +60,7 @@ int main(int argc, char** argv) {
       stream_options.camera_preset = camera;
     else if (!camera.empty())
       stream_options.camera_yaml = fs::path(camera);
+    ResolveOutputDirectory(output);  // first: a file or device there is named as such, with or without --overwrite
     CheckOverwrite(output, options.overwrite);
     const auto stream = OpenRgbdStream(input, stream_options);
     for (const auto& file : {slam.crf, slam.vignetting, stream_options.camera_yaml, stream->camera().crf,

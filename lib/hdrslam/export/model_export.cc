@@ -140,9 +140,9 @@ ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, cons
   // OUTDIR keeps the files that are not this export's, so only the files written must not be inputs.
   const std::vector<fs::path> inputs = {model, options.compare_model, options.poses_file};
   for (const std::string& name : names) {
+    ResolveOutputFile(output / name);  // a regular file or nothing (not a device or a directory)
     CheckNotAnInput(output / name, inputs, OutputKind::kFile);
     CheckOverwrite(output / name, options.overwrite);
-    ResolveOutputFile(output / name);  // a regular file or nothing (not a device or a directory)
   }
   // Everything is written into this run's partial directory, under OUTDIR's lock, and moved into OUTDIR at the end
   // (CommitExport), all files at once.
