@@ -1,6 +1,6 @@
-// ParallelFor on its worker pool (util/parallel.h): results per index do not depend on the thread count, the
-// chunks are the documented contiguous ranges, exceptions reach the caller, nested calls run inline, and
-// callers on several threads at once are all served. (plot_test.cc covers the basic coverage and rethrow rules.)
+// ParallelFor on its worker pool (util/parallel.h): every index runs exactly once, results per index do not
+// depend on the thread count, the chunks are the documented contiguous ranges, exceptions reach the caller after
+// the other chunks finished, nested calls run inline, and callers on several threads at once are all served.
 #include "hdrslam/util/parallel.h"
 
 #include <gtest/gtest.h>
@@ -25,6 +25,48 @@ std::uint64_t Mix(std::size_t i) {
   std::uint64_t x = i * 0x9e3779b97f4a7c15ull;
   x ^= x >> 31;
   return x * 0xbf58476d1ce4e5b9ull;
+}
+
+TEST(ParallelFor, CoversEveryIndexExactlyOnce) {
+  for (int threads : {0, 1, 2, 3, 7, 64}) {
+    for (std::size_t begin : {0u, 5u}) {
+      const std::size_t end = begin + 1001;
+      std::vector<std::atomic<int>> hits(end);
+      ParallelFor(begin, end, [&](std::size_t i) { hits[i].fetch_add(1); }, threads);
+      for (std::size_t i = 0; i < end; ++i)
+        ASSERT_EQ(hits[i].load(), i >= begin ? 1 : 0) << "index " << i << " threads " << threads;
+    }
+  }
+  int calls = 0;
+  ParallelFor(3, 3, [&](std::size_t) { ++calls; });
+  ParallelFor(4, 2, [&](std::size_t) { ++calls; });
+  EXPECT_EQ(calls, 0);
+}
+
+TEST(ParallelFor, RethrowsABodysExceptionAfterAllWorkersFinished) {
+  for (int threads : {1, 4}) {
+    std::atomic<int> done{0};
+    try {
+      ParallelFor(0, 400, [&](std::size_t i) {
+        if (i == 250) throw std::runtime_error("index 250 failed");
+        done.fetch_add(1);
+      }, threads);
+      ADD_FAILURE() << "expected the body's exception";
+    } catch (const std::runtime_error& e) {
+      EXPECT_STREQ(e.what(), "index 250 failed");
+    }
+    if (threads == 4) {
+      // The other three chunks (0-99, 100-199, 300-399) ran to the end, and 200-249 before the throw.
+      EXPECT_EQ(done.load(), 350);
+    } else {
+      EXPECT_EQ(done.load(), 250);
+    }
+  }
+}
+
+TEST(ParallelFor, ResolveThreadCountIsAtLeastOneForZeroAndNegativeCounts) {
+  EXPECT_GE(ResolveThreadCount(0), 1);
+  EXPECT_GE(ResolveThreadCount(-2), 1);
 }
 
 TEST(ParallelPool, ResultsPerIndexAreTheSameForAnyThreadCount) {

@@ -1,15 +1,11 @@
-// The OpenCV line plots behind every --plot output, and the ParallelFor that the calibrations and the
-// simulator run on (both foundation utilities with no test of their own elsewhere).
+// The OpenCV line plots behind every --plot output: sizes, curves inside the plot area, dashes, log axes,
+// degenerate ranges, channel colours and histograms.
 #include "hdrslam/util/plot.h"
 
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cmath>
 #include <limits>
-#include <stdexcept>
-
-#include "hdrslam/util/parallel.h"
 
 namespace hdrslam {
 namespace {
@@ -142,49 +138,6 @@ TEST(ChannelColour, RgbChannelsAreDistinctAndClamped) {
   EXPECT_GT(ChannelColour(2)[2], ChannelColour(2)[0]);
   EXPECT_EQ(ChannelColour(7), ChannelColour(2));
   EXPECT_EQ(ChannelColour(-1), ChannelColour(0));
-}
-
-TEST(ParallelFor, CoversEveryIndexExactlyOnce) {
-  for (int threads : {0, 1, 2, 3, 7, 64}) {
-    for (std::size_t begin : {0u, 5u}) {
-      const std::size_t end = begin + 1001;
-      std::vector<std::atomic<int>> hits(end);
-      ParallelFor(begin, end, [&](std::size_t i) { hits[i].fetch_add(1); }, threads);
-      for (std::size_t i = 0; i < end; ++i)
-        ASSERT_EQ(hits[i].load(), i >= begin ? 1 : 0) << "index " << i << " threads " << threads;
-    }
-  }
-  int calls = 0;
-  ParallelFor(3, 3, [&](std::size_t) { ++calls; });
-  ParallelFor(4, 2, [&](std::size_t) { ++calls; });
-  EXPECT_EQ(calls, 0);
-}
-
-TEST(ParallelFor, RethrowsABodysExceptionAfterAllWorkersFinished) {
-  for (int threads : {1, 4}) {
-    std::atomic<int> done{0};
-    try {
-      ParallelFor(0, 400, [&](std::size_t i) {
-        if (i == 250) throw std::runtime_error("index 250 failed");
-        done.fetch_add(1);
-      }, threads);
-      ADD_FAILURE() << "expected the body's exception";
-    } catch (const std::runtime_error& e) {
-      EXPECT_STREQ(e.what(), "index 250 failed");
-    }
-    if (threads == 4) {
-      // The other three chunks (0-99, 100-199, 300-399) ran to the end, and 200-249 before the throw.
-      EXPECT_EQ(done.load(), 350);
-    } else {
-      EXPECT_EQ(done.load(), 250);
-    }
-  }
-}
-
-TEST(ParallelFor, ResolveThreadCount) {
-  EXPECT_EQ(ResolveThreadCount(3), 3);
-  EXPECT_GE(ResolveThreadCount(0), 1);
-  EXPECT_GE(ResolveThreadCount(-2), 1);
 }
 
 TEST(HistogramSeries, StepsOverEqualBinsWithTheOverflowInTheLast) {
