@@ -30,3 +30,7 @@ if(HDRSLAM_SYSTEM_PYTHON3)
 endif()
 # Without python3-open3d the Open3D baseline's test skips itself; CTest then says so instead of "Passed".
 set_tests_properties(tools/open3d_baseline_test PROPERTIES SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+# tool_common_cli_test calls the tools' shared code (tools/tool_common.h) directly, without an executable.
+if(TARGET tools_tool_common_cli_test)
+  target_link_libraries(tools_tool_common_cli_test PRIVATE hdrslam_tool_common)
+endif()
