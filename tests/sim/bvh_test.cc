@@ -47,6 +47,11 @@ TEST(BvhTest, EmptyHierarchyHasNoBoundsAndNoNearestPoint) {
   Eigen::Vector2d uv;
   double d2 = 0.0;
   EXPECT_EQ(bvh.Nearest(Vec3d::Zero(), 10.0, &point, &uv, &d2), -1);
+  // Rays through the origin, where the empty root's inverted box [1, -1] would read as [-1, 1] (it crashed).
+  float t = 0.0f;
+  EXPECT_EQ(bvh.Closest(Eigen::Vector3f(0, 0, -5), Eigen::Vector3f(0, 0, 1), 100.0f, &t), -1);
+  EXPECT_EQ(t, 100.0f);
+  EXPECT_FALSE(bvh.AnyHit(Eigen::Vector3f(0, 0, -5), Eigen::Vector3f(0, 0, 1), 0.0f, 100.0f, false));
 }
 
 TEST(BvhTest, RaysAgainstABoxHitTheFacesAtTheirAnalyticDistances) {

@@ -218,6 +218,11 @@ float Bvh::HitPrimitive(int prim, const Vec3f& o, const Vec3f& d, float tmax) co
 }
 
 int Bvh::Closest(const Vec3f& o, const Vec3f& d, float tmax, float* t_best, int hint) const {
+  // No primitive: the root's "never hit" box (lo > hi) is not one the slab test can be trusted to miss.
+  if (num_prims() == 0) {
+    *t_best = tmax;
+    return -1;
+  }
   const Vec3f inv_v = Inverse(d);
   const float inv[3] = {inv_v.x(), inv_v.y(), inv_v.z()};
   const float oi[3] = {o.x() * inv[0], o.y() * inv[1], o.z() * inv[2]};
@@ -274,6 +279,7 @@ int Bvh::Closest(const Vec3f& o, const Vec3f& d, float tmax, float* t_best, int 
 }
 
 bool Bvh::AnyHit(const Vec3f& o, const Vec3f& d, float tmin, float tmax, bool shadow) const {
+  if (num_prims() == 0) return false;
   const Vec3f inv_v = Inverse(d);
   const float inv[3] = {inv_v.x(), inv_v.y(), inv_v.z()};
   const float oi[3] = {o.x() * inv[0], o.y() * inv[1], o.z() * inv[2]};
