@@ -8,8 +8,8 @@
 #include <nlohmann/json.hpp>
 
 #include "hdrslam/capture/map_controller.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/camera.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/slam/rgbd_stream.h"
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/util/error.h"

@@ -4,9 +4,9 @@
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/eval/calibration_metrics.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"

@@ -1,9 +1,9 @@
 // hdrslam-calibrate-vignetting: per-pixel vignetting map V(u) from flat-field frames or a posed RGB-D scene.
 #include <spdlog/spdlog.h>
 
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/vignetting_calibration.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"

@@ -5,7 +5,7 @@
 
 #include "capture_cli.h"
 #include "hdrslam/capture/recorder.h"
-#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/sim/calibration_stack.h"
 #include "hdrslam/sim/flat_field.h"
 #include "hdrslam/sim/radiance_query.h"

@@ -6,9 +6,9 @@
 #include <nlohmann/json.hpp>
 
 #include "evaluate_cli.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/output_paths.h"
 #include "hdrslam/sim/virtual_camera.h"

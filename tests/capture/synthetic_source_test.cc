@@ -9,9 +9,9 @@
 
 #include "hdrslam/capture/recorder.h"
 #include "hdrslam/capture/sources.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/sim/simulated_outputs.h"
 #include "support/test_support.h"
 

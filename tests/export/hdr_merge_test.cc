@@ -11,7 +11,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "hdrslam/capture/sources.h"
-#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/calibration_stack.h"
 #include "hdrslam/sim/virtual_camera.h"

@@ -1,6 +1,6 @@
 // Fuzz target: the CRF reader (our text format, TUM pcalib.txt, radical's binary .crf).
 #include "fuzz_support.h"
-#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/radiometry/calibration_files.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace hdrslam;

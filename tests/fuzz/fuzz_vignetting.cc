@@ -1,7 +1,7 @@
 // Fuzz target: the vignetting reader (OpenEXR, radical's .vgn, TUM's vignette.png through OpenImageIO), read
 // as it comes and resampled to an 8x6 colour image, as the tools ask for it.
 #include "fuzz_support.h"
-#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/radiometry/calibration_files.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace hdrslam;

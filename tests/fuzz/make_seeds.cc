@@ -9,11 +9,11 @@
 #include <opencv2/core.hpp>
 
 #include "fuzz_support.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/klg.h"
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/io/trajectory.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/sim/scene.h"
 
 namespace hdrslam {

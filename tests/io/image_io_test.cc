@@ -21,7 +21,7 @@
 #include <tuple>
 #include <vector>
 
-#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "support/png_declaring_size.h"
 #include "support/test_support.h"
 

@@ -8,9 +8,9 @@
 #include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/eval/calibration_metrics.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/calibration_stack.h"
 #include "support/test_support.h"

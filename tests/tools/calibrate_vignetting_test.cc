@@ -2,8 +2,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/radiometry/vignetting_calibration.h"
 #include "hdrslam/sim/flat_field.h"

@@ -12,9 +12,9 @@
 #include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/eval/calibration_metrics.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/vignetting_calibration.h"
 #include "hdrslam/sim/scene.h"
 #include "support/test_support.h"

@@ -15,10 +15,10 @@
 #include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/eval/model_evaluation.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/trajectory.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "support/test_support.h"
 

@@ -7,8 +7,8 @@
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/capture/sources.h"
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/trajectory.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/sim/flat_field.h"
 #include "hdrslam/sim/simulated_outputs.h"
 #include "hdrslam/util/error.h"

@@ -4,9 +4,9 @@
 #include <cmath>
 #include <limits>
 
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/slam/hdr_colour.h"

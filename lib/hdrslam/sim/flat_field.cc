@@ -7,9 +7,9 @@
 
 #include <spdlog/fmt/fmt.h>
 
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/vignetting.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/progress.h"

@@ -8,10 +8,10 @@
 #include <spdlog/fmt/fmt.h>
 #include <spdlog/spdlog.h>
 
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/io/trajectory.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/progress.h"

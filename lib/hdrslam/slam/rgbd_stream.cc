@@ -4,10 +4,10 @@
 
 #include <spdlog/spdlog.h>
 
-#include "hdrslam/io/calibration_files.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/klg.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
 

@@ -1,7 +1,7 @@
 // Radiometric calibration files (docs/formats.md): our text CRF and EXR vignetting map, plus importers for
 // radical's binary cv::Mat files and TUM monoVO's pcalib.txt / vignette.png, so calibrations made with those
 // tools can be used unchanged.
-#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/radiometry/calibration_files.h"
 
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>

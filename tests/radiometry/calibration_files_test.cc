@@ -1,7 +1,7 @@
 // Calibration files: our CRF text and EXR vignetting formats (docs/formats.md examples, exact round trips,
 // every rejected input) and the importers for radical .crf/.vgn and TUM monoVO pcalib.txt/vignette.png, whose
 // files the tests build byte by byte from the documented layouts.
-#include "hdrslam/io/calibration_files.h"
+#include "hdrslam/radiometry/calibration_files.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
