@@ -30,3 +30,13 @@ if(HDRSLAM_SYSTEM_PYTHON3)
 endif()
 # Without python3-open3d the Open3D baseline's test skips itself; CTest then says so instead of "Passed".
 set_tests_properties(tools/open3d_baseline_test PROPERTIES SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+
+# The layers of lib/hdrslam (docs/architecture.md "Layers"): every include points to the same module or a lower
+# rank. The self-test runs the check on a made-up tree with one violation of each kind, so a check that finds
+# nothing cannot pass unnoticed.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME layering/includes
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.py
+                 ${PROJECT_SOURCE_DIR}/lib/hdrslam)
+add_test(NAME layering/self_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.py --self-test)
