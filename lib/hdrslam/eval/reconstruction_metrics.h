@@ -1,6 +1,6 @@
-// Model quality against the simulator's truth (issue 4, section 4): valid-colour completeness, defined on the
-// true surface so that pruning the model cannot raise it, and the relative radiance error of valid surfels
-// after per-channel scale fits (a CRF fixes each channel only up to scale).
+// Model quality against the simulator's truth: valid-colour completeness, defined on the true surface so that
+// pruning the model cannot raise it, and the relative radiance error of valid surfels after per-channel scale
+// fits (a CRF fixes each channel only up to scale).
 #pragma once
 
 #include <cstddef>

@@ -1,6 +1,6 @@
 // Trajectory accuracy by the TUM RGB-D benchmark's definitions (Sturm et al. 2012): absolute trajectory error
-// after a rigid (Horn) alignment, and relative pose error over a delta in frames or seconds. The bar is
-// ATE RMSE <= 1 cm.
+// after a rigid (Horn) alignment, and relative pose error over a delta in frames or seconds. The quality bar is
+// ATE RMSE <= 1 cm (docs/reconstruct.md).
 #pragma once
 
 #include <cstddef>

@@ -79,8 +79,8 @@ std::string ReaderOfExtension(const fs::path& path) {
 }
 
 // Opened with the reader of the extension only. ImageInput::open(path), and create(path) as well, try every
-// other reader OpenImageIO has (about 30) when that one rejects the file: 6 ms per corrupt PNG (35 ms under
-// ASan, which made the vignetting fuzz target run at 15 inputs/s), a message from whichever reader failed last,
+// other reader OpenImageIO has (about 30) when that one rejects the file: slow on every corrupt file (it starved
+// the fuzz targets under ASan; docs/hardening.md), a message from whichever reader failed last,
 // and a file with the wrong extension read as whatever format happens to accept it.
 std::unique_ptr<OIIO::ImageInput> Open(const fs::path& path) {
   CheckInputFile(path, "image file");
@@ -149,13 +149,13 @@ struct ExrLayout {
 };
 
 // OpenEXR allocates its line or tile buffers and the chunk offset table from the header, before reading any
-// pixel: a data window 458753 px wide cost 88 MB per call (found by fuzzing). Bounded here by the image size
-// ReadImage accepts and by the file, which must hold an 8-byte offset per chunk.
+// pixel, so a small file with a huge data window costs memory and time (found by fuzzing; docs/hardening.md).
+// Bounded here by the image size ReadImage accepts and by the file, which must hold an 8-byte offset per chunk.
 void CheckExrLayout(const fs::path& path, const ExrLayout& layout, std::uint64_t file_size) {
   if (layout.width < 1 || layout.height < 1)
     ThrowFileError(path, fmt::format("OpenEXR data window {}x{} is empty or missing", layout.width, layout.height));
-  // A side beyond 65536: a 315-byte file declaring a 7497061x2 window made OpenEXR clear 720 MB of line buffers
-  // (16 lines of the window's width) before any size check of ours, 7 s under ASan (found by fuzzing).
+  // A side beyond 65536: OpenEXR clears line buffers of 16 lines of the window's width before any size check of
+  // ours, so a tiny file declaring a very wide window costs hundreds of MB (found by fuzzing; docs/hardening.md).
   if (layout.width > kMaxExrSide || layout.height > kMaxExrSide)
     ThrowFileError(path, fmt::format("OpenEXR data window {}x{} has a side beyond {} pixels (corrupt header?)",
                                      layout.width, layout.height, kMaxExrSide));

@@ -29,8 +29,8 @@ cv::Mat ReadRgb8(const std::filesystem::path& path);
 
 // As ReadImage / ReadRgb8 for an image that must be `expected` in size (a camera's frame, the rest of a stack):
 // the header's size is compared before any pixel is decoded, and on a mismatch an empty Mat is returned with
-// *found (if not null) set to the header's size. A 746 KB PNG declaring 16000x16000 took 893 MB and 4.5 s to
-// decode before it was skipped as the wrong size.
+// *found (if not null) set to the header's size, so that a small file declaring a huge size is never decoded
+// whole only to be skipped as the wrong size (docs/hardening.md).
 cv::Mat ReadImageOfSize(const std::filesystem::path& path, cv::Size expected, cv::Size* found);
 cv::Mat ReadRgb8OfSize(const std::filesystem::path& path, cv::Size expected, cv::Size* found);
 

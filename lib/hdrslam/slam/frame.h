@@ -64,8 +64,8 @@ struct PreprocessOptions {
   float max_depth_jump = 0.05f;          // relative depth step per pixel beyond which no normal is formed
   // Level-0 normals from differences over this many pixels (coarser levels: 1): per-pixel depth noise of a few
   // mm at 3 m makes one-pixel differences too noisy for the ICP normal gate. 3 rather than 2: fusion makes fewer
-  // duplicate surfels from noisy normals (reconstruct_bench: 389k surfels instead of 476k, radiance error 1.4%
-  // instead of 2.0%, ATE 1.6 instead of 2.1 mm; docs/reconstruct.md, "Normal gate").
+  // duplicate surfels from noisy normals, which gives cleaner colour and tracking (docs/reconstruct.md, "Normal
+  // gate").
   int normal_baseline_px = 3;
   // Sensor noise model of the radiometric confidence (Kirk and Andersen 2006): the variance of a level I is
   // read_noise^2 + shot_noise * U(I) / U(valid_max) * 255 (in squared levels), propagated through U.

@@ -463,8 +463,8 @@ FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_ca
           const cv::Vec3f vertex = vertex_map.ptr<cv::Vec3f>(v)[u], measured_normal = normal_map.ptr<cv::Vec3f>(v)[u];
           const std::size_t s = scratch.merge_surfel[m];
           const float alpha = scratch.alpha_x[u] * scratch.alpha_y[v];
-          // The arithmetic of main's update, unchanged: the pipeline is sensitive to rounding here (replacing the
-          // divisions by reciprocals moved a 60-frame 320x240 run from 109k to 173k surfels).
+          // Divisions, not reciprocals, in this order: the pipeline is sensitive to rounding here, and reciprocals
+          // change the map (docs/reconstruct.md).
           const Eigen::Vector3f p = world_r * Eigen::Vector3f(vertex[0], vertex[1], vertex[2]) + world_t;
           const Eigen::Vector3f n = world_r * Eigen::Vector3f(measured_normal[0], measured_normal[1], measured_normal[2]);
           const float w = map->weight[s], total = w + alpha;

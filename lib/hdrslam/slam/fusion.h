@@ -34,10 +34,10 @@ struct FusionOptions {
   float normal_gate_depth_m = 1.5f;
   float max_normal_angle_cap_deg = 60.0f;
   float confidence_sigma = 0.6f;       // Keller's radial weight exp(-gamma^2 / 2 sigma^2)
-  // c_stable: Keller's 10 (17 observations at the image centre, 40 at its corners) let the unstable-surfel removal
-  // delete surfaces a hand-held camera sees near the image border for under a second; 3 raised reconstruct_bench's
-  // completeness (surface seen in >= 5 frames) from 92.0% to 97.7% at fixed exposure, and with the depth-scaled
-  // normal gate 2 reaches 99.05% with the map controller at a radiance error of 1.4% (docs/reconstruct.md).
+  // c_stable: Keller's 10 (17 observations at the image centre, 40 at its corners) lets the unstable-surfel removal
+  // delete surfaces a hand-held camera sees near the image border for under a second. A lower threshold keeps
+  // them; with the depth-scaled normal gate each surfel gets enough observations for its colour to stay clean at
+  // 2 (docs/reconstruct.md, "Normal gate" and "Status").
   float stable_weight = 2.0f;
   int unstable_max_age_frames = 30;    // unstable surfels older than this (since last update) are removed
   float max_radius_m = 0.05f;          // new surfels' radius cap (grazing views)

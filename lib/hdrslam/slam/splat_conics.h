@@ -11,7 +11,7 @@ namespace hdrslam::internal {
 // Surfels that passed the cheap tests of the culling, a block of them in camera coordinates (structure of
 // arrays), and their conics and image extents. The conics are two square roots and four divisions in double
 // precision per surfel, a chain of latencies that the per-surfel loop, with its branches on every surfel's
-// tests in between, left mostly unoverlapped (3.3 ms of prediction's 18.4 at 640x480).
+// tests in between, left mostly unoverlapped (docs/reconstruct.md has the timings).
 constexpr int kConicBlock = 256;
 struct ConicBlock {
   // In: position, unit normal (facing the camera), radius, n . p.

@@ -16,9 +16,8 @@ namespace hdrslam {
 
 struct TrackingOptions {
   // Gauss-Newton iterations at most per level, fine (0) to coarse. ElasticFusion's {10, 5, 4} spends most of the
-  // time at the finest level; started from the converged coarse levels, the fine level needs a couple of steps:
-  // reconstruct_bench (150 frames) with {2, 4, 6}: ATE 2.7 / 0.9 / 0.9 mm (map controller / fixed / auto) against
-  // 1.7 / 1.0 / 1.0 mm, completeness and radiance error unchanged within 0.06 points (docs/reconstruct.md).
+  // time at the finest level; started from the converged coarse levels, the fine level needs a couple of steps,
+  // so {2, 4, 6} spends the iterations where they are needed (figures: docs/reconstruct.md, the stage table).
   std::array<int, kPyramidLevels> iterations = {2, 4, 6};
   bool use_photometric = true;      // false: geometry only (ICP)
   double icp_weight = 10.0;         // w per metre: A = A_rgb + w^2 A_icp, b = b_rgb + w^2 b_icp (see TrackFrame)

@@ -1,5 +1,5 @@
 // Inputs are opened by path only once they are what the reader expects: a FIFO given as rgb.txt would block the
-// reader forever, and a directory or a symlink loop read as a file used to be reported as "not found".
+// reader forever, and a directory or a symlink loop read as a file would be reported as "not found".
 // And the one way a message quotes what it read from a file (Excerpt).
 #pragma once
 

@@ -1,8 +1,7 @@
 // The worker pool behind ParallelFor: hardware concurrency - 1 threads that sleep on a condition variable
-// between loops; the caller claims chunks alongside them. Chunks beyond the pool's threads queue on it: before,
-// a loop of more chunks than cores started a thread per extra chunk on every call (some fifty calls a frame),
-// and the loops that cut their work by the thread count cut it into slivers, so that --threads 16 on two cores
-// ran the pipeline 35x slower than --threads 2.
+// between loops; the caller claims chunks alongside them. Chunks beyond the pool's threads queue on it, so
+// that a loop of more chunks than cores starts no thread per extra chunk on every call (some fifty calls a
+// frame), and a thread count above the cores does not cut the loops into slivers (docs/hardening.md).
 #include "hdrslam/util/parallel.h"
 
 #include <atomic>
