@@ -8,7 +8,7 @@ file(GLOB_RECURSE HDRSLAM_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/
 set(HDRSLAM_PARSER_SOURCES
   io/camera.cc io/image_io.cc io/klg.cc io/ply.cc io/sequence.cc io/text_table.cc io/trajectory.cc
   io/yaml_file.cc radiometry/calibration_files.cc radiometry/response.cc radiometry/vignetting.cc
-  sim/builtin_scenes.cc sim/scene_description.cc util/atomic_file.cc util/error.cc util/input_file.cc
+  geometry/rigid.cc sim/builtin_scenes.cc sim/scene_description.cc util/atomic_file.cc util/error.cc util/input_file.cc
   util/output_paths.cc util/provenance.cc)
 list(TRANSFORM HDRSLAM_PARSER_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/)
 list(REMOVE_ITEM HDRSLAM_SOURCES ${HDRSLAM_PARSER_SOURCES})

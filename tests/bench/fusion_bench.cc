@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "../slam/surfel_test_frames.h"
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/slam/frame.h"
 #include "hdrslam/slam/fusion.h"

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <vector>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
 #include "hdrslam/util/logging.h"

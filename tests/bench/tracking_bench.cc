@@ -10,6 +10,7 @@
 #include <limits>
 #include <vector>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
 #include "hdrslam/slam/tracking.h"

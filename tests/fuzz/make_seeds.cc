@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "fuzz_support.h"
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/klg.h"
 #include "hdrslam/io/sequence.h"

@@ -9,6 +9,7 @@
 #include <limits>
 #include <numbers>
 
+#include "hdrslam/geometry/rigid.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -129,38 +130,6 @@ TEST(Trajectory, RejectsBadKeyframes) {
               HasSubstr("rotation"));
   const Trajectory path({{0.0, Eigen::Isometry3d::Identity()}});
   EXPECT_THAT(ErrorOf([&] { path.At(std::nan("")); }), HasSubstr("finite"));
-}
-
-// ------------------------------------------------------------------------------------------ LookAt
-TEST(LookAt, TargetOnTheOpticalAxisAndImageYDown) {
-  const Eigen::Vector3d up(0, 0, 1);
-  for (const auto& [position, target] : std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>{
-           {{0, -2, 1}, {0, 0, 1}}, {{1, 1, 2}, {-1, 0.5, 0}}, {{3, -1, 0.2}, {0, 0, 1.5}}, {{0, 0, 0}, {-1, 0, 0}}}) {
-    const Eigen::Isometry3d world_from_camera = LookAt(position, target, up);
-    const Eigen::Matrix3d r = world_from_camera.linear();
-    EXPECT_NEAR((r.transpose() * r - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-12);
-    EXPECT_NEAR(r.determinant(), 1.0, 1e-12);
-    const Eigen::Vector3d target_camera = world_from_camera.inverse() * target;
-    EXPECT_NEAR(target_camera.x(), 0.0, 1e-12);
-    EXPECT_NEAR(target_camera.y(), 0.0, 1e-12);
-    EXPECT_NEAR(target_camera.z(), (target - position).norm(), 1e-12);
-    // World up points to negative image y and has no image-x component (no roll).
-    const Eigen::Vector3d up_camera = r.transpose() * up;
-    EXPECT_LT(up_camera.y(), 0.0);
-    EXPECT_NEAR(up_camera.x(), 0.0, 1e-12);
-  }
-}
-
-TEST(LookAt, UpParallelToTheViewStillGivesARotation) {
-  for (const Eigen::Vector3d& target : {Eigen::Vector3d(0, 0, 5), Eigen::Vector3d(0, 0, -5)}) {
-    const Eigen::Isometry3d world_from_camera = LookAt({0, 0, 0}, target, {0, 0, 1});
-    const Eigen::Matrix3d r = world_from_camera.linear();
-    ASSERT_TRUE(r.allFinite());
-    EXPECT_NEAR((r.transpose() * r - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-12);
-    EXPECT_NEAR(r.determinant(), 1.0, 1e-12);
-    EXPECT_NEAR((r.col(2) - target.normalized()).norm(), 0.0, 1e-12);
-  }
-  EXPECT_THAT(ErrorOf([] { LookAt({1, 2, 3}, {1, 2, 3}, {0, 0, 1}); }), HasSubstr("differ"));
 }
 
 // ------------------------------------------------------------------------------------------ options

@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "hdrslam/geometry/pinhole.h"
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/camera_path.h"
 #include "support/test_support.h"
 

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <random>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/io/ply.h"
 #include "hdrslam/sim/textures.h"
 #include "support/test_support.h"

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <random>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
 #include "hdrslam/sim/scene.h"

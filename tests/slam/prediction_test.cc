@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
 #include "hdrslam/slam/fusion.h"

@@ -8,6 +8,7 @@
 #include "support/test_support.h"
 #include <opencv2/core.hpp>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
 #include "hdrslam/sim/scene.h"

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"

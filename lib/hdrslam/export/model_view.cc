@@ -3,10 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/io/image_io.h"
-
 #include "hdrslam/radiometry/display.h"
-#include "hdrslam/sim/camera_path.h"
 #include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"

@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/util/error.h"
 

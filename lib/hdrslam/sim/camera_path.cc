@@ -8,6 +8,7 @@
 #include <numbers>
 #include <random>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/seeds.h"
 #include "hdrslam/util/error.h"
 
@@ -139,30 +140,6 @@ Eigen::Isometry3d Trajectory::At(double timestamp) const {
   pose.linear() = qa.slerp(s, qb).normalized().toRotationMatrix();
   pose.translation() = (1.0 - s) * a.world_from_camera.translation() + s * b.world_from_camera.translation();
   return pose;
-}
-
-// ------------------------------------------------------------------------------------------ LookAt
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& position, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
-  HDRSLAM_CHECK(position.allFinite() && target.allFinite() && up.allFinite(),
-                "LookAt: position, target and up must be finite");
-  const Eigen::Vector3d forward_raw = target - position;
-  HDRSLAM_CHECK(forward_raw.norm() > 1e-12, "LookAt: target must differ from position");
-  const Eigen::Vector3d z = forward_raw.normalized();
-  Eigen::Vector3d x = z.cross(up);
-  if (x.norm() < 1e-9 * std::max(1.0, up.norm())) {
-    // Up parallel to the view (or zero): use the world axis least aligned with the view as up instead.
-    Eigen::Index axis = 0;
-    z.cwiseAbs().minCoeff(&axis);
-    x = z.cross(Eigen::Vector3d::Unit(axis));
-  }
-  x.normalize();
-  const Eigen::Vector3d y = z.cross(x);  // down, since x = forward x up
-  Eigen::Isometry3d world_from_camera = Eigen::Isometry3d::Identity();
-  world_from_camera.linear().col(0) = x;
-  world_from_camera.linear().col(1) = y;
-  world_from_camera.linear().col(2) = z;
-  world_from_camera.translation() = position;
-  return world_from_camera;
 }
 
 // ------------------------------------------------------------------------------------------ paths

@@ -63,7 +63,4 @@ Trajectory MakeCameraPath(const CameraPathHint& hint, const PathOptions& options
 // Frames a camera running at `rate_hz` takes along `path` (the first at its start time, none after its end).
 int FramesAlong(const Trajectory& path, double rate_hz);
 
-// The camera (x right, y down, z forward) at `position` looking at `target` with world `up`.
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& position, const Eigen::Vector3d& target, const Eigen::Vector3d& up);
-
 }  // namespace hdrslam

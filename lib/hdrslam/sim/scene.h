@@ -116,10 +116,8 @@ SceneDescription BuiltinScene(const std::string& name);  // throws hdrslam::Erro
 // "office" -> BuiltinScene("office"); anything else is read as a YAML file.
 SceneDescription LoadScene(const std::string& name_or_path);
 
-// The pose of a scene file: rotation_deg = XYZ Euler angles in degrees, applied about the fixed x, then y,
-// then z axes (R = Rz * Ry * Rx), then the translation.
-Eigen::Isometry3d PoseFromEulerDeg(const Eigen::Vector3d& position, const Eigen::Vector3d& rotation_deg);
-// The inverse for the rotation part: angles with R = Rz * Ry * Rx (ry in [-90, 90] degrees).
+// The inverse of PoseFromEulerDeg (geometry/rigid.h) for the rotation part: angles with R = Rz * Ry * Rx (ry in
+// [-90, 90] degrees).
 Eigen::Vector3d EulerDegFromRotation(const Eigen::Matrix3d& rotation);
 
 // ------------------------------------------------------------------------------------------ compiled scene

@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 #include <set>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/io/ply.h"
 #include "hdrslam/io/yaml_file.h"
 #include "hdrslam/sim/scene.h"
@@ -151,16 +152,6 @@ const char* ToString(ShapeKind kind) {
   return "?";
 }
 ShapeKind ShapeKindFromString(const std::string& name) { return KindFromString(name, kShapeNames, "shape kind"); }
-
-Eigen::Isometry3d PoseFromEulerDeg(const Eigen::Vector3d& position, const Eigen::Vector3d& rotation_deg) {
-  const Eigen::Vector3d r = rotation_deg * (kPi / 180.0);
-  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-  pose.linear() = (Eigen::AngleAxisd(r.z(), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(r.y(), Eigen::Vector3d::UnitY()) *
-                   Eigen::AngleAxisd(r.x(), Eigen::Vector3d::UnitX()))
-                      .toRotationMatrix();
-  pose.translation() = position;
-  return pose;
-}
 
 Eigen::Vector3d EulerDegFromRotation(const Eigen::Matrix3d& rotation) {
   // R = Rz(c) Ry(b) Rx(a): R20 = -sin b, R21 = cos b sin a, R22 = cos b cos a, R10 = sin c cos b, R00 = cos c cos b.

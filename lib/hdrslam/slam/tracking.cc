@@ -11,9 +11,9 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
-#include <Eigen/SVD>
 #include <spdlog/fmt/fmt.h>
 
+#include "hdrslam/geometry/rigid.h"
 #include "hdrslam/util/cpu_features.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
@@ -469,44 +469,6 @@ NormalEquations Accumulate(const Pass& pass, int num_threads, Workspace* workspa
   NormalEquations total;
   for (int y = 0; y < rows; ++y) total += workspace->rows[static_cast<std::size_t>(y)];
   return total;
-}
-
-// se(3) exponential: xi = (upsilon, omega), translation first.
-Eigen::Isometry3d Exp(const Vector6d& xi) {
-  const Eigen::Vector3d upsilon = xi.head<3>(), omega = xi.tail<3>();
-  const double theta = omega.norm();
-  Eigen::Matrix3d omega_hat;
-  omega_hat << 0, -omega.z(), omega.y(), omega.z(), 0, -omega.x(), -omega.y(), omega.x(), 0;
-  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
-  Eigen::Matrix3d v = Eigen::Matrix3d::Identity();
-  if (theta < 1e-8) {
-    rotation += omega_hat;
-    v += 0.5 * omega_hat;
-  } else {
-    rotation = Eigen::AngleAxisd(theta, omega / theta).toRotationMatrix();
-    const double theta2 = theta * theta;
-    v += (1.0 - std::cos(theta)) / theta2 * omega_hat + (theta - std::sin(theta)) / (theta2 * theta) * omega_hat * omega_hat;
-  }
-  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
-  out.linear() = rotation;
-  out.translation() = v * upsilon;
-  return out;
-}
-
-// The rigid transform nearest to `pose` (its linear part projected onto SO(3) by the polar decomposition).
-// TrackFrame composes its start, prediction_from_frame = P^-1 G, with Isometry3d's inverse (the transpose), and
-// its result is P (P^-1 G): where the caller feeds the last result back as both P and G (the pipeline does, every
-// frame), a non-rigid part S of that pose returns as P^T P ~ I + 2S and the result carries ~3S. Left alone,
-// rounding error tripled frame after frame and scaled the pose by ~1e-4 (mm at 3 m) after ~30 frames, then
-// tracking diverged within 3 frames.
-Eigen::Isometry3d Rigid(const Eigen::Isometry3d& pose) {
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(pose.linear(), Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d u = svd.matrixU();
-  if ((u * svd.matrixV().transpose()).determinant() < 0.0) u.col(2) = -u.col(2);
-  Eigen::Isometry3d rigid = Eigen::Isometry3d::Identity();
-  rigid.linear() = u * svd.matrixV().transpose();
-  rigid.translation() = pose.translation();
-  return rigid;
 }
 
 // The Gauss-Newton step A xi = -b. An LDLT when A is well conditioned; otherwise the step is restricted to the
