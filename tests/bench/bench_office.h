@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include "hdrslam/capture/sources.h"
+#include "hdrslam/capture/virtual_shot_input.h"
 #include "hdrslam/slam/frame.h"
 #include "hdrslam/slam/pipeline.h"
 #include "support/test_support.h"
@@ -66,18 +67,6 @@ inline std::unique_ptr<VirtualCamera> MakeBenchCamera(const BenchConfig& c, cons
   options.frame_rate_hz = c.fps;
   options.scene_options.cache_texel_m = c.texel_m;
   return MakeVirtualCamera(options);
-}
-
-inline RgbdInput ToInput(const VirtualShot& shot, int index, const CameraInfo& camera) {
-  RgbdInput input;
-  input.index = index;
-  input.timestamp = shot.timestamp;
-  input.rgb = shot.rgb;
-  input.depth = shot.depth;
-  input.depth_scale = camera.depth_scale;
-  input.exposure_ms = shot.exposure_ms;
-  input.gain = shot.gain;
-  return input;
 }
 
 // The pipeline with default options for `camera` (its true CRF and vignetting), starting at the path's first pose

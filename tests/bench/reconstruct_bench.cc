@@ -38,7 +38,6 @@
 namespace {
 using namespace hdrslam;
 using bench::BenchConfig;
-using bench::ToInput;
 
 double Median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -100,7 +99,7 @@ RunResult RunLive(const std::string& name, const VirtualCamera& camera, const Be
   run.name = name;
   for (int i = 0; i < c.frames; ++i) {
     const VirtualShot shot = camera.Capture(i / c.fps, exposure);
-    RgbdInput input = ToInput(shot, i, info);
+    RgbdInput input = RgbdInputFromShot(shot, i, info);
     if (hide_exposure) input.exposure_ms.reset();
     const Timer timer;
     const FrameReport report = slam.ProcessFrame(input);
@@ -173,7 +172,7 @@ RunResult RunPreloaded(const std::string& name, const VirtualCamera& camera, con
 std::vector<RgbdInput> Preload(const VirtualCamera& camera, const BenchConfig& c, double exposure_ms) {
   std::vector<RgbdInput> frames;
   for (int i = 0; i < c.frames; ++i)
-    frames.push_back(ToInput(camera.Capture(i / c.fps, exposure_ms), i, camera.options().camera));
+    frames.push_back(RgbdInputFromShot(camera.Capture(i / c.fps, exposure_ms), i, camera.options().camera));
   return frames;
 }
 

@@ -57,8 +57,8 @@ void MapGrowth(const bench::BenchConfig& config, int frames, int repeat) {
   const auto slam_owner = bench::MakeBenchSlam(c, *camera);
   DenseSlam& slam = *slam_owner;
   for (int i = 0; i < frames; ++i)
-    slam.ProcessFrame(bench::ToInput(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info));
-  const RgbdInput next = bench::ToInput(camera->Capture(frames / c.fps, c.fixed_exposure_ms), frames, info);
+    slam.ProcessFrame(RgbdInputFromShot(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info));
+  const RgbdInput next = RgbdInputFromShot(camera->Capture(frames / c.fps, c.fixed_exposure_ms), frames, info);
   const SlamOptions& used = slam.options();
   const Preprocessor preprocessor(info, camera->response().ToInverseResponse(), camera->vignetting(), used.preprocess);
   const Frame frame = preprocessor.Process(next);
@@ -108,7 +108,7 @@ void Revisits(const bench::BenchConfig& config, int frames, int every) {
   int rejected = 0;
   std::size_t last_surfels = 0;
   for (int i = 0; i < frames; ++i) {
-    const RgbdInput input = bench::ToInput(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info);
+    const RgbdInput input = RgbdInputFromShot(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info);
     const Timer timer;
     const FrameReport report = slam.ProcessFrame(input);
     seconds += timer.ElapsedSeconds();

@@ -54,8 +54,8 @@ const StageState& State(int width) {
   const auto camera = bench::MakeBenchCamera(c, info);
   state->slam = bench::MakeBenchSlam(c, *camera);
   for (int i = 0; i < g_frames; ++i)
-    state->slam->ProcessFrame(bench::ToInput(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info));
-  state->next = bench::ToInput(camera->Capture(g_frames / c.fps, c.fixed_exposure_ms), g_frames, info);
+    state->slam->ProcessFrame(RgbdInputFromShot(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info));
+  state->next = RgbdInputFromShot(camera->Capture(g_frames / c.fps, c.fixed_exposure_ms), g_frames, info);
   const SlamOptions& used = state->slam->options();
   state->preprocessor = std::make_unique<Preprocessor>(info, camera->response().ToInverseResponse(),
                                                        camera->vignetting(), used.preprocess);

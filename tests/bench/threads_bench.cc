@@ -76,7 +76,7 @@ int main(int argc, char** argv) {
   const auto camera = bench::MakeBenchCamera(c, info);
   std::vector<RgbdInput> inputs;
   for (int i = 0; i < frames; ++i)
-    inputs.push_back(bench::ToInput(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info));
+    inputs.push_back(RgbdInputFromShot(camera->Capture(i / c.fps, c.fixed_exposure_ms), i, info));
 
   std::printf("pipeline frames/s, the office at %dx%d, %d preloaded frames, median of %d runs; %u hardware threads\n",
               width, height, frames, runs, std::thread::hardware_concurrency());

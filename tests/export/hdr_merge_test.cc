@@ -11,6 +11,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "hdrslam/capture/sources.h"
+#include "hdrslam/capture/virtual_shot_input.h"
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/calibration_stack.h"
@@ -142,15 +143,7 @@ TEST(HdrMerge, AgreesWithTheModelsRadianceOfTheSameScene) {
   const double cycle[] = {2.0, 8.0, 32.0};
   for (int i = 0; i < 12; ++i) {
     const VirtualShot shot = camera->Capture(i / 30.0, cycle[i % 3]);
-    RgbdInput input;
-    input.index = i;
-    input.timestamp = shot.timestamp;
-    input.rgb = shot.rgb;
-    input.depth = shot.depth;
-    input.depth_scale = info.depth_scale;
-    input.exposure_ms = shot.exposure_ms;
-    input.gain = shot.gain;
-    ASSERT_TRUE(slam.ProcessFrame(input).fused) << "frame " << i;
+    ASSERT_TRUE(slam.ProcessFrame(RgbdInputFromShot(shot, i, info)).fused) << "frame " << i;
   }
   // The prediction follows the last fusion at the (static) tracked pose.
   const cv::Mat& model = slam.prediction().radiance;

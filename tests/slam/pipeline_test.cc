@@ -10,6 +10,7 @@
 #include "support/test_support.h"
 
 #include "hdrslam/capture/sources.h"
+#include "hdrslam/capture/virtual_shot_input.h"
 #include "hdrslam/sim/virtual_camera.h"
 
 namespace hdrslam {
@@ -30,18 +31,6 @@ std::unique_ptr<VirtualCamera> MakeCamera() {
   return MakeVirtualCamera(options);
 }
 
-RgbdInput ToInput(const VirtualShot& shot, int index, const CameraInfo& camera, bool with_exposure) {
-  RgbdInput input;
-  input.index = index;
-  input.timestamp = shot.timestamp;
-  input.rgb = shot.rgb;
-  input.depth = shot.depth;
-  input.depth_scale = camera.depth_scale;
-  if (with_exposure) input.exposure_ms = shot.exposure_ms;
-  input.gain = shot.gain;
-  return input;
-}
-
 double TranslationError(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return (a.translation() - b.translation()).norm();
 }
@@ -58,7 +47,7 @@ TEST(DenseSlam, TracksAHandheldSequenceAndTheMapControllerLeavesSaturation) {
   for (int i = 0; i < kFrames; ++i) {
     const VirtualShot shot = camera->Capture(i / kFps, exposure);
     if (i == 0) slam.SetFirstPose(shot.world_from_camera);
-    const FrameReport report = slam.ProcessFrame(ToInput(shot, i, info, true));
+    const FrameReport report = slam.ProcessFrame(RgbdInputFromShot(shot, i, info));
     ASSERT_TRUE(report.tracking.ok) << report.BriefReport();
     ASSERT_TRUE(report.fused);
     max_error = std::max(max_error, TranslationError(report.tracking.world_from_camera, shot.world_from_camera));
@@ -89,7 +78,9 @@ TEST(DenseSlam, EstimatesUnrecordedExposuresAgainstTheModel) {
   for (int i = 0; i < 12; ++i) {
     const double exposure = i == 0 ? first_exposure : 10.0 + 4.0 * std::sin(0.9 * i);
     const VirtualShot shot = camera->Capture(i / kFps, exposure);
-    const FrameReport report = slam.ProcessFrame(ToInput(shot, i, info, false));
+    RgbdInput input = RgbdInputFromShot(shot, i, info);
+    input.exposure_ms.reset();  // not recorded
+    const FrameReport report = slam.ProcessFrame(input);
     ASSERT_TRUE(report.tracking.ok) << report.BriefReport();
     ASSERT_TRUE(report.exposure_estimated);
     if (i == 0) {
@@ -111,7 +102,7 @@ TEST(DenseSlam, RejectsAFrameFromElsewhereAndRecoversFromTheLastGoodPose) {
   DenseSlam slam(info, camera->response().ToInverseResponse(), camera->vignetting(), SlamOptions{});
   for (int i = 0; i < 6; ++i) {
     const VirtualShot shot = camera->Capture(i / kFps, 8.0);
-    ASSERT_TRUE(slam.ProcessFrame(ToInput(shot, i, info, true)).tracking.ok);
+    ASSERT_TRUE(slam.ProcessFrame(RgbdInputFromShot(shot, i, info)).tracking.ok);
   }
   const std::size_t surfels = slam.map().size();
   const Eigen::Isometry3d last_good = slam.world_from_camera();
@@ -119,14 +110,14 @@ TEST(DenseSlam, RejectsAFrameFromElsewhereAndRecoversFromTheLastGoodPose) {
   VirtualShot flipped = camera->Capture(6 / kFps, 8.0);
   cv::flip(flipped.rgb, flipped.rgb, -1);
   cv::flip(flipped.depth, flipped.depth, -1);
-  const FrameReport rejected = slam.ProcessFrame(ToInput(flipped, 6, info, true));
+  const FrameReport rejected = slam.ProcessFrame(RgbdInputFromShot(flipped, 6, info));
   EXPECT_FALSE(rejected.tracking.ok);
   EXPECT_FALSE(rejected.tracking.failure.empty());
   EXPECT_FALSE(rejected.fused);
   EXPECT_EQ(slam.map().size(), surfels);
   EXPECT_TRUE(slam.world_from_camera().isApprox(last_good));
   // The next frame on the path tracks again from the last good pose.
-  const FrameReport next = slam.ProcessFrame(ToInput(camera->Capture(7 / kFps, 8.0), 7, info, true));
+  const FrameReport next = slam.ProcessFrame(RgbdInputFromShot(camera->Capture(7 / kFps, 8.0), 7, info));
   EXPECT_TRUE(next.tracking.ok) << next.BriefReport();
 }
 
@@ -137,7 +128,7 @@ TEST(DenseSlam, LdrBaselineAveragesRawLevels) {
   options.fusion.colour = ColourMode::kLdr;
   DenseSlam slam(info, camera->response().ToInverseResponse(), camera->vignetting(), options);
   for (int i = 0; i < 4; ++i) {
-    const FrameReport report = slam.ProcessFrame(ToInput(camera->Capture(i / kFps, 8.0 * (i + 1)), i, info, true));
+    const FrameReport report = slam.ProcessFrame(RgbdInputFromShot(camera->Capture(i / kFps, 8.0 * (i + 1)), i, info));
     ASSERT_TRUE(report.tracking.ok) << report.BriefReport();
   }
   const SurfelMap& map = slam.map();
