@@ -134,10 +134,9 @@ OutputLock::OutputLock(const fs::path& target) : lock_file_(LockFileOf(target)) 
     fd_ = -1;
     if (attempt == 100) ThrowFileError(target, "cannot take the lock " + lock_file_.string() + " (it keeps changing)");
   }
+  // The pid is only for another run's message: a lock whose file could not take it still excludes.
   const std::string pid = std::to_string(static_cast<long>(::getpid())) + "\n";
-  if (::ftruncate(fd_, 0) != 0 || ::pwrite(fd_, pid.data(), pid.size(), 0) != static_cast<ssize_t>(pid.size())) {
-    // The pid is only for the other run's message; a lock without it still excludes.
-  }
+  if (::ftruncate(fd_, 0) == 0) (void)!::pwrite(fd_, pid.data(), pid.size(), 0);
 }
 
 OutputLock::~OutputLock() {
