@@ -144,6 +144,21 @@ double ResidualRms(ceres::Problem& problem, const std::vector<ceres::ResidualBlo
   return sigma * std::sqrt(sum / residuals.size());
 }
 
+std::string SolveChannel(ceres::Problem& problem, ceres::Solver::Options options,
+                         std::shared_ptr<ceres::ParameterBlockOrdering> ordering,
+                         const std::vector<ceres::ResidualBlockId>& ids, double sigma, const char* mode, int c,
+                         ChannelSummary& channel) {
+  options.linear_solver_ordering = std::move(ordering);
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  spdlog::debug("{} {}: {}", mode, ChannelName(c), summary.BriefReport());
+  channel.termination = summary.termination_type;
+  channel.residual_rms = ResidualRms(problem, ids, sigma);
+  channel.num_residuals = static_cast<int>(ids.size());
+  if (summary.termination_type != ceres::FAILURE) return "";
+  return fmt::format("channel {}: solver failed: {}", ChannelName(c), summary.message);
+}
+
 void CheckFrameSizes(const std::vector<cv::Size>& sizes, const std::vector<std::string>& sources) {
   for (std::size_t k = 1; k < sizes.size(); ++k)
     HDRSLAM_CHECK(sizes[k] == sizes[0], "{}: image size {}x{} differs from {}x{} of {}", sources[k], sizes[k].width,

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,13 @@ void Summarise(const cv::Mat& map, std::array<ChannelSummary, 3>& channels);
 void FitRadialModels(const cv::Mat& map, const RadialModelOptions& options, std::array<ChannelSummary, 3>& channels);
 // RMS of the residual blocks `ids` without their loss, times `sigma`.
 double ResidualRms(ceres::Problem& problem, const std::vector<ceres::ResidualBlockId>& ids, double sigma);
+// Solves one channel's problem with `options` and `ordering`, logs the summary under `mode`, and records the
+// termination, the residual RMS of `ids` (ResidualRms) and their count in `channel`. Returns "" on success, else
+// the failure message ("channel R: solver failed: ...").
+std::string SolveChannel(ceres::Problem& problem, ceres::Solver::Options options,
+                         std::shared_ptr<ceres::ParameterBlockOrdering> ordering,
+                         const std::vector<ceres::ResidualBlockId>& ids, double sigma, const char* mode, int c,
+                         ChannelSummary& channel);
 // Throws naming the first source whose size differs from the first one's.
 void CheckFrameSizes(const std::vector<cv::Size>& sizes, const std::vector<std::string>& sources);
 // "list.txt:12: image.png" for an image named by a list file, else the image's path.

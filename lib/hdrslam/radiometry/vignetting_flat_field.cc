@@ -189,17 +189,11 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
     }
     problem.AddResidualBlock(FlatFieldGaugeCost::Create(static_cast<int>(gauge_blocks.size()), options.gauge_weight),
                              nullptr, gauge_blocks);
-    ceres::Solver::Options solver = options.solver;
-    solver.linear_solver_ordering = ordering;
-    ceres::Solver::Summary summary;
-    ceres::Solve(solver, &problem, &summary);
-    spdlog::debug("flat field {}: {}", ChannelName(c), summary.BriefReport());
-    result.channels[c].termination = summary.termination_type;
-    result.channels[c].residual_rms = ResidualRms(problem, ids, options.noise_sigma);
-    result.channels[c].num_residuals = static_cast<int>(ids.size());
+    const std::string failure =
+        SolveChannel(problem, options.solver, ordering, ids, options.noise_sigma, "flat field", c, result.channels[c]);
     cells_in_fit = std::max(cells_in_fit, static_cast<int>(std::count(cell_used.begin(), cell_used.end(), true)));
-    if (summary.termination_type == ceres::FAILURE) {
-      result.message = fmt::format("channel {}: solver failed: {}", ChannelName(c), summary.message);
+    if (!failure.empty()) {
+      result.message = failure;
       return result;
     }
     // Gradient statistics: RMS magnitude and the isotropy of their scatter (the gauge needs it near 1).

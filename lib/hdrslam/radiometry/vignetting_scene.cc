@@ -265,16 +265,10 @@ VignettingCalibrationResult CalibrateVignettingFromScene(const std::vector<Scene
       if (problem.HasParameterBlock(&node)) ordering->AddElementToGroup(&node, 1);
     double* centre = &nodes[(gny / 2) * gnx + gnx / 2];
     if (problem.HasParameterBlock(centre)) problem.SetParameterBlockConstant(centre);
-    ceres::Solver::Options solver = options.solver;
-    solver.linear_solver_ordering = ordering;
-    ceres::Solver::Summary summary;
-    ceres::Solve(solver, &problem, &summary);
-    spdlog::debug("scene {}: {}", ChannelName(c), summary.BriefReport());
-    result.channels[c].termination = summary.termination_type;
-    result.channels[c].residual_rms = ResidualRms(problem, ids, options.noise_sigma);
-    result.channels[c].num_residuals = static_cast<int>(ids.size());
-    if (summary.termination_type == ceres::FAILURE) {
-      result.message = fmt::format("channel {}: solver failed: {}", ChannelName(c), summary.message);
+    const std::string failure =
+        SolveChannel(problem, options.solver, ordering, ids, options.noise_sigma, "scene", c, result.channels[c]);
+    if (!failure.empty()) {
+      result.message = failure;
       return result;
     }
     // Per-pixel map: the node grid interpolated bilinearly (in log V).
