@@ -42,22 +42,25 @@ install(TARGETS hdrslam EXPORT hdrslamTargets
 install(DIRECTORY hdrslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h"
   PATTERN "yaml_file.h" EXCLUDE PATTERN "oiio_error.h" EXCLUDE)
 
-# --- tracking (speed-tracking): the row kernel of slam/tracking.cc is written with selects, not branches, so
-# that GCC vectorises it; -fno-trapping-math lets GCC if-convert them (it assumes no FP traps, which nothing here
-# relies on; it does not reassociate or change any result). The AVX2 instance is chosen per function.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/tracking.cc PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
-# --- end tracking
-# --- prediction and preprocessing kernels with a scalar reference or two instances that must give the same bits
-# (slam/splat_row.h in prediction.cc, the bilateral row in frame.cc, slam/splat_conics.cc, slam/unit_normals.cc):
-# no contraction into FMA, should a build add -mfma or -march (the baseline and AVX2 targets have no FMA, so this
-# changes nothing in the default build).
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/prediction.cc
-  ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/frame.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-# The conics of a block of surfels (slam/splat_conics.cc) and the unit normals (slam/unit_normals.cc) are computed
-# with both arms of each select in every lane; GCC vectorises that only without trapping math (it then may
-# evaluate a division whose result a select drops) and without errno for sqrt (nothing reads it). Neither
-# changes a result. GCC's -O3 cost model also at -O2 (RelWithDebInfo, the tests' build), so that the tests run
-# the vectorised code.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/splat_conics.cc
-  ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/unit_normals.cc PROPERTIES COMPILE_OPTIONS
-  "-ffp-contract=off;-fno-trapping-math;-fno-math-errno;$<$<CXX_COMPILER_ID:GNU>:-fvect-cost-model=dynamic>")
+# The SIMD kernels (util/cpu_features.h says how to add one), each with the flags it needs
+# (cmake/HdrslamKernels.cmake says what each does and why none changes a result); no other file gets them.
+set(HDRSLAM_KERNEL_SOURCES "")
+set(kernels ${CMAKE_CURRENT_SOURCE_DIR}/hdrslam/slam/kernels)
+# The splat row's SSE2 lanes and the bilateral row's two instances must round like their scalar references.
+hdrslam_kernel_sources(FILES ${kernels}/splat_row_kernel.cc ${kernels}/bilateral_row_kernel.cc SAME_BITS)
+# The conics of a block of surfels and the unit normals compute both arms of each select in every lane.
+hdrslam_kernel_sources(FILES ${kernels}/splat_conics_kernel.cc ${kernels}/unit_normals_kernel.cc
+  SAME_BITS SELECTS VECTORISE)
+# Tracking's row: selects, not branches; its AVX2 instance contracts into FMA by design, so no SAME_BITS.
+hdrslam_kernel_sources(FILES ${kernels}/tracking_row_kernel.cc SELECTS)
+if(NOT HDRSLAM_X86_KERNELS)
+  target_compile_definitions(hdrslam PUBLIC HDRSLAM_NO_X86_KERNELS)
+endif()
+# The kernels and their dispatch once more without the x86 instances, as the CMake option
+# HDRSLAM_X86_KERNELS=OFF or a non-x86 target builds them: compiled by every build (scripts/test), linked into
+# nothing, so that the portable fallback is known to compile.
+add_library(hdrslam_kernels_portable OBJECT ${HDRSLAM_KERNEL_SOURCES})
+target_compile_definitions(hdrslam_kernels_portable PRIVATE HDRSLAM_NO_X86_KERNELS)
+target_include_directories(hdrslam_kernels_portable PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hdrslam_kernels_portable PRIVATE Eigen3::Eigen)
+hdrslam_set_warnings(hdrslam_kernels_portable)

@@ -10,8 +10,8 @@ foreach(source ${HDRSLAM_TEST_SOURCES})
   hdrslam_add_test(${source})
 endforeach()
 # The kernel tests' scalar references must round every operation like the kernels (lib/CMakeLists.txt).
-set_source_files_properties(slam/splat_row_test.cc slam/splat_conics_test.cc slam/unit_normals_test.cc
-  slam/bilateral_row_test.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+hdrslam_kernel_sources(FILES slam/splat_row_kernel_test.cc slam/splat_conics_kernel_test.cc
+  slam/unit_normals_kernel_test.cc slam/bilateral_row_kernel_test.cc SAME_BITS)
 
 # The export and image IO tests read the EXR outputs back through OpenImageIO itself (channel names, per-channel
 # types).

@@ -10,11 +10,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "hdrslam/geometry/pinhole.h"
-#include "hdrslam/slam/bilateral_row.h"
 #include "hdrslam/slam/hdr_colour.h"
+#include "hdrslam/slam/kernels/bilateral_row_kernel.h"
+#include "hdrslam/slam/kernels/unit_normals_kernel.h"
 #include "hdrslam/slam/rectify.h"
-#include "hdrslam/slam/unit_normals.h"
-#include "hdrslam/util/cpu_features.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -38,75 +37,6 @@ void ConvertDepth(const cv::Mat& raw, double depth_scale, const PreprocessOption
       out[x] = (d >= options.min_depth_m && d <= options.max_depth_m) ? d : 0.0f;
     }
   }
-}
-
-// exp(-x) for x >= 0 without a libm call and without branches, so that the loops over pixels vectorise:
-// x clamped at 87 (by its bits: non-negative floats order like their bits, and an integer select is not a
-// possibly trapping float comparison, which GCC refuses to if-convert), 2^t = 2^i 2^f with t = -x log2(e), i the
-// nearest integer, f in [-0.5, 0.5], 2^f by its Taylor series to degree 6 (relative error < 2e-7), 2^i through
-// the exponent bits.
-inline float ExpNegative(float x) {
-  constexpr std::int32_t kMaxBits = 0x42ae0000;  // 87.0f
-  const std::int32_t x_bits = std::bit_cast<std::int32_t>(x);
-  const float t = -1.44269504f * std::bit_cast<float>(x_bits < kMaxBits ? x_bits : kMaxBits);
-  const int i = static_cast<int>(t - 0.5f);  // truncation towards zero: the nearest integer for t <= 0
-  const float f = (t - static_cast<float>(i)) * 0.693147181f;
-  const float p =
-      1.0f + f * (1.0f + f * (0.5f + f * (1.0f / 6 + f * (1.0f / 24 + f * (1.0f / 120 + f * (1.0f / 720))))));
-  return p * std::bit_cast<float>((i + 127) << 23);
-}
-
-// One output row of the bilateral filter, columns [x0, x1) whose (2r + 1)^2 taps all lie inside the image:
-// rows[k] is the input row y - r + k. Per tap, a branch-free pass over the columns (a missing depth, 0, gets
-// weight 0; depths are never negative or NaN, so the test is on the bits), accumulated in sum and weight_sum;
-// GCC vectorises the column loop: 4 floats for the baseline target (SSE2), 8 in the AVX2 clone below.
-__attribute__((always_inline)) inline void BilateralRowInteriorBody(
-    const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* __restrict sum,
-    float* __restrict weight_sum, float* __restrict out) {
-  const float* __restrict centre = rows[r];
-  for (int x = x0; x < x1; ++x) sum[x] = weight_sum[x] = 0.0f;
-  for (int dy = 0; dy <= 2 * r; ++dy)
-    for (int dx = -r; dx <= r; ++dx) {
-      const float* __restrict in = rows[dy] + dx;
-      const float w_spatial = spatial[dy * (2 * r + 1) + dx + r];
-      for (int x = x0; x < x1; ++x) {
-        const float d = in[x], diff = d - centre[x];
-        const float w = (std::bit_cast<std::int32_t>(d) > 0 ? w_spatial : 0.0f) * ExpNegative(diff * diff * inv_2sd);
-        sum[x] += w * d;
-        weight_sum[x] += w;
-      }
-    }
-  for (int x = x0; x < x1; ++x) out[x] = centre[x] > 0.0f ? sum[x] / weight_sum[x] : 0.0f;
-}
-
-}  // namespace
-
-// The interior row twice, chosen at run time: for AVX2 (per function, so the rest of the library keeps the
-// baseline ISA; without FMA, so that both give the same floats: the same operations per column in the same
-// order, only more columns per instruction) and for the baseline ISA (bilateral_row.h).
-namespace internal {
-
-__attribute__((target("avx2"))) void BilateralRowInteriorAvx2(
-    const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* __restrict sum,
-    float* __restrict weight_sum, float* __restrict out) {
-  BilateralRowInteriorBody(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
-}
-
-void BilateralRowInteriorBaseline(
-    const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* __restrict sum,
-    float* __restrict weight_sum, float* __restrict out) {
-  BilateralRowInteriorBody(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
-}
-
-}  // namespace internal
-
-namespace {
-
-void BilateralRowInterior(
-    const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1, float* sum,
-    float* weight_sum, float* out) {
-  if (CpuHasAvx2()) internal::BilateralRowInteriorAvx2(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
-  else internal::BilateralRowInteriorBaseline(rows, r, spatial, inv_2sd, x0, x1, sum, weight_sum, out);
 }
 
 // Edge-preserving smoothing of depth for vertex and normal maps; pixels without depth neither contribute nor
@@ -137,7 +67,7 @@ void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options
         for (int xx = std::max(0, x - r); xx <= std::min(depth.cols - 1, x + r); ++xx) {
           const float d = in[xx];
           if (d <= 0.0f) continue;
-          const float w = spatial[(yy - y + r) * (2 * r + 1) + xx - x + r] * ExpNegative((d - d0) * (d - d0) * inv_2sd);
+          const float w = spatial[(yy - y + r) * (2 * r + 1) + xx - x + r] * internal::ExpNegative((d - d0) * (d - d0) * inv_2sd);
           sum += w * d;
           weight_sum += w;
         }
@@ -154,7 +84,7 @@ void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options
     sums.resize(depth.cols);
     weight_sums.resize(depth.cols);
     for (int k = 0; k <= 2 * r; ++k) rows[k] = depth.ptr<float>(y - r + k);
-    BilateralRowInterior(rows.data(), r, spatial.data(), inv_2sd, interior_x0, interior_x1, sums.data(),
+    internal::BilateralRowInterior(rows.data(), r, spatial.data(), inv_2sd, interior_x0, interior_x1, sums.data(),
                          weight_sums.data(), out);
     for (int x = 0; x < interior_x0; ++x) border_pixel(x);
     for (int x = interior_x1; x < depth.cols; ++x) border_pixel(x);

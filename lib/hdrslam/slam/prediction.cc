@@ -8,8 +8,8 @@
 #include <cmath>
 #include <limits>
 
-#include "hdrslam/slam/splat_conics.h"
-#include "hdrslam/slam/splat_row.h"
+#include "hdrslam/slam/kernels/splat_conics_kernel.h"
+#include "hdrslam/slam/kernels/splat_row_kernel.h"
 #include "hdrslam/slam/surfel_projection.h"
 #include "hdrslam/util/error.h"
 
@@ -249,7 +249,7 @@ void PredictView(const SurfelMap& map, const Eigen::Isometry3d& world_from_camer
       const int v1 = std::min(internal::LastRow(rows), end_row - 1);
       const Splat& sp = list.entries[id];
       internal::SplatRowTerms terms{sp.xc, sp.a, 0.0f, 0.0f, 0.0f, sp.ds, sp.min_inv_z, 0.0f,
-                                    nearer_factor, same_factor, static_cast<std::int32_t>(id)};  // (splat_row.h)
+                                    nearer_factor, same_factor, static_cast<std::int32_t>(id)};  // (splat_row_kernel.h)
       for (int v = v0; v <= v1; ++v) {
         const float t = scratch.ray_y[v] - sp.yc;
         terms.linear = sp.b * t + sp.d;  // q = (a s + linear) s + constant

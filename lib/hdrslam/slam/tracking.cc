@@ -14,7 +14,7 @@
 #include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/geometry/rigid.h"
-#include "hdrslam/util/cpu_features.h"
+#include "hdrslam/slam/kernels/tracking_row_kernel.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -23,6 +23,9 @@ namespace {
 
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
+using internal::NormalEquations;
+using internal::RowInput;
+using internal::RowTerms;
 
 constexpr double kPi = 3.14159265358979323846;
 // The robust scale sigma of the photometric residual: the RMS of the previous iteration's inliers.
@@ -39,54 +42,11 @@ constexpr double kMinRelativeEigenvalue = 1e-7;
 constexpr double kMinTranslationStep = 1e-5;
 constexpr double kMinRotationStep = 1e-5;
 
-// The sums of one row (or of the whole image): the upper triangle of A = sum w J^T J, b = sum w J^T r, and the
-// statistics the failure checks and the robust scale need.
-struct NormalEquations {
-  double ata[21] = {};
-  double atb[6] = {};
-  double icp_squared_m2 = 0.0;
-  double photometric_squared = 0.0;
-  int icp_inliers = 0;
-  int photometric_inliers = 0;
-  int depth_pixels = 0;
-
-  void operator+=(const NormalEquations& other) {
-    for (int k = 0; k < 21; ++k) ata[k] += other.ata[k];
-    for (int i = 0; i < 6; ++i) atb[i] += other.atb[i];
-    icp_squared_m2 += other.icp_squared_m2;
-    photometric_squared += other.photometric_squared;
-    icp_inliers += other.icp_inliers;
-    photometric_inliers += other.photometric_inliers;
-    depth_pixels += other.depth_pixels;
-  }
-  Matrix6d A() const {
-    Matrix6d a;
-    int k = 0;
-    for (int i = 0; i < 6; ++i)
-      for (int j = i; j < 6; ++j) a(i, j) = a(j, i) = ata[k++];
-    return a;
-  }
-  Vector6d b() const { return Eigen::Map<const Vector6d>(atb); }
-};
-
 // A frame level as structure of arrays, made once per TrackFrame: vertex x, y, z and normal x, y, z, each
 // width * height floats, and the smoothed intensity (continuous CV_32F).
 struct FrameArrays {
   std::array<std::vector<float>, 6> channel;
   cv::Mat intensity;
-};
-
-// A row's per-pixel terms, structure of arrays: weight, J (6) and residual for ICP then for photometry, each
-// `padded` floats (at least the row width rounded up to kLanes).
-constexpr int kLanes = 8;
-struct RowTerms {
-  std::vector<float> storage;
-  int padded = 0;
-  void Resize(int width) {
-    padded = (width + kLanes - 1) / kLanes * kLanes;
-    storage.assign(static_cast<std::size_t>(16 * padded), 0.0f);
-  }
-  // Term k of ICP at storage + k * padded (0 w, 1-6 J, 7 r), of photometry at storage + (8 + k) * padded.
 };
 
 // Scratch buffers reused from call to call on the same thread (no allocation per frame once warm).
@@ -189,234 +149,6 @@ struct Pass {
   float sigma = 1.0f;        // robust scale of the photometric residual (stops): sets the Huber threshold
 };
 
-// What the row kernel reads, as plain floats and pointers only (no Eigen fixed-size types), so that the kernel
-// can be compiled for AVX2 by a function attribute without disagreeing with other TUs about Eigen's alignment.
-struct RowInput {
-  const float* px;  // frame vertices and normals, one array per coordinate
-  const float* py;
-  const float* pz;
-  const float* nx;
-  const float* ny;
-  const float* nz;
-  const float* intensity;  // smoothed frame intensity; null: geometry only
-  int width;               // frame level width (pixels per row)
-  const float* predicted_vertex;  // CV_32FC3 maps of the prediction level; `step` floats per row
-  const float* predicted_normal;
-  int vertex_step, normal_step;
-  const float* photometric;  // CV_32FC3 (I, dI/du, dI/dv), `photometric_step` floats per row
-  int photometric_step;
-  int predicted_width, predicted_height;
-  float fx, fy, cx, cy;
-  float r[9];  // row-major prediction_from_frame rotation
-  float t[3];
-  float max_distance2_m2, min_normal_cos, max_photometric_residual, icp_weight2, huber;
-};
-
-#define HDRSLAM_ALWAYS_INLINE inline __attribute__((always_inline))
-
-// sum w [J r]^T [J r] (upper triangle of the 7x7: 21 entries of A, 6 of b, w r^2) and sum r^2 over `padded`
-// entries, kLanes independent float partial sums per entry (a vector register each: no reassociation needed).
-HDRSLAM_ALWAYS_INLINE void AddProducts(const float* const* terms, int padded, float (&acc)[28][kLanes],
-                                       float (&squared)[kLanes]) {
-  const float* w = terms[0];
-  for (int x = 0; x < padded; x += kLanes) {
-    for (int l = 0; l < kLanes; ++l) {
-      float jr[7];
-#pragma GCC unroll 7
-      for (int i = 0; i < 7; ++i) jr[i] = terms[i + 1][x + l];
-      const float weight = w[x + l];
-      int entry = 0;
-#pragma GCC unroll 7
-      for (int i = 0; i < 7; ++i) {
-        const float wi = weight * jr[i];
-#pragma GCC unroll 7
-        for (int j = i; j < 7; ++j) acc[entry++][l] += wi * jr[j];
-      }
-      squared[l] += jr[6] * jr[6];
-    }
-  }
-}
-
-// One row: the per-pixel terms without branches (masks and selects, so that the loop vectorises with gathers
-// for the prediction lookups), then their products summed in float per lane, then lanes and entries into the
-// row's double sums. Masked-out pixels get weight, J and r exactly 0 (selected, never multiplied: their values
-// may be NaN or inf).
-template <bool kPhotometric>
-HDRSLAM_ALWAYS_INLINE void RowKernel(const RowInput& in, int y, RowTerms* terms, NormalEquations* sums) {
-  const int width = in.width;
-  const float* px = in.px + static_cast<std::size_t>(y) * width;
-  const float* py = in.py + static_cast<std::size_t>(y) * width;
-  const float* pz = in.pz + static_cast<std::size_t>(y) * width;
-  const float* nx = in.nx + static_cast<std::size_t>(y) * width;
-  const float* ny = in.ny + static_cast<std::size_t>(y) * width;
-  const float* nz = in.nz + static_cast<std::size_t>(y) * width;
-  const float* intensity = kPhotometric ? in.intensity + static_cast<std::size_t>(y) * width : nullptr;
-  // No calls in here: GCC does not inline functions of another target (tune) into the AVX2 instance.
-  float* const base = terms->storage.data();
-  const std::size_t stride = static_cast<std::size_t>(terms->padded);
-  float* __restrict iw = base + 0 * stride;
-  float* __restrict i1 = base + 1 * stride;
-  float* __restrict i2 = base + 2 * stride;
-  float* __restrict i3 = base + 3 * stride;
-  float* __restrict i4 = base + 4 * stride;
-  float* __restrict i5 = base + 5 * stride;
-  float* __restrict i6 = base + 6 * stride;
-  float* __restrict ir = base + 7 * stride;
-  float* __restrict gw = base + 8 * stride;
-  float* __restrict g1 = base + 9 * stride;
-  float* __restrict g2 = base + 10 * stride;
-  float* __restrict g3 = base + 11 * stride;
-  float* __restrict g4 = base + 12 * stride;
-  float* __restrict g5 = base + 13 * stride;
-  float* __restrict g6 = base + 14 * stride;
-  float* __restrict gr = base + 15 * stride;
-  const float* __restrict pv = in.predicted_vertex;
-  const float* __restrict pn = in.predicted_normal;
-  const float* __restrict ph = in.photometric;
-  const int vertex_step = in.vertex_step, normal_step = in.normal_step, photometric_step = in.photometric_step;
-  const float r0 = in.r[0], r1 = in.r[1], r2 = in.r[2], r3 = in.r[3], r4 = in.r[4], r5 = in.r[5], r6 = in.r[6],
-              r7 = in.r[7], r8 = in.r[8], t0 = in.t[0], t1 = in.t[1], t2 = in.t[2];
-  const float fx = in.fx, fy = in.fy, cx = in.cx, cy = in.cy;
-  // Intrinsics::Contains, and the bilinear footprint inside the image (floor(u) >= 0 and floor(u) + 1 < width).
-  const float u_max = static_cast<float>(in.predicted_width) - 0.5f;
-  const float v_max = static_cast<float>(in.predicted_height) - 0.5f;
-  const float u_max_bilinear = static_cast<float>(in.predicted_width - 1);
-  const float v_max_bilinear = static_cast<float>(in.predicted_height - 1);
-  const float max_distance2 = in.max_distance2_m2, min_normal_cos = in.min_normal_cos;
-  const float max_residual = in.max_photometric_residual, icp_weight2 = in.icp_weight2, huber = in.huber;
-  int depth_pixels = 0, icp_inliers = 0, photometric_inliers = 0;
-  // The term arrays never alias the inputs (too many pointers for GCC's run-time alias checks).
-#pragma GCC ivdep
-  for (int x = 0; x < width; ++x) {
-    const float ax = px[x], ay = py[x], az = pz[x];
-    const bool has_depth = az > 0.0f;
-    depth_pixels += has_depth;
-    const float qx = r0 * ax + r1 * ay + r2 * az + t0;
-    const float qy = r3 * ax + r4 * ay + r5 * az + t1;
-    const float qz = r6 * ax + r7 * ay + r8 * az + t2;
-    const bool in_front = qz > 0.0f;
-    const float inv_z = 1.0f / qz;  // inf or negative behind the camera: masked out below
-    const float u = fx * qx * inv_z + cx, v = fy * qy * inv_z + cy;
-    const bool in_view = has_depth & in_front & (u > -0.5f) & (v > -0.5f) & (u < u_max) & (v < v_max);
-    // Projective association: the predicted pixel the point falls into (pixel 0 for masked-out lanes).
-    // (Selects only between computed values: arithmetic inside an arm keeps the loop scalar under -ftrapping-math.)
-    const float u_rounded = u + 0.5f, v_rounded = v + 0.5f;
-    const int ui = static_cast<int>(in_view ? u_rounded : 0.0f), vi = static_cast<int>(in_view ? v_rounded : 0.0f);
-    const int vertex_index = vi * vertex_step + 3 * ui, normal_index = vi * normal_step + 3 * ui;
-    const float vx = pv[vertex_index], vy = pv[vertex_index + 1], vz = pv[vertex_index + 2];
-    const float dx = qx - vx, dy = qy - vy, dz = qz - vz;
-    // The distance gate is also the occlusion test of the photometric term.
-    const bool associated = in_view & (vz > 0.0f) & !(dx * dx + dy * dy + dz * dz > max_distance2);
-
-    // ICP, point to plane: r = n . (q - v), J = [n^T, (q x n)^T] for q <- exp(xi) q.
-    const float mx = pn[normal_index], my = pn[normal_index + 1], mz = pn[normal_index + 2];
-    const float frame_nx = r0 * nx[x] + r1 * ny[x] + r2 * nz[x];
-    const float frame_ny = r3 * nx[x] + r4 * ny[x] + r5 * nz[x];
-    const float frame_nz = r6 * nx[x] + r7 * ny[x] + r8 * nz[x];
-    // Unknown normals (0) never pass: min_normal_cos > 0.
-    const bool icp = associated & (mx * frame_nx + my * frame_ny + mz * frame_nz >= min_normal_cos);
-    icp_inliers += icp;
-    const float qxn_x = qy * mz - qz * my, qxn_y = qz * mx - qx * mz, qxn_z = qx * my - qy * mx;
-    const float icp_residual = mx * dx + my * dy + mz * dz;
-    iw[x] = icp ? icp_weight2 : 0.0f;
-    i1[x] = icp ? mx : 0.0f;
-    i2[x] = icp ? my : 0.0f;
-    i3[x] = icp ? mz : 0.0f;
-    i4[x] = icp ? qxn_x : 0.0f;
-    i5[x] = icp ? qxn_y : 0.0f;
-    i6[x] = icp ? qxn_z : 0.0f;
-    ir[x] = icp ? icp_residual : 0.0f;
-    if constexpr (kPhotometric) {
-      // Photometric: r = I_pred(pi(q)) - I_frame, bilinear at the warped position; J = grad I . dpi/dq . [I, -[q]x].
-      const float frame_intensity = intensity[x];
-      const bool inside = associated & (frame_intensity == frame_intensity) & (u >= 0.0f) & (v >= 0.0f) &
-                          (u < u_max_bilinear) & (v < v_max_bilinear);
-      const float us = inside ? u : 0.0f, vs = inside ? v : 0.0f;
-      const int x0 = static_cast<int>(us), y0 = static_cast<int>(vs);  // floor: us, vs >= 0
-      const float a = us - static_cast<float>(x0), b = vs - static_cast<float>(y0);
-      const int top = y0 * photometric_step + 3 * x0, bottom = top + photometric_step;
-      float s[3];
-#pragma GCC unroll 3
-      for (int c = 0; c < 3; ++c)
-        s[c] = (1 - b) * ((1 - a) * ph[top + c] + a * ph[top + 3 + c]) +
-               b * ((1 - a) * ph[bottom + c] + a * ph[bottom + 3 + c]);
-      const float residual = s[0] - frame_intensity;
-      const float abs_residual = __builtin_fabsf(residual);  // std::fabs would not be inlined here
-      const float check = s[0] + s[1] + s[2];  // NaN: saturated or empty pixels nearby
-      const bool photometric = inside & (check == check) & (abs_residual <= max_residual);
-      photometric_inliers += photometric;
-      // grad I (per pixel) times the projection's Jacobian: the intensity change per metre of q.
-      const float gu = s[1] * fx * inv_z, gv = s[2] * fy * inv_z;
-      const float gz = -(gu * qx + gv * qy) * inv_z;
-      // Stops, Huber-weighted beyond kHuberK sigma.
-      // (A division in only one arm of the select would keep the loop scalar under -ftrapping-math.)
-      const float robust = huber / (abs_residual <= huber ? huber : abs_residual);
-      const float qxg_x = qy * gz - qz * gv, qxg_y = qz * gu - qx * gz, qxg_z = qx * gv - qy * gu;
-      gw[x] = photometric ? robust : 0.0f;
-      g1[x] = photometric ? gu : 0.0f;
-      g2[x] = photometric ? gv : 0.0f;
-      g3[x] = photometric ? gz : 0.0f;
-      g4[x] = photometric ? qxg_x : 0.0f;
-      g5[x] = photometric ? qxg_y : 0.0f;
-      g6[x] = photometric ? qxg_z : 0.0f;
-      gr[x] = photometric ? residual : 0.0f;
-    }
-  }
-
-  float acc[28][kLanes] = {};
-  float icp_squared[kLanes] = {}, photometric_squared[kLanes] = {};
-  const float* icp_terms[8] = {iw, i1, i2, i3, i4, i5, i6, ir};
-  // The tail up to a whole number of lanes contributes nothing.
-  const int lanes_width = (width + kLanes - 1) / kLanes * kLanes;
-  for (int k = 0; k < 16; ++k)
-    for (int x = width; x < lanes_width; ++x) base[k * stride + x] = 0.0f;
-  AddProducts(icp_terms, lanes_width, acc, icp_squared);
-  if constexpr (kPhotometric) {
-    const float* photometric_terms[8] = {gw, g1, g2, g3, g4, g5, g6, gr};
-    AddProducts(photometric_terms, lanes_width, acc, photometric_squared);
-  }
-  // Lanes in a fixed order, in double.
-  double total[28];
-  for (int k = 0; k < 28; ++k) {
-    double sum = 0.0;
-    for (int l = 0; l < kLanes; ++l) sum += acc[k][l];
-    total[k] = sum;
-  }
-  int entry = 0, a_entry = 0;
-  for (int i = 0; i < 7; ++i)
-    for (int j = i; j < 7; ++j, ++entry) {
-      if (j == 6) {
-        if (i < 6) sums->atb[i] = total[entry];
-      } else {
-        sums->ata[a_entry++] = total[entry];
-      }
-    }
-  double icp_sum = 0.0, photometric_sum = 0.0;
-  for (int l = 0; l < kLanes; ++l) {
-    icp_sum += icp_squared[l];
-    photometric_sum += photometric_squared[l];
-  }
-  sums->icp_squared_m2 = icp_sum;
-  sums->photometric_squared = photometric_sum;
-  sums->icp_inliers = icp_inliers;
-  sums->photometric_inliers = photometric_inliers;
-  sums->depth_pixels = depth_pixels;
-}
-
-// The kernel compiled twice: for AVX2 + FMA (per function, so the rest of the library keeps the baseline ISA;
-// tune=haswell makes GCC 12 emit hardware gathers, which its generic tuning emulates with scalar loads) and for
-// the baseline ISA, chosen at run time.
-__attribute__((target("avx2,fma,tune=haswell"))) void RowAvx2(const RowInput& in, int y, RowTerms* terms,
-                                                             NormalEquations* sums) {
-  if (in.intensity != nullptr) RowKernel<true>(in, y, terms, sums);
-  else RowKernel<false>(in, y, terms, sums);
-}
-
-void RowBaseline(const RowInput& in, int y, RowTerms* terms, NormalEquations* sums) {
-  if (in.intensity != nullptr) RowKernel<true>(in, y, terms, sums);
-  else RowKernel<false>(in, y, terms, sums);
-}
-
 RowInput MakeRowInput(const Pass& pass) {
   RowInput in;
   const FrameArrays& f = *pass.frame_arrays;
@@ -451,7 +183,6 @@ NormalEquations Accumulate(const Pass& pass, int num_threads, Workspace* workspa
   const int rows = pass.frame->vertex.rows;
   workspace->rows.resize(static_cast<std::size_t>(rows));
   const RowInput in = MakeRowInput(pass);
-  const bool avx2 = CpuHasAvx2Fma();
   const std::size_t blocks = std::min<std::size_t>(ConcurrentThreadCount(num_threads), static_cast<std::size_t>(rows));
   if (workspace->terms.size() < blocks) workspace->terms.resize(blocks);
   for (std::size_t block = 0; block < blocks; ++block)
@@ -462,8 +193,7 @@ NormalEquations Accumulate(const Pass& pass, int num_threads, Workspace* workspa
     for (int y = first; y < last; ++y) {
       NormalEquations* sums = &workspace->rows[static_cast<std::size_t>(y)];
       *sums = NormalEquations{};
-      if (avx2) RowAvx2(in, y, terms, sums);
-      else RowBaseline(in, y, terms, sums);
+      internal::TrackingRow(in, y, terms, sums);
     }
   }, static_cast<int>(blocks));
   NormalEquations total;

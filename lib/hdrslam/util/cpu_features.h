@@ -1,6 +1,44 @@
-// What the CPU running the program offers, for kernels compiled for more than one instruction set and chosen
-// at run time (the library itself targets baseline x86-64).
+// What the CPU running the program offers, and the macros of the SIMD kernels compiled for more than one
+// instruction set and chosen at run time (the library itself targets baseline x86-64).
+//
+// How to add a kernel (docs/architecture.md "SIMD kernels and their dispatch"):
+//  - lib/hdrslam/<module>/kernels/<name>_kernel.h declares, in namespace hdrslam::internal, the dispatching entry
+//    <Name>, the portable instance <Name>Baseline (or <Name>Scalar), and the x86 instances (<Name>Avx2, ...)
+//    inside `#if HDRSLAM_X86_KERNELS`.
+//  - <name>_kernel.cc holds the body once, as a HDRSLAM_ALWAYS_INLINE function, the instances that call it (the
+//    x86 ones inside `#if HDRSLAM_X86_KERNELS`, marked HDRSLAM_TARGET_AVX2 or HDRSLAM_TARGET_AVX2_FMA), and the
+//    entry, which tests KernelIsaAvailable widest first, also inside `#if HDRSLAM_X86_KERNELS`, and otherwise
+//    runs the baseline instance.
+//  - lib/CMakeLists.txt lists the .cc in hdrslam_kernel_sources() (cmake/HdrslamKernels.cmake) with the flags it
+//    needs (SAME_BITS, SELECTS, VECTORISE); that also puts it in hdrslam_kernels_portable, the object library
+//    that compiles every kernel with HDRSLAM_X86_KERNELS off, so that the fallback is known to compile.
+//  - tests/<module>/<name>_kernel_test.cc checks the instances against each other or a scalar reference.
 #pragma once
+
+// HDRSLAM_X86_KERNELS: 1 where the x86 instances are built (an x86 target, and not the CMake option
+// HDRSLAM_X86_KERNELS=OFF, which defines HDRSLAM_NO_X86_KERNELS), else 0: then every kernel runs its portable
+// instance, and the target macros below are empty.
+#if (defined(__x86_64__) || defined(__i386__)) && !defined(HDRSLAM_NO_X86_KERNELS)
+#define HDRSLAM_X86_KERNELS 1
+// An instance compiled for AVX2 (per function: the rest of its file keeps the baseline ISA). No FMA, so that it
+// rounds every operation like the baseline instance.
+#define HDRSLAM_TARGET_AVX2 __attribute__((target("avx2")))
+// An instance compiled for AVX2 and FMA; tune=haswell makes GCC 12 emit hardware gathers, which its generic
+// tuning emulates with scalar loads. Its results differ from the baseline instance's in the last bits.
+#define HDRSLAM_TARGET_AVX2_FMA __attribute__((target("avx2,fma,tune=haswell")))
+#else
+#define HDRSLAM_X86_KERNELS 0
+#define HDRSLAM_TARGET_AVX2
+#define HDRSLAM_TARGET_AVX2_FMA
+#endif
+
+// A kernel's body, inlined into each instance so that it is compiled for each instance's target (GCC does not
+// inline a function of another target by itself).
+#if defined(__GNUC__)
+#define HDRSLAM_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define HDRSLAM_ALWAYS_INLINE inline
+#endif
 
 namespace hdrslam {
 
@@ -22,6 +60,20 @@ inline bool CpuHasAvx2Fma() {
 #else
   return false;
 #endif
+}
+
+// The instruction sets a kernel has instances for.
+enum class KernelIsa { kBaseline, kAvx2, kAvx2Fma };
+
+// The dispatch test: whether this build has the instances for `isa` and the CPU runs them. Always true for
+// kBaseline; false for the others where HDRSLAM_X86_KERNELS is 0.
+inline bool KernelIsaAvailable(KernelIsa isa) {
+  switch (isa) {
+    case KernelIsa::kBaseline: return true;
+    case KernelIsa::kAvx2: return HDRSLAM_X86_KERNELS && CpuHasAvx2();
+    case KernelIsa::kAvx2Fma: return HDRSLAM_X86_KERNELS && CpuHasAvx2Fma();
+  }
+  return false;
 }
 
 }  // namespace hdrslam

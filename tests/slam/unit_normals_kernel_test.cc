@@ -1,7 +1,7 @@
-// The vectorised unit normals of preprocessing (unit_normals.h) against the per-pixel OpenCV code they replaced
+// The vectorised unit normals of preprocessing (unit_normals_kernel.h) against the per-pixel OpenCV code they replaced
 // (cv::norm, Vec::operator/=, Vec::dot): both instances (baseline and, where the CPU has it, AVX2) must give its
 // bits, for normals that face the camera, normals that are turned, and pixels without one.
-#include "hdrslam/slam/unit_normals.h"
+#include "hdrslam/slam/kernels/unit_normals_kernel.h"
 
 #include <gtest/gtest.h>
 
@@ -47,9 +47,11 @@ TEST(UnitNormals, BothInstancesGiveTheOpenCvCodesBits) {
     for (int k = 0; k < 3; ++k) n[k].assign(count, -7.0f), m[k].assign(count, -7.0f);
     UnitNormalsBaseline(c[0].data(), c[1].data(), c[2].data(), p[0].data(), p[1].data(), p[2].data(), count,
                         n[0].data(), n[1].data(), n[2].data());
-    if (CpuHasAvx2())
+#if HDRSLAM_X86_KERNELS
+    if (KernelIsaAvailable(KernelIsa::kAvx2))
       UnitNormalsAvx2(c[0].data(), c[1].data(), c[2].data(), p[0].data(), p[1].data(), p[2].data(), count,
                       m[0].data(), m[1].data(), m[2].data());
+#endif
     for (int i = 0; i < count; ++i) {
       const cv::Vec3f cross(c[0][i], c[1][i], c[2][i]), vertex(p[0][i], p[1][i], p[2][i]);
       const cv::Vec3f expected = ReferenceNormal(cross, vertex);
@@ -60,7 +62,7 @@ TEST(UnitNormals, BothInstancesGiveTheOpenCvCodesBits) {
         ASSERT_EQ(std::memcmp(&expected[k], &n[k][i], sizeof(float)), 0)
             << "baseline, count " << count << ", pixel " << i << ", axis " << k << ": " << n[k][i] << " against "
             << expected[k];
-        if (CpuHasAvx2()) {
+        if (KernelIsaAvailable(KernelIsa::kAvx2)) {
           ASSERT_EQ(std::memcmp(&expected[k], &m[k][i], sizeof(float)), 0)
               << "avx2, count " << count << ", pixel " << i << ", axis " << k << ": " << m[k][i] << " against "
               << expected[k];
@@ -68,7 +70,7 @@ TEST(UnitNormals, BothInstancesGiveTheOpenCvCodesBits) {
       }
     }
   }
-  if (!CpuHasAvx2()) std::printf("no AVX2 on this CPU: only the baseline instance was checked\n");
+  if (!KernelIsaAvailable(KernelIsa::kAvx2)) std::printf("no AVX2 on this CPU, or no x86 instances in this build: only the baseline instance was checked\n");
   EXPECT_GT(turned, 200);
   EXPECT_GT(kept, 200);
   EXPECT_GT(none, 50);

@@ -1,7 +1,7 @@
-// The vectorised conics of prediction (splat_conics.h) against the per-surfel code they replaced, written here
+// The vectorised conics of prediction (splat_conics_kernel.h) against the per-surfel code they replaced, written here
 // with its branches, std::min and std::max: both instances (baseline and, where the CPU has it, AVX2) must give
 // its bits for ellipses and for discs that reach the camera's plane.
-#include "hdrslam/slam/splat_conics.h"
+#include "hdrslam/slam/kernels/splat_conics_kernel.h"
 
 #include <gtest/gtest.h>
 
@@ -122,17 +122,19 @@ TEST(SplatConics, BothInstancesGiveThePerSurfelCodesBits) {
       q.radius[j] = radius, q.plane[j] = plane, q.surfel[j] = j;
     }
     FillOutputs(&q, -7.0f);  // so that an output an instance fails to write shows
-    ConicBlock avx2 = q;  // the inputs; the outputs are still the -7 of FillOutputs
+    [[maybe_unused]] ConicBlock avx2 = q;  // the inputs; the outputs are still the -7 of FillOutputs
     ConicsBaseline(&q, count, k);
     ExpectReferenceBits(q, count, k, "baseline", &ellipses);
-    if (CpuHasAvx2()) {
+#if HDRSLAM_X86_KERNELS
+    if (KernelIsaAvailable(KernelIsa::kAvx2)) {
       ConicsAvx2(&avx2, count, k);
       int unused = 0;
       ExpectReferenceBits(avx2, count, k, "avx2", &unused);
     }
+#endif
     total += count;
   }
-  if (!CpuHasAvx2()) std::printf("no AVX2 on this CPU: only the baseline instance was checked\n");
+  if (!KernelIsaAvailable(KernelIsa::kAvx2)) std::printf("no AVX2 on this CPU, or no x86 instances in this build: only the baseline instance was checked\n");
   // Both branches of the per-surfel code are covered, each many times.
   EXPECT_GT(ellipses, total / 2);
   EXPECT_GT(total - ellipses, 200);

@@ -1,6 +1,6 @@
-// The two versions of the splat row (splat_row.h) must give the same bits: the SSE2 one is what prediction
+// The two versions of the splat row (splat_row_kernel.h) must give the same bits: the SSE2 one is what prediction
 // runs, the scalar one is the reference (and the code of targets without SSE2).
-#include "hdrslam/slam/splat_row.h"
+#include "hdrslam/slam/kernels/splat_row_kernel.h"
 
 #include <gtest/gtest.h>
 

@@ -6,6 +6,8 @@
 
 #include <cstdint>
 
+#include "hdrslam/util/cpu_features.h"
+
 namespace hdrslam::internal {
 
 // Surfels that passed the cheap tests of the culling, a block of them in camera coordinates (structure of
@@ -30,12 +32,15 @@ struct ImageBounds {
   float u_max, v_max;  // width - 1, height - 1
 };
 
-// The conic and the clipped pixel extents of the block's first `count` surfels (see splat_conics.cc), by the
+// The conic and the clipped pixel extents of the block's first `count` surfels (see splat_conics_kernel.cc), by the
 // AVX2 instance where the CPU has AVX2, else by the baseline one. The two give the same bits.
 void Conics(ConicBlock* block, int count, const ImageBounds& bounds);
 
-// The two instances, for tests: ConicsAvx2 only where the CPU has AVX2 (CpuHasAvx2, util/cpu_features.h).
+// The two instances, for tests: ConicsAvx2 only where the build has it and the CPU has AVX2
+// (KernelIsaAvailable(KernelIsa::kAvx2), util/cpu_features.h).
 void ConicsBaseline(ConicBlock* block, int count, const ImageBounds& bounds);
+#if HDRSLAM_X86_KERNELS
 void ConicsAvx2(ConicBlock* block, int count, const ImageBounds& bounds);
+#endif
 
 }  // namespace hdrslam::internal

@@ -5,6 +5,8 @@
 // unoverlapped.
 #pragma once
 
+#include "hdrslam/util/cpu_features.h"
+
 namespace hdrslam::internal {
 
 // For each of `count` pixels: the cross product c (0 where the pixel has no normal) and the vertex p, as
@@ -14,10 +16,13 @@ namespace hdrslam::internal {
 void UnitNormals(const float* cx, const float* cy, const float* cz, const float* px, const float* py, const float* pz,
                  int count, float* nx, float* ny, float* nz);
 
-// The two instances, for tests: UnitNormalsAvx2 only where the CPU has AVX2 (CpuHasAvx2, util/cpu_features.h).
+// The two instances, for tests: UnitNormalsAvx2 only where the build has it and the CPU has AVX2
+// (KernelIsaAvailable(KernelIsa::kAvx2), util/cpu_features.h).
 void UnitNormalsBaseline(const float* cx, const float* cy, const float* cz, const float* px, const float* py,
                          const float* pz, int count, float* nx, float* ny, float* nz);
+#if HDRSLAM_X86_KERNELS
 void UnitNormalsAvx2(const float* cx, const float* cy, const float* cz, const float* px, const float* py,
                      const float* pz, int count, float* nx, float* ny, float* nz);
+#endif
 
 }  // namespace hdrslam::internal

@@ -1,32 +1,15 @@
-// Internal to slam/: the innermost loop of view prediction's splatting (prediction.cc), one row of one disc's
-// bounding box z-buffered into the row's inverse depth, centre distance and winner. Two versions that give the
-// same bits: a scalar one, and one of 4 pixels per step in SSE2 (part of the baseline x86-64 target, so no
-// run-time dispatch). In scalar code GCC turns the row's selects into branches on which disc wins a pixel,
-// data-dependent noise to the branch predictor; the SSE2 version has none. Each lane computes exactly the
-// scalar expressions (same operations, same order, no contraction), so the results are identical.
-#pragma once
+// The splat row's two instances (splat_row_kernel.h). Compiled with -ffp-contract=off (SAME_BITS in
+// lib/CMakeLists.txt), so that the scalar expressions and the SSE2 lanes round alike in any build.
+#include "hdrslam/slam/kernels/splat_row_kernel.h"
 
-#include <cstdint>
-
-#if defined(__SSE2__)
+#if HDRSLAM_X86_KERNELS && defined(__SSE2__)
 #include <emmintrin.h>
 #endif
 
 namespace hdrslam::internal {
 
-// The quantities of one splat row: pixel u of the row takes the disc when, with s = ray_x[u] - xc,
-//   q = (a s + linear) s + constant <= 0 and inv_z = row_inv_z + ds s > min_inv_z   (its ray meets the disc)
-// and inv_z > current * nearer_factor, or inv_z >= current * same_factor with s^2 + t2 < current distance^2.
-struct SplatRowTerms {
-  float xc, a, linear, constant;
-  float row_inv_z, ds, min_inv_z, t2;
-  float nearer_factor, same_factor;
-  std::int32_t entry;
-};
-
-// Pixels [u0, u1] of the row.
-inline void SplatRowScalar(const SplatRowTerms& k, const float* ray_x, int u0, int u1, float* inv_z_row,
-                           float* distance_row, std::int32_t* winner_row) {
+void SplatRowScalar(const SplatRowTerms& k, const float* ray_x, int u0, int u1, float* inv_z_row,
+                    float* distance_row, std::int32_t* winner_row) {
   for (int u = u0; u <= u1; ++u) {
     const float s = ray_x[u] - k.xc;
     const float q = (k.a * s + k.linear) * s + k.constant;
@@ -43,12 +26,11 @@ inline void SplatRowScalar(const SplatRowTerms& k, const float* ray_x, int u0, i
   }
 }
 
-// The same for a row of `width` pixels: 4 at a time while they lie in the row (lanes past u1 are masked and
-// store back what they loaded, pixels of the same row: never another thread's), the rest by SplatRowScalar.
-inline void SplatRow(const SplatRowTerms& k, const float* ray_x, int u0, int u1, int width, float* inv_z_row,
-                     float* distance_row, std::int32_t* winner_row) {
+#if HDRSLAM_X86_KERNELS && defined(__SSE2__)
+// SSE2 is part of the x86-64 baseline, so this instance needs no target attribute.
+void SplatRowSse2(const SplatRowTerms& k, const float* ray_x, int u0, int u1, int width, float* inv_z_row,
+                  float* distance_row, std::int32_t* winner_row) {
   int u = u0;
-#if defined(__SSE2__)
   const __m128 xc = _mm_set1_ps(k.xc), a = _mm_set1_ps(k.a), linear = _mm_set1_ps(k.linear);
   const __m128 constant = _mm_set1_ps(k.constant), row_inv_z = _mm_set1_ps(k.row_inv_z), ds = _mm_set1_ps(k.ds);
   const __m128 min_inv_z = _mm_set1_ps(k.min_inv_z), t2 = _mm_set1_ps(k.t2), zero = _mm_setzero_ps();
@@ -75,9 +57,18 @@ inline void SplatRow(const SplatRowTerms& k, const float* ray_x, int u0, int u1,
     _mm_storeu_si128(reinterpret_cast<__m128i*>(winner_row + u),
                      _mm_or_si128(_mm_and_si128(take_i, entry), _mm_andnot_si128(take_i, winner)));
   }
-#endif
-  static_cast<void>(width);
   SplatRowScalar(k, ray_x, u, u1, inv_z_row, distance_row, winner_row);
+}
+#endif
+
+void SplatRow(const SplatRowTerms& k, const float* ray_x, int u0, int u1, int width, float* inv_z_row,
+              float* distance_row, std::int32_t* winner_row) {
+#if HDRSLAM_X86_KERNELS && defined(__SSE2__)
+  SplatRowSse2(k, ray_x, u0, u1, width, inv_z_row, distance_row, winner_row);
+#else
+  static_cast<void>(width);
+  SplatRowScalar(k, ray_x, u0, u1, inv_z_row, distance_row, winner_row);
+#endif
 }
 
 }  // namespace hdrslam::internal

@@ -1,7 +1,7 @@
-// The bilateral filter's interior row (bilateral_row.h): the AVX2 instance must give the baseline instance's
+// The bilateral filter's interior row (bilateral_row_kernel.h): the AVX2 instance must give the baseline instance's
 // bits, and both the filter's definition (a Gaussian-weighted mean, computed here in double with std::exp) to
 // within float rounding.
-#include "hdrslam/slam/bilateral_row.h"
+#include "hdrslam/slam/kernels/bilateral_row_kernel.h"
 
 #include <gtest/gtest.h>
 
@@ -38,15 +38,18 @@ TEST(BilateralRow, InstancesAgreeBitForBitAndWithTheDefinition) {
       std::vector<const float*> rows(side);
       for (int k = 0; k < side; ++k) rows[k] = image[k].data();
       const int x0 = r, x1 = width - r;
-      std::vector<float> sum(width), weight_sum(width), baseline(width, -1.0f), avx2(width, -1.0f);
+      std::vector<float> sum(width), weight_sum(width), baseline(width, -1.0f);
+      [[maybe_unused]] std::vector<float> avx2(width, -1.0f);
       BilateralRowInteriorBaseline(rows.data(), r, spatial.data(), inv_2sd, x0, x1, sum.data(), weight_sum.data(),
                                    baseline.data());
-      if (CpuHasAvx2()) {
+#if HDRSLAM_X86_KERNELS
+      if (KernelIsaAvailable(KernelIsa::kAvx2)) {
         BilateralRowInteriorAvx2(rows.data(), r, spatial.data(), inv_2sd, x0, x1, sum.data(), weight_sum.data(),
                                  avx2.data());
         ASSERT_EQ(std::memcmp(baseline.data() + x0, avx2.data() + x0, (x1 - x0) * sizeof(float)), 0)
             << "r " << r << ", width " << width;
       }
+#endif
       for (int x = x0; x < x1; ++x) {
         const double centre = image[r][x];
         double expected = 0.0;
@@ -67,7 +70,7 @@ TEST(BilateralRow, InstancesAgreeBitForBitAndWithTheDefinition) {
         ++compared;
       }
     }
-  if (!CpuHasAvx2()) std::printf("no AVX2 on this CPU: only the baseline instance was checked\n");
+  if (!KernelIsaAvailable(KernelIsa::kAvx2)) std::printf("no AVX2 on this CPU, or no x86 instances in this build: only the baseline instance was checked\n");
   EXPECT_GT(compared, 1800);
 }
 

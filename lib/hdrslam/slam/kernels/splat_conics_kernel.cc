@@ -1,11 +1,9 @@
-// The conics of prediction's splats for a block of surfels (splat_conics.h). Compiled with -fno-trapping-math
-// and -fno-math-errno, without which GCC does not vectorise the selects below, and -ffp-contract=off
-// (lib/CMakeLists.txt).
-#include "hdrslam/slam/splat_conics.h"
+// The conics of prediction's splats for a block of surfels (splat_conics_kernel.h). Compiled with
+// -fno-trapping-math and -fno-math-errno, without which GCC does not vectorise the selects below, and
+// -ffp-contract=off (SELECTS, VECTORISE and SAME_BITS in lib/CMakeLists.txt).
+#include "hdrslam/slam/kernels/splat_conics_kernel.h"
 
 #include <cmath>
-
-#include "hdrslam/util/cpu_features.h"
 
 namespace hdrslam::internal {
 
@@ -18,7 +16,7 @@ namespace {
 // and one is selected, written with selects only (ternaries, bitwise & and |; std::min and std::max spelled
 // out), so that GCC vectorises the loop; each lane computes what the per-surfel code of the same expressions
 // would, in the same order (no contraction), so the results do not depend on the vector width.
-__attribute__((always_inline)) inline void ConicsOfBlock(ConicBlock* q, int count, const ImageBounds& k) {
+HDRSLAM_ALWAYS_INLINE void ConicsOfBlock(ConicBlock* q, int count, const ImageBounds& k) {
   for (int j = 0; j < count; ++j) {
     const float x = q->x[j], y = q->y[j], z = q->z[j], nx = q->nx[j], ny = q->ny[j], nz = q->nz[j];
     const float radius = q->radius[j], plane = q->plane[j];
@@ -81,15 +79,15 @@ __attribute__((always_inline)) inline void ConicsOfBlock(ConicBlock* q, int coun
 // The block's conics, for the baseline target (SSE2: 4 floats, 2 doubles per instruction) and for AVX2 (8 and
 // 4), chosen at run time. No FMA in either: both round every operation alike.
 void ConicsBaseline(ConicBlock* q, int count, const ImageBounds& k) { ConicsOfBlock(q, count, k); }
-__attribute__((target("avx2"))) void ConicsAvx2(ConicBlock* q, int count, const ImageBounds& k) {
-  ConicsOfBlock(q, count, k);
-}
+#if HDRSLAM_X86_KERNELS
+HDRSLAM_TARGET_AVX2 void ConicsAvx2(ConicBlock* q, int count, const ImageBounds& k) { ConicsOfBlock(q, count, k); }
+#endif
 
 void Conics(ConicBlock* q, int count, const ImageBounds& k) {
-  if (CpuHasAvx2())
-    ConicsAvx2(q, count, k);
-  else
-    ConicsBaseline(q, count, k);
+#if HDRSLAM_X86_KERNELS
+  if (KernelIsaAvailable(KernelIsa::kAvx2)) return ConicsAvx2(q, count, k);
+#endif
+  ConicsBaseline(q, count, k);
 }
 
 }  // namespace hdrslam::internal
