@@ -185,14 +185,4 @@ std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const 
   return MakeAutoController(options);
 }
 
-double RecordedTexel(const std::string& scene, double fallback) {
-  const std::filesystem::path truth = std::filesystem::path(scene).parent_path() / "truth.json";
-  if (!std::filesystem::is_regular_file(truth)) return fallback;
-  std::ifstream in(truth);
-  const nlohmann::json report = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
-  if (!report.is_object() || !report.contains("cache_texel_m") || !report["cache_texel_m"].is_number())
-    ThrowFileError(truth, "not a simulator truth.json (no number 'cache_texel_m')");
-  return report["cache_texel_m"].get<double>();
-}
-
 }  // namespace hdrslam

@@ -43,8 +43,5 @@ SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli);
 std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const FrameSource& source,
                                                    const std::string& source_spec,
                                                    const SyntheticSourceOptions& synthetic);
-// The lighting-cache spacing a recording's ground truth was rendered with (truth.json beside a scene file), or
-// `fallback` for scenes that are not a recording's truth.
-double RecordedTexel(const std::string& scene, double fallback);
 
 }  // namespace hdrslam

@@ -1,68 +1,122 @@
 #include "evaluate_cli.h"
 
-#include <algorithm>
-#include <cmath>
 #include <cstdio>
 #include <iostream>
-#include <limits>
-
-#include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/text_table.h"
-#include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
-#include "hdrslam/util/heatmap.h"
-#include "hdrslam/util/input_file.h"
-#include "hdrslam/util/plot.h"
 #include "tool_common.h"
 
 namespace hdrslam {
 namespace {
 
-constexpr const char* kChannels[3] = {"R", "G", "B"};
-constexpr int kBins = 40;
-
-std::string Percent(double fraction, int decimals = 2) { return fmt::format("{:.{}f}%", 100.0 * fraction, decimals); }
-std::string Number(double value, int decimals = 4) { return fmt::format("{:.{}f}", value, decimals); }
-
-constexpr const char* kNotAvailable = "n/a";
-
-// Statistics of no errors are "n/a" cells, not zeros.
-std::vector<std::string> StatisticsCells(const ErrorStatistics& s, double unit, int decimals) {
-  if (s.count == 0) return std::vector<std::string>(4, kNotAvailable);
-  return {Number(s.rmse * unit, decimals), Number(s.mean * unit, decimals), Number(s.median * unit, decimals),
-          Number(s.max * unit, decimals)};
+void AddOutputs(CLI::App* sub, EvaluateCli& cli) {
+  sub->add_option("--json", cli.json, "Write the numbers as JSON to FILE ('-': stdout); refused if it exists, unless "
+                                      "--overwrite");
+  sub->add_option("--plot", cli.plots, "Write PNG plots into DIR (created if missing; existing plot files are refused "
+                                       "unless --overwrite)");
+  sub->add_flag("--overwrite", cli.overwrite, "Replace existing --json and plot files (never one of the inputs)");
 }
 
-// A radiance error's statistics as JSON: null (and no channel scale) where nothing was measured.
-nlohmann::json RadianceJson(const RadianceErrorResult& r, bool measured) {
-  nlohmann::json json = r.ToJson();
-  if (!measured)
-    for (const char* key : {"median", "p90", "mean", "channel_scale"})
-      if (json.contains(key)) json[key] = nullptr;
-  return json;
-}
-
-// The x range ends at the 99th percentile, so that a few outliers do not squeeze the rest into one bin; the
-// values beyond it fall into the last bin.
-cv::Mat Histogram(const std::string& title, const std::string& x_label, const std::vector<double>& values) {
-  std::vector<double> finite;
-  for (double v : values)
-    if (std::isfinite(v)) finite.push_back(v);
-  double top = 0.0;
-  if (!finite.empty()) {
-    const std::size_t rank = finite.size() * 99 / 100;
-    std::nth_element(finite.begin(), finite.begin() + rank, finite.end());
-    top = finite[rank];
+void AddTrajectoryCommands(CLI::App& app, EvaluateCli& cli) {
+  cli.ate = app.add_subcommand("ate", "Absolute trajectory error (TUM): timestamps associated, positions "
+                                      "aligned by the best rigid transform (Horn), residual lengths in metres");
+  cli.rpe = app.add_subcommand("rpe", "Relative pose error (TUM): translation (m) and rotation (deg) of "
+                                      "(Q_i^-1 Q_j)^-1 (P_i^-1 P_j) over each --delta");
+  for (CLI::App* sub : {cli.ate, cli.rpe}) {
+    sub->add_option("GROUNDTRUTH", cli.first, "True trajectory, TUM format ('timestamp tx ty tz qx qy qz qw')")
+        ->required();
+    sub->add_option("TRAJECTORY", cli.second, "Estimated trajectory, TUM format")->required();
+    sub->add_option("--max-difference", cli.trajectory.max_time_difference_s,
+                    "Associate poses whose timestamps differ by at most this, seconds")
+        ->capture_default_str()->check(CLI::NonNegativeNumber);
+    sub->add_option("--offset", cli.trajectory.time_offset_s, "Added to TRAJECTORY's timestamps first, seconds")
+        ->capture_default_str();
+    AddOutputs(sub, cli);
   }
-  PlotPanel panel{title, x_label + " (last bin: the 1% beyond)", "fraction", false,
-                  {HistogramSeries(values, kBins, top, "", cv::Scalar(30, 90, 200))}};
-  return RenderPlot({panel});
+  auto delta_check = [](std::string& text) {
+    try {
+      ParseRpeDelta(text);
+      return std::string();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+  };
+  cli.rpe->add_option("--delta", cli.deltas, "RPE intervals, each a number and a unit: frames ('1f', '10f') or "
+                                             "seconds ('1s', '0.5s'); repeatable")
+      ->capture_default_str()->check(CLI::Validator(delta_check, "DELTA"));
+}
+
+void AddColourCommand(CLI::App& app, EvaluateCli& cli) {
+  CLI::App* colour = cli.colour_command = app.add_subcommand(
+      "colour", "A surfel model (hdrslam-reconstruct --world groundtruth) against the simulator's scene: radiance "
+                "error, completeness, geometry");
+  ColourInputs& in = cli.colour;
+  SeenSurfaceOptions& seen = cli.seen_options;
+  colour->add_option("MODEL", cli.first, "Surfel PLY of hdrslam-reconstruct, in the truth's world frame")->required();
+  colour->add_option("--truth", in.truth, "The true scene: SCENE.yaml or builtin:NAME (e.g. builtin:office) "
+                                          "[default: SEQDIR/truth/scene.yaml]");
+  colour->add_option("--sequence", in.sequence, "The simulated recording: SEQDIR/camera.yaml and groundtruth.txt "
+                                                "give the seen surface (completeness), truth/ the scene and its texel");
+  colour->add_option("--poses", in.poses, "True camera poses (TUM) for the seen surface [default: SEQDIR/groundtruth.txt]");
+  colour->add_option("--camera", in.camera_yaml, "camera.yaml of those poses [default: SEQDIR/camera.yaml]");
+  colour->add_option("--texel", in.texel_m, "Lighting cache spacing of the truth, metres [default: the recording's "
+                                            "truth.json, else 0.01]")->check(CLI::Range(1e-4, 10.0));
+  colour->add_option("--tolerance", cli.model_options.radiance.surface_tolerance_m,
+                     "A valid surfel's truth is the nearest surface point within this, metres")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  colour->add_option("--radius", cli.model_options.completeness_radius_m,
+                     "A seen voxel is covered by a surfel within this, metres")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  colour->add_option("--max-distance", cli.model_options.max_surface_distance_m,
+                     "Surfels farther than this from every true surface are outliers, metres")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  colour->add_option("--voxel", seen.voxel_m, "Voxel edge of the seen surface, metres")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  colour->add_option("--stride", seen.pixel_stride, "Seen surface: render every N-th pixel")
+      ->capture_default_str()->check(CLI::Range(1, 64));
+  colour->add_option("--min-frames", seen.min_frames, "Seen surface: voxels seen in at least N frames")
+      ->capture_default_str()->check(CLI::Range(1, 1000000));
+  colour->add_option("--min-depth", seen.min_depth_m, "Seen surface: the depth sensor's range, near end, metres")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  colour->add_option("--max-depth", seen.max_depth_m, "Seen surface: the depth sensor's range, far end, metres")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  colour->add_option("--max-incidence", seen.max_incidence_deg,
+                     "Seen surface: the depth sensor's largest angle between ray and normal, degrees")
+      ->capture_default_str()->check(CLI::Range(0.0, 90.0));
+  AddOutputs(colour, cli);
+}
+
+void AddCalibrationCommands(CLI::App& app, EvaluateCli& cli) {
+  cli.crf = app.add_subcommand("crf", "A CRF file against the truth: max and RMS error over the levels valid "
+                                      "in both, per-channel scale fitted, relative to the true range");
+  cli.vignetting = app.add_subcommand("vignetting", "A vignetting map against the truth: per-pixel RMS of "
+                                                    "candidate / truth - 1 per channel");
+  for (CLI::App* sub : {cli.crf, cli.vignetting}) {
+    sub->add_option("CANDIDATE", cli.first, "The calibrated file")->required();
+    sub->add_option("TRUTH", cli.second, "The true file (e.g. SEQDIR/truth/crf_true.txt, vignetting_true.exr)")
+        ->required();
+    AddOutputs(sub, cli);
+  }
+  cli.stack = app.add_subcommand("stack", "Consistency of a static exposure stack without truth: eq. (2) "
+                                          "radiance from neighbouring exposures must agree");
+  cli.stack->add_option("LIST", cli.first, "Exposure stack: list file ('path exposure_ms' lines) or sequence "
+                                           "directory")->required();
+  cli.stack->add_option("--crf", cli.stack_crf, "Inverse response (CRF) file")->required();
+  cli.stack->add_option("--vignetting", cli.stack_vignetting,
+                        "Vignetting map: EXR, radical .vgn or TUM vignette.png [default: none]");
+  AddOutputs(cli.stack, cli);
 }
 
 }  // namespace
+
+void AddEvaluateCommands(CLI::App& app, EvaluateCli& cli) {
+  AddTrajectoryCommands(app, cli);
+  AddColourCommand(app, cli);
+  AddCalibrationCommands(app, cli);
+}
 
 void WriteEvaluationReport(const EvaluationReport& report, const std::filesystem::path& json_path,
                            const std::filesystem::path& plot_dir, bool overwrite,
@@ -92,213 +146,6 @@ void WriteEvaluationReport(const EvaluationReport& report, const std::filesystem
   if (json_to_stdout) std::cout << report.json.dump(2) << std::endl;
 }
 
-std::string RpeDelta::ToString() const { return fmt::format("{:g}{}", value, seconds ? "s" : "f"); }
-
-RpeDelta ParseRpeDelta(const std::string& text) {
-  RpeDelta delta;
-  const char unit = text.empty() ? '\0' : text.back();
-  delta.seconds = unit == 's';
-  char* end = nullptr;
-  const std::string number = text.substr(0, text.empty() ? 0 : text.size() - 1);
-  delta.value = std::strtod(number.c_str(), &end);
-  const bool parsed = !number.empty() && end == number.c_str() + number.size();
-  HDRSLAM_CHECK(parsed && (unit == 's' || unit == 'f') && std::isfinite(delta.value) && delta.value > 0.0 &&
-                    (delta.seconds || delta.value == std::floor(delta.value)),
-                "--delta '{}': expected a number and a unit, frames ('5f', a whole number) or seconds ('1s', "
-                "'0.5s')", Excerpt(text));
-  // The frame count becomes an int (TrajectoryMetricsOptions.rpe_delta_frames): no silent wrap-around.
-  HDRSLAM_CHECK(delta.seconds || delta.value <= std::numeric_limits<int>::max(),
-                "--delta '{}': at most {} frames", Excerpt(text), std::numeric_limits<int>::max());
-  return delta;
-}
-
-EvaluationReport AteReport(const TrajectoryMetrics& m, const std::vector<StampedPose>& estimate,
-                           const std::vector<StampedPose>& truth, const TrajectoryMetricsOptions& options) {
-  EvaluationReport report;
-  report.table = fmt::format("{} of {} estimated poses associated with {} true (max difference {:g} s); rigid "
-                             "alignment (Horn), no scale\n",
-                             m.num_associated, m.num_estimated, m.num_truth, options.max_time_difference_s);
-  std::vector<std::string> row = {"ATE [m]"};
-  for (const std::string& cell : StatisticsCells(m.ate_m, 1.0, 5)) row.push_back(cell);
-  row.push_back(std::to_string(m.ate_m.count));
-  report.table += FormatTextTable({"", "rmse", "mean", "median", "max", "poses"}, {row});
-  report.json = m.ToJson();
-  report.json["max_time_difference_s"] = options.max_time_difference_s;
-  report.json["time_offset_s"] = options.time_offset_s;
-
-  // Top view: the true path and the aligned estimate, on the two world axes along which the truth moves most.
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero(), square = Eigen::Vector3d::Zero();
-  for (const StampedPose& p : truth) mean += p.world_from_camera.translation();
-  mean /= std::max<std::size_t>(1, truth.size());
-  for (const StampedPose& p : truth) square += (p.world_from_camera.translation() - mean).cwiseAbs2();
-  int drop = 0;
-  square.minCoeff(&drop);
-  const int a = drop == 0 ? 1 : 0, b = drop == 2 ? 1 : 2;
-  const char* axes = "xyz";
-  PlotSeries true_path{"ground truth", {}, {}, cv::Scalar(20, 20, 20), false, 2};
-  PlotSeries aligned{"estimate (aligned)", {}, {}, cv::Scalar(220, 40, 40), false, 2};
-  for (const StampedPose& p : truth) {
-    true_path.x.push_back(p.world_from_camera.translation()[a]);
-    true_path.y.push_back(p.world_from_camera.translation()[b]);
-  }
-  for (const auto& match : m.matches) {
-    const Eigen::Vector3d q = m.truth_from_estimate * estimate[match.first].world_from_camera.translation();
-    aligned.x.push_back(q[a]);
-    aligned.y.push_back(q[b]);
-  }
-  PlotPanel top{"trajectory, top view", fmt::format("{} [m]", axes[a]), fmt::format("{} [m]", axes[b]), false,
-                {true_path, aligned}};
-  report.plots.emplace_back("ate_trajectory.png", RenderPlot({top}));
-  std::vector<double> mm;
-  for (double e : m.ate_errors_m) mm.push_back(1e3 * e);
-  report.plots.emplace_back("ate_histogram.png", Histogram("ATE per pose", "error [mm]", mm));
-  return report;
-}
-
-EvaluationReport RpeReport(const std::vector<std::pair<RpeDelta, TrajectoryMetrics>>& metrics,
-                           const TrajectoryMetricsOptions& options) {
-  EvaluationReport report;
-  const TrajectoryMetrics& first = metrics.front().second;
-  report.table = fmt::format("{} of {} estimated poses associated with {} true (max difference {:g} s)\n",
-                             first.num_associated, first.num_estimated, first.num_truth,
-                             options.max_time_difference_s);
-  std::vector<std::vector<std::string>> rows;
-  report.json["max_time_difference_s"] = options.max_time_difference_s;
-  report.json["associated"] = first.num_associated;
-  PlotPanel translation{"RPE translation", "error [mm]", "fraction", false, {}};
-  PlotPanel rotation{"RPE rotation", "error [deg]", "fraction", false, {}};
-  for (std::size_t k = 0; k < metrics.size(); ++k) {
-    const auto& [delta, m] = metrics[k];
-    std::vector<std::string> row = {delta.ToString(), std::to_string(m.rpe_m.count)};
-    for (const std::string& cell : StatisticsCells(m.rpe_m, 1.0, 5)) row.push_back(cell);
-    for (const std::string& cell : StatisticsCells(m.rpe_deg, 1.0, 3)) row.push_back(cell);
-    rows.push_back(row);
-    report.json["deltas"].push_back({{"delta", delta.value},
-                                     {"unit", delta.seconds ? "s" : "frames"},
-                                     {"pairs", m.rpe_m.count},
-                                     {"translation_m", m.rpe_m.count ? m.rpe_m.ToJson() : nlohmann::json(nullptr)},
-                                     {"rotation_deg", m.rpe_deg.count ? m.rpe_deg.ToJson() : nlohmann::json(nullptr)}});
-    std::vector<double> mm;
-    for (double e : m.rpe_errors_m) mm.push_back(1e3 * e);
-    const cv::Scalar colour = ChannelColour(static_cast<int>(k % 3));
-    translation.series.push_back(HistogramSeries(mm, kBins, 0.0, delta.ToString(), colour));
-    rotation.series.push_back(HistogramSeries(m.rpe_errors_deg, kBins, 0.0, delta.ToString(), colour));
-  }
-  report.table += FormatTextTable({"delta", "pairs", "t rmse [m]", "t mean", "t median", "t max", "r rmse [deg]",
-                                   "r mean", "r median", "r max"},
-                                  rows);
-  report.plots.emplace_back("rpe_histogram.png", RenderPlot({translation, rotation}));
-  return report;
-}
-
-bool RadianceMeasured(const RadianceErrorResult& r) {
-  const std::size_t looked_up = r.evaluated + r.no_surface + r.black;
-  return r.evaluated > 0 && 2 * r.no_surface <= looked_up;
-}
-
-std::string ColourEmptyReason(const ModelEvaluation& e, double tolerance_m) {
-  if (RadianceMeasured(e.radiance)) return {};
-  if (e.surfels == 0) return "the model has no surfels: nothing to evaluate";
-  const std::size_t looked_up = e.radiance.evaluated + e.radiance.no_surface + e.radiance.black;
-  if (looked_up == 0)
-    return fmt::format("none of its {} surfels has a valid colour (all always under- or overexposed): nothing to "
-                       "evaluate",
-                       e.surfels);
-  return fmt::format("{} of its {} valid surfels have no true surface within {:g} m ({} evaluated, {} black): the "
-                     "model is not in the truth's world frame; was it reconstructed with --world groundtruth?",
-                     e.radiance.no_surface, looked_up, tolerance_m, e.radiance.evaluated, e.radiance.black);
-}
-
-EvaluationReport ColourReport(const ModelEvaluation& e) {
-  EvaluationReport report;
-  auto na = [&](const std::string& value) { return e.has_seen_surface ? value : std::string("n/a (no poses)"); };
-  const bool measured = RadianceMeasured(e.radiance), measured_global = RadianceMeasured(e.radiance_global);
-  auto measured_or_na = [](bool ok, const std::string& value) { return ok ? value : std::string(kNotAvailable); };
-  const auto& s = e.radiance.channel_scale;
-  std::vector<std::vector<std::string>> rows = {
-      {"surfels", fmt::format("{} ({} valid, {} under-, {} overexposed)", e.surfels, e.valid, e.underexposed,
-                              e.overexposed)},
-      {"never valid (always under- or overexposed)", Percent(e.never_valid_fraction)},
-      {"radiance error median / p90",
-       measured_or_na(measured, Percent(e.radiance.median) + " / " + Percent(e.radiance.p90))},
-      {"  per-channel scales R G B", measured_or_na(measured, fmt::format("{:.4g} {:.4g} {:.4g}", s.x(), s.y(), s.z()))},
-      {"  evaluated / no surface / black",
-       fmt::format("{} / {} / {}", e.radiance.evaluated, e.radiance.no_surface, e.radiance.black)},
-      {"radiance error, one global scale",
-       measured_or_na(measured_global, Percent(e.radiance_global.median) + " / " + Percent(e.radiance_global.p90) +
-                                           fmt::format(" (scale {:.4g})", e.radiance_global.channel_scale.x()))},
-      {"valid-colour completeness", na(Percent(e.colour_completeness.completeness) +
-                                       fmt::format(" of {:.3f} m^2", e.colour_completeness.seen_area_m2))},
-      {"geometric completeness", na(Percent(e.geometry_completeness.completeness))},
-      {"surface distance rmse / median / p90",
-       fmt::format("{:.2f} / {:.2f} / {:.2f} mm", 1e3 * e.surface_distance_m.rmse, 1e3 * e.surface_distance_m.median,
-                   1e3 * e.surface_distance_p90_m)},
-      {"  mean / max, outliers", fmt::format("{:.2f} / {:.2f} mm, {}", 1e3 * e.surface_distance_m.mean,
-                                             1e3 * e.surface_distance_m.max, e.surface_outliers)},
-  };
-  report.table = FormatTextTable({"metric", "value"}, rows);
-  std::vector<std::vector<std::string>> classes;
-  for (const RadianceClassResult& c : e.classes)
-    classes.push_back({c.name,
-                       std::isfinite(c.max_luminance) ? fmt::format("[{:.4g}, {:.4g})", c.min_luminance, c.max_luminance)
-                                                      : fmt::format(">= {:.4g}", c.min_luminance),
-                       na(Number(c.seen_area_m2, 3)), na(Percent(c.completeness)), std::to_string(c.radiance.evaluated),
-                       measured_or_na(c.radiance.evaluated > 0, Percent(c.radiance.median)),
-                       measured_or_na(c.radiance.evaluated > 0, Percent(c.radiance.p90))});
-  report.table += "\nby true luminance (terciles of the " + e.class_basis + ")\n" +
-                  FormatTextTable({"class", "luminance", "seen m^2", "completeness", "surfels", "median err", "p90 err"},
-                                  classes);
-  report.json = e.ToJson();
-  report.json["radiance_error"] = RadianceJson(e.radiance, measured);
-  report.json["radiance_error_global_scale"] = RadianceJson(e.radiance_global, measured_global);
-  for (std::size_t c = 0; c < e.classes.size(); ++c)
-    report.json["classes"][c]["radiance_error"] =
-        RadianceJson(e.classes[c].radiance, e.classes[c].radiance.evaluated > 0);
-  std::vector<double> errors(e.radiance.errors.begin(), e.radiance.errors.end());
-  for (double& v : errors) v *= 100.0;
-  report.plots.emplace_back("colour_error_histogram.png",
-                            Histogram("relative radiance error of valid surfels", "error [%]", errors));
-  std::vector<double> mm;
-  for (float d : e.surface_distances_m) mm.push_back(1e3 * d);
-  report.plots.emplace_back("surface_distance_histogram.png",
-                            Histogram("distance of surfels to the true surface", "distance [mm]", mm));
-  return report;
-}
-
-EvaluationReport CrfReport(const CrfError& error, const InverseResponse& candidate, const InverseResponse& truth,
-                           const std::string& truth_label) {
-  EvaluationReport report;
-  report.table = fmt::format("levels {}..{} (valid in both), per-channel scale fitted; errors relative to the true "
-                             "range U(hi) - U(lo)\n",
-                             error.lo, error.hi);
-  std::vector<std::vector<std::string>> rows;
-  for (int c = 0; c < 3; ++c)
-    rows.push_back({kChannels[c], fmt::format("{:.5g}", error.scale[c]), Percent(error.max_relative[c], 3),
-                    Percent(error.rms_relative[c], 3)});
-  report.table += FormatTextTable({"channel", "scale", "max error", "rms error"}, rows);
-  report.json = error.ToJson();
-  report.plots.emplace_back("crf.png", RenderResponsePlot(candidate, &truth, truth_label));
-  return report;
-}
-
-EvaluationReport VignettingReport(const VignettingError& error) {
-  EvaluationReport report;
-  report.table = fmt::format("{}x{} pixels, no scale fitted (maps are normalised to maximum 1)\n", error.width,
-                             error.height);
-  std::vector<std::vector<std::string>> rows;
-  for (int c = 0; c < 3; ++c)
-    rows.push_back({kChannels[c], Percent(error.rms_relative[c], 3), Percent(error.max_relative[c], 3),
-                    Number(error.rms_absolute[c], 5)});
-  report.table += FormatTextTable({"channel", "rms relative", "max relative", "rms absolute"}, rows);
-  report.json = error.ToJson();
-  std::vector<cv::Mat> channels;
-  cv::split(error.relative * 100.0, channels);
-  HeatmapOptions heatmap;
-  heatmap.title = "vignetting error, candidate / truth - 1 [%]";
-  report.plots.emplace_back("vignetting_error.png", RenderHeatmap(channels, {"R", "G", "B"}, heatmap));
-  return report;
-}
-
 EvaluationReport StackReport(const StackConsistencyResult& result) {
   EvaluationReport report;
   report.table = "radiance from neighbouring exposures: |L_next - L| / mean, max over channels, pixels valid in both\n";
@@ -306,14 +153,14 @@ EvaluationReport StackReport(const StackConsistencyResult& result) {
   for (const ExposurePairConsistency& p : result.pairs) {
     const std::string pair = fmt::format("{:g} -> {:g}", p.exposure_ms, p.next_exposure_ms);
     if (p.pixels == 0)  // no pixel valid in both: nothing measured
-      rows.push_back({pair, "0", kNotAvailable, kNotAvailable, kNotAvailable});
+      rows.push_back({pair, "0", kNotAvailableCell, kNotAvailableCell, kNotAvailableCell});
     else
       rows.push_back({pair, std::to_string(p.pixels),
                       fmt::format("{:.4f} {:.4f} {:.4f}", p.median_ratio[0], p.median_ratio[1], p.median_ratio[2]),
-                      Percent(p.median), Percent(p.p90)});
+                      PercentCell(p.median), PercentCell(p.p90)});
   }
-  rows.push_back({"all", std::to_string(result.pixels), fmt::format("max |ratio - 1| {}", Percent(result.worst_ratio_deviation)),
-                  Percent(result.median), Percent(result.p90)});
+  rows.push_back({"all", std::to_string(result.pixels), fmt::format("max |ratio - 1| {}", PercentCell(result.worst_ratio_deviation)),
+                  PercentCell(result.median), PercentCell(result.p90)});
   report.table += FormatTextTable({"exposures [ms]", "pixels", "median ratio R G B", "median", "p90"}, rows);
   report.json = result.ToJson();
   for (std::size_t k = 0; k < result.pairs.size(); ++k)
@@ -322,7 +169,7 @@ EvaluationReport StackReport(const StackConsistencyResult& result) {
   std::vector<double> percent(result.differences.begin(), result.differences.end());
   for (double& v : percent) v *= 100.0;
   report.plots.emplace_back("stack_histogram.png",
-                            Histogram("neighbouring exposures: relative difference", "difference [%]", percent));
+                            ReportHistogram("neighbouring exposures: relative difference", "difference [%]", percent));
   return report;
 }
 

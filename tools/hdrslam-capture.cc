@@ -146,7 +146,8 @@ int main(int argc, char** argv) {
     if (radiance->parsed()) {
       // A recording's truth/scene.yaml: bake the lighting as the recording did (truth.json), unless --texel says.
       SceneOptions scene_options = cli.synthetic.scene_options;
-      if (app.count("--texel") == 0) scene_options.cache_texel_m = RecordedTexel(scene, scene_options.cache_texel_m);
+      if (app.count("--texel") == 0)
+        scene_options.cache_texel_m = RecordedTexel(fs::path(scene).parent_path(), scene_options.cache_texel_m);
       const std::vector<Eigen::Vector3d> query = ReadPointList(points);
       WriteRadianceQuery(output, Scene(LoadScene(scene), scene_options), query, tolerance_m);
       return 0;

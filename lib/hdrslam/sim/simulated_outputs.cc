@@ -3,6 +3,7 @@
 #include "hdrslam/sim/simulated_outputs.h"
 
 #include <cmath>
+#include <fstream>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/fmt/fmt.h>
@@ -14,6 +15,7 @@
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/input_file.h"
 #include "hdrslam/util/progress.h"
 
 namespace hdrslam {
@@ -24,6 +26,17 @@ std::array<double, 3> RadianceScale(const SensorResponse& response) {
   std::array<double, 3> scale{};
   for (int c = 0; c < 3; ++c) scale[c] = response.ExposureForLevel(c, truth.valid_max());
   return scale;
+}
+
+double RecordedTexel(const fs::path& truth_directory, double fallback) {
+  const fs::path path = truth_directory / "truth.json";
+  if (!fs::exists(path)) return fallback;
+  CheckInputFile(path);  // not a FIFO, which would block the read
+  std::ifstream in(path);
+  const nlohmann::json json = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!json.is_object() || !json.contains("cache_texel_m") || !json["cache_texel_m"].is_number())
+    ThrowFileError(path, "expected a JSON object with a number 'cache_texel_m'");
+  return json["cache_texel_m"].get<double>();
 }
 
 CameraInfo WriteSyntheticTruth(const VirtualCamera& camera, const std::string& response_label,

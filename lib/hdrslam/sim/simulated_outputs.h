@@ -17,6 +17,12 @@ namespace hdrslam {
 CameraInfo WriteSyntheticTruth(const VirtualCamera& camera, const std::string& response_label,
                                const std::filesystem::path& directory);
 
+// The lighting-cache spacing (SceneOptions::cache_texel_m) a recording's truth was rendered with, read from
+// `truth_directory`/truth.json (WriteSyntheticTruth), so that a scene loaded again bakes the lighting its frames
+// saw; `fallback` when there is no truth.json. Anything else there (not a regular file, no number
+// 'cache_texel_m') is an error naming the file.
+double RecordedTexel(const std::filesystem::path& truth_directory, double fallback);
+
 // The per-channel factor s_c that turns radiance from the true CRF file by eq. (2), U(I) / (t gain V), into the
 // scene's radiance units: L_scene = s_c * L_eq2 (CRF files are normalised to 1 at their top valid level).
 std::array<double, 3> RadianceScale(const SensorResponse& response);
