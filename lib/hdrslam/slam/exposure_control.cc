@@ -79,7 +79,11 @@ MapExposureResult ChooseNextExposure(const cv::Mat& saturation, double current_e
 
 MapExposureController::MapExposureController(double initial_request_ms, const MapExposureOptions& options)
     : options_(options), request_ms_(std::clamp(initial_request_ms, options.min_exposure_ms, options.max_exposure_ms)) {
-  options_.Check();
+  CheckInputs(initial_request_ms, options_);
+}
+
+void MapExposureController::CheckInputs(double initial_request_ms, const MapExposureOptions& options) {
+  options.Check();
   HDRSLAM_CHECK(std::isfinite(initial_request_ms) && initial_request_ms > 0.0,
                 "exposure control: the initial exposure {} ms must be > 0", initial_request_ms);
 }

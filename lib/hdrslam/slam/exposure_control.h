@@ -49,6 +49,8 @@ MapExposureResult ChooseNextExposure(const cv::Mat& saturation, double current_e
 class MapExposureController {
  public:
   MapExposureController(double initial_request_ms, const MapExposureOptions& options);
+  // The constructor's checks alone; throws hdrslam::Error with its message.
+  static void CheckInputs(double initial_request_ms, const MapExposureOptions& options);
   double request_ms() const { return request_ms_; }
   // Eq. (6) on the prediction at the latest frame, seen with `used_exposure_ms`; updates and returns the request
   // (result.next_exposure_ms).

@@ -312,17 +312,22 @@ bool PreprocessOptions::Check() const {
   return true;
 }
 
-Preprocessor::Preprocessor(const CameraInfo& camera, const InverseResponse& crf, const VignettingMap& vignetting,
-                           const PreprocessOptions& options)
-    : camera_(camera), crf_(crf), options_(options) {
-  camera_.Check();
-  options_.Check();
+void Preprocessor::CheckInputs(const CameraInfo& camera, const VignettingMap& vignetting,
+                               const PreprocessOptions& options) {
+  camera.Check();
+  options.Check();
   HDRSLAM_CHECK(vignetting.empty() || (vignetting.width() == camera.width && vignetting.height() == camera.height),
                 "the vignetting map is {}x{} but the camera is {}x{}", vignetting.width(), vignetting.height(),
                 camera.width, camera.height);
   HDRSLAM_CHECK(camera.width % 4 == 0 && camera.height % 4 == 0,
                 "the image size {}x{} must be divisible by 4 (a {}-level pyramid)", camera.width, camera.height,
                 kPyramidLevels);
+}
+
+Preprocessor::Preprocessor(const CameraInfo& camera, const InverseResponse& crf, const VignettingMap& vignetting,
+                           const PreprocessOptions& options)
+    : camera_(camera), crf_(crf), options_(options) {
+  CheckInputs(camera_, vignetting, options_);
   intrinsics_ = {camera.width, camera.height, static_cast<float>(camera.fx), static_cast<float>(camera.fy),
                  static_cast<float>(camera.cx), static_cast<float>(camera.cy)};
   const PinholeCamera pinhole(camera.fx, camera.fy, camera.cx, camera.cy, camera.distortion);

@@ -84,6 +84,9 @@ class Preprocessor {
   // Throws hdrslam::Error if the CRF or vignetting does not fit the camera (wrong size).
   Preprocessor(const CameraInfo& camera, const InverseResponse& crf, const VignettingMap& vignetting,
                const PreprocessOptions& options = {});
+  // The constructor's checks alone (camera, options, vignetting size, a size the pyramid can halve), without
+  // building the remap tables: throws hdrslam::Error with the constructor's message.
+  static void CheckInputs(const CameraInfo& camera, const VignettingMap& vignetting, const PreprocessOptions& options);
   // Throws hdrslam::Error if the images do not match the camera's size or type.
   Frame Process(const RgbdInput& input) const;
   const Intrinsics& intrinsics() const { return intrinsics_; }

@@ -22,6 +22,13 @@ SlamOptions WithColourMode(SlamOptions options) {
 
 }  // namespace
 
+void DenseSlam::CheckInputs(const CameraInfo& camera, const VignettingMap& vignetting, const SlamOptions& options) {
+  const SlamOptions effective = WithColourMode(options);
+  Preprocessor::CheckInputs(camera, vignetting, effective.preprocess);
+  MapExposureController::CheckInputs(effective.initial_exposure_ms, effective.exposure_control);
+  effective.Check();
+}
+
 bool SlamOptions::Check() const {
   preprocess.Check();
   tracking.Check();

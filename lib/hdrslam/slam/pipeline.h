@@ -59,6 +59,9 @@ class DenseSlam {
   // Throws hdrslam::Error for invalid options or a CRF/vignetting map that does not fit the camera.
   DenseSlam(const CameraInfo& camera, const InverseResponse& crf, const VignettingMap& vignetting,
             const SlamOptions& options = {});
+  // What the constructor checks, in its order and with its messages, without building the pipeline (no maps, no
+  // remap tables): for a tool that must refuse a camera before it creates any output. The CRF fits any camera.
+  static void CheckInputs(const CameraInfo& camera, const VignettingMap& vignetting, const SlamOptions& options = {});
 
   // The world frame is the first camera's unless set before the first frame (e.g. its ground-truth pose).
   void SetFirstPose(const Eigen::Isometry3d& world_from_camera);
