@@ -12,6 +12,7 @@
 #include <spdlog/fmt/fmt.h>
 #include <spdlog/spdlog.h>
 
+#include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/vignetting.h"
 #include "hdrslam/radiometry/vignetting_calibration_internal.h"
 #include "hdrslam/util/error.h"
@@ -284,6 +285,24 @@ nlohmann::json VignettingCalibrationResult::ToJson() const {
                                 {"gradient_y", f.gradient_y},
                                 {"saturated_values", f.saturated_values}});
   return report;
+}
+
+std::vector<std::filesystem::path> VignettingInputFiles(const std::filesystem::path& input, bool flat_field) {
+  std::vector<std::filesystem::path> files;
+  if (flat_field) {
+    for (const StackImage& image : ReadExposureStack(input).images) files.push_back(image.path);
+    return files;
+  }
+  if (!std::filesystem::is_directory(input)) ThrowFileError(input, "not a sequence directory");
+  SequenceReadOptions read_options;
+  read_options.require_depth = true;
+  const Sequence sequence = ReadSequence(input, read_options);
+  for (const SequenceFrame& frame : sequence.frames) {
+    files.push_back(frame.rgb);
+    if (frame.depth) files.push_back(*frame.depth);
+  }
+  if (sequence.camera.crf) files.push_back(*sequence.camera.crf);
+  return files;
 }
 
 }  // namespace hdrslam

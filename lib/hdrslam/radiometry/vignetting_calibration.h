@@ -55,6 +55,11 @@ std::vector<FlatFieldFrame> LoadFlatFieldFrames(const std::filesystem::path& lis
 std::vector<SceneFrame> LoadSceneFrames(const std::filesystem::path& directory, CameraInfo* camera,
                                         int frame_stride = 1);
 
+// The files a calibration reads from `input` (flat field: each listed frame; scene: every frame's colour and depth
+// and camera.yaml's crf), from the list or the sequence's index alone, no pixels read: what no output may replace.
+// Throws hdrslam::Error naming the file, as the loaders do (scene: `input` must be a sequence directory).
+std::vector<std::filesystem::path> VignettingInputFiles(const std::filesystem::path& input, bool flat_field);
+
 // --------------------------------------------------------------------------------------------- options
 struct RadialModelOptions {
   bool enabled = true;    // also fit V(r) = s (1 + k1 r^2 + k2 r^4 + k3 r^6) for comparison

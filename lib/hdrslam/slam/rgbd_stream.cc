@@ -167,7 +167,7 @@ std::unique_ptr<RgbdStream> OpenRgbdStream(const fs::path& path, const StreamOpt
 }
 
 StreamCalibration LoadStreamCalibration(const CameraInfo& camera, const std::optional<fs::path>& crf_file,
-                                        const std::optional<fs::path>& vignetting_file) {
+                                        const std::optional<fs::path>& vignetting_file, const SrgbFallback& srgb) {
   StreamCalibration calibration;
   const std::optional<fs::path> crf = crf_file ? crf_file : camera.crf;
   if (crf) {
@@ -175,8 +175,8 @@ StreamCalibration LoadStreamCalibration(const CameraInfo& camera, const std::opt
     calibration.crf_source = crf->string();
   } else {
     calibration.crf = InverseResponse::Srgb();
-    calibration.crf_source = "sRGB (assumed)";
-    spdlog::warn("no CRF given (--crf or camera.yaml 'crf'): assuming the sRGB curve; radiance is approximate");
+    calibration.crf_source = srgb.source;
+    spdlog::warn("{}", srgb.warning);
   }
   const std::optional<fs::path> vignetting = vignetting_file ? vignetting_file : camera.vignetting;
   if (vignetting) {

@@ -55,8 +55,14 @@ struct StreamCalibration {
   VignettingMap vignetting;  // empty = none
   std::string crf_source, vignetting_source;  // file names, or "sRGB (assumed)" / "none"
 };
+// Without a CRF file: the warning logged and the name reported (a tool whose flags or report say it otherwise).
+struct SrgbFallback {
+  std::string warning = "no CRF given (--crf or camera.yaml 'crf'): assuming the sRGB curve; radiance is approximate";
+  std::string source = "sRGB (assumed)";
+};
 StreamCalibration LoadStreamCalibration(const CameraInfo& camera,
                                         const std::optional<std::filesystem::path>& crf_file = std::nullopt,
-                                        const std::optional<std::filesystem::path>& vignetting_file = std::nullopt);
+                                        const std::optional<std::filesystem::path>& vignetting_file = std::nullopt,
+                                        const SrgbFallback& srgb = {});
 
 }  // namespace hdrslam
