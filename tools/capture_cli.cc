@@ -9,8 +9,6 @@
 
 #include "hdrslam/capture/map_controller.h"
 #include "hdrslam/io/camera.h"
-#include "hdrslam/radiometry/calibration_files.h"
-#include "hdrslam/slam/rgbd_stream.h"
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/util/error.h"
 
@@ -145,7 +143,6 @@ SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli) {
 }
 
 std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const FrameSource& source,
-                                                   const std::string& source_spec,
                                                    const SyntheticSourceOptions& synthetic) {
   if (cli.controller == "map") {
     MapControllerOptions options;
@@ -153,26 +150,7 @@ std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const 
     options.slam = FinishSlamOptions(map);
     options.slam.initial_exposure_ms = cli.automatic.initial_exposure_ms;
     options.gain = cli.fixed.gain;
-    const bool is_synthetic = source_spec.rfind("synthetic", 0) == 0;
-    const CameraInfo& camera = source.info().camera;
-    // Given files first, else the synthetic camera's own response and vignetting, else the source's camera.yaml.
-    if (!is_synthetic) {
-      StreamCalibration calibration = LoadStreamCalibration(camera, cli.map_crf, cli.map_vignetting);
-      options.crf = calibration.crf;
-      options.vignetting = calibration.vignetting;
-    } else {
-      options.crf = cli.map_crf ? ReadInverseResponse(*cli.map_crf)
-                                : LoadSensorResponse(synthetic.response).ToInverseResponse();
-      options.vignetting = cli.map_vignetting
-                               ? ReadVignetting(*cli.map_vignetting, cv::Size(camera.width, camera.height))
-                               : LoadSensorVignetting(synthetic.vignetting, camera.width, camera.height);
-    }
-    // Fail before the recorder creates SEQDIR: a colour-only source, or a camera the pipeline cannot take.
-    HDRSLAM_CHECK(source.info().has_depth, "--controller map needs an RGB-D source; {} has no depth",
-                  source.info().description);
-    const DenseSlam probe(camera, options.crf, options.vignetting, options.slam);
-    (void)probe;
-    return MakeMapController(options);
+    return MakeMapControllerForSource(options, source, {cli.map_crf, cli.map_vignetting}, synthetic);
   }
   if (cli.controller == "fixed") return MakeFixedController(cli.fixed);
   if (cli.controller == "schedule") {

@@ -38,10 +38,9 @@ void AddSyntheticOptions(CLI::App& app, CaptureCli& cli);
 void AddControllerOptions(CLI::App& app, CaptureCli& cli);
 // The synthetic options with the camera file, path kind and noise switch applied (validated).
 SyntheticSourceOptions FinishSyntheticOptions(const CaptureCli& cli);
-// `synthetic` (the options the source was opened with) gives the map controller the virtual camera's own CRF and
-// vignetting when no --map-crf / --map-vignetting is given and the source is synthetic.
+// The controller --controller names; map: MakeMapControllerForSource with `synthetic`, the options the source was
+// opened with.
 std::unique_ptr<ExposureController> MakeController(const CaptureCli& cli, const FrameSource& source,
-                                                   const std::string& source_spec,
                                                    const SyntheticSourceOptions& synthetic);
 // The lighting-cache spacing a recording's ground truth was rendered with (truth.json beside a scene file), or
 // `fallback` for scenes that are not a recording's truth.

@@ -323,6 +323,27 @@ TEST(RecordStack, CrfSweepIsGeometricAndReadable) {
   EXPECT_NEAR(result.max_exposure_ms, 50.0, 1e-9);
 }
 
+TEST(StackCaptureOptions, DurationCoversTheWholeCapture) {
+  StackCaptureOptions options;
+  options.steps = 6;
+  options.frames_per_step = 2;
+  options.settle_frames = 1;
+  options.kind = StackKind::kCrf;
+  EXPECT_DOUBLE_EQ(options.DurationS(10.0), (6 * (1 + 2) + 1) / 10.0);  // every step's frames, and one more
+  options.kind = StackKind::kFlatField;
+  EXPECT_DOUBLE_EQ(options.DurationS(10.0), (16 * (1 + 1) + 2) / 10.0);  // the exposure search, then the frames
+  // A source that runs exactly that long records the whole capture.
+  for (const StackKind kind : {StackKind::kCrf, StackKind::kFlatField}) {
+    TempDir dir;
+    options.kind = kind;
+    FakeSource::Options fake;
+    fake.num_frames = static_cast<int>(std::lround(options.DurationS(30.0) * 30.0));
+    FakeSource source(fake);
+    const RecordResult result = RecordStack(source, dir / "stack", options);
+    EXPECT_EQ(result.frames, kind == StackKind::kCrf ? 12 : 2);
+  }
+}
+
 TEST(RecordStack, SourceEndingEarlyLeavesAValidShorterStack) {
   TempDir dir;
   FakeSource::Options fake;

@@ -2,6 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include "hdrslam/radiometry/calibration_files.h"
+#include "hdrslam/slam/rgbd_stream.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -49,6 +51,34 @@ bool MapControllerOptions::Check() const {
 
 std::unique_ptr<ExposureController> MakeMapController(const MapControllerOptions& options) {
   return std::make_unique<MapController>(options);
+}
+
+MapControllerOptions MapControllerOptionsForSource(MapControllerOptions options, const FrameSource& source,
+                                                   const MapCalibrationFiles& files,
+                                                   const SyntheticSourceOptions& synthetic) {
+  const CameraInfo& camera = source.info().camera;
+  if (!source.info().synthetic) {
+    const StreamCalibration calibration = LoadStreamCalibration(camera, files.crf, files.vignetting);
+    options.crf = calibration.crf;
+    options.vignetting = calibration.vignetting;
+  } else {
+    options.crf = files.crf ? ReadInverseResponse(*files.crf)
+                            : LoadSensorResponse(synthetic.response).ToInverseResponse();
+    options.vignetting = files.vignetting ? ReadVignetting(*files.vignetting, cv::Size(camera.width, camera.height))
+                                          : LoadSensorVignetting(synthetic.vignetting, camera.width, camera.height);
+  }
+  // Fail before a recorder creates the directory: a colour-only source, or a camera the pipeline cannot take.
+  HDRSLAM_CHECK(source.info().has_depth, "--controller map needs an RGB-D source; {} has no depth",
+                source.info().description);
+  DenseSlam::CheckInputs(camera, options.vignetting, options.slam);
+  return options;
+}
+
+std::unique_ptr<ExposureController> MakeMapControllerForSource(const MapControllerOptions& options,
+                                                               const FrameSource& source,
+                                                               const MapCalibrationFiles& files,
+                                                               const SyntheticSourceOptions& synthetic) {
+  return MakeMapController(MapControllerOptionsForSource(options, source, files, synthetic));
 }
 
 }  // namespace hdrslam

@@ -293,6 +293,14 @@ bool StackCaptureOptions::Check() const {
   return true;
 }
 
+double StackCaptureOptions::DurationS(double frame_rate_hz) const {
+  if (kind == StackKind::kCrf) {
+    const int frames = steps * (settle_frames + frames_per_step);
+    return (frames + 1) / frame_rate_hz;
+  }
+  return (16 * (settle_frames + 1) + frames_per_step) / frame_rate_hz;
+}
+
 std::string RecordResult::BriefReport() const {
   std::string report = fmt::format("{} frame(s) in {:.1f} s", frames, seconds);
   if (frames > 0)

@@ -49,6 +49,10 @@ struct StackCaptureOptions {
   double flat_target_level = 200.0;  // flat field: the exposure is chosen so the brightest 1% reach this
   const std::atomic<bool>* stop = nullptr;
   bool Check() const;
+  // How long a source at `frame_rate_hz` must run for the whole capture, seconds (the synthetic source's path):
+  // CRF, every step's settling and recorded frames and one more; flat field, the exposure search (at most 16
+  // settle-and-measure rounds) and then the frames.
+  double DurationS(double frame_rate_hz) const;
 };
 
 // Writes a sequence directory (rgb.txt + exposure.txt + camera.yaml), which hdrslam-calibrate-crf and

@@ -23,6 +23,7 @@ struct SourceInfo {
   CameraInfo camera;         // intrinsics, depth_scale, CRF / vignetting paths when known
   bool has_depth = false;
   bool has_poses = false;    // ground truth poses (synthetic, bracketed with groundtruth.txt)
+  bool synthetic = false;    // the simulator: its own response and vignetting are known (SyntheticSourceOptions)
   bool exposure_control = true;  // false: the source ignores requests (it still reports what it used)
   double min_exposure_ms = 0.05, max_exposure_ms = 100.0;
   double min_gain = 1.0, max_gain = 1.0;

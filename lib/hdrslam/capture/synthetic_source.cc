@@ -60,6 +60,7 @@ class SyntheticSource final : public FrameSource {
     info_.camera = intrinsics;
     info_.has_depth = true;
     info_.has_poses = true;
+    info_.synthetic = true;
     info_.min_exposure_ms = limits.min_exposure_ms;
     info_.max_exposure_ms = limits.max_exposure_ms;
     info_.min_gain = limits.min_gain;
