@@ -1,0 +1,93 @@
+// Reconstruct, hdrslam-reconstruct's one library call, without argv: a short simulated office sequence (an
+// in-memory stream, ground-truth world frame) gives every frame fused, a trajectory on the truth, a model with
+// colour, and OUTDIR's three files; an existing OUTDIR is refused without `overwrite`.
+#include "hdrslam/slam/reconstruction.h"
+
+#include <gtest/gtest.h>
+
+#include "support/test_support.h"
+
+#include "hdrslam/capture/sources.h"
+#include "hdrslam/capture/virtual_shot_input.h"
+#include "hdrslam/io/trajectory.h"
+#include "hdrslam/sim/virtual_camera.h"
+
+namespace hdrslam {
+namespace {
+namespace fs = std::filesystem;
+
+constexpr int kFrames = 12;
+constexpr double kFps = 30.0;
+
+// Frames rendered once up front, read back by index (the sequence directory's contract without the files).
+class ShotStream : public RgbdStream {
+ public:
+  explicit ShotStream(const VirtualCamera& camera) : camera_(camera.options().camera) {
+    for (int i = 0; i < kFrames; ++i) {
+      const VirtualShot shot = camera.Capture(i / kFps, 8.0);
+      frames_.push_back({RgbdInputFromShot(shot, i, camera_), shot.world_from_camera, "shot " + std::to_string(i)});
+    }
+  }
+  std::string description() const override { return "simulated office"; }
+  const CameraInfo& camera() const override { return camera_; }
+  int size() const override { return static_cast<int>(frames_.size()); }
+  bool has_exposures() const override { return true; }
+  StreamFrame Read(int index, std::string* problem) const override {
+    (void)problem;
+    return frames_[index];
+  }
+  std::vector<fs::path> files() const override { return {}; }
+
+ private:
+  CameraInfo camera_;
+  std::vector<StreamFrame> frames_;
+};
+
+std::unique_ptr<VirtualCamera> MakeCamera() {
+  SyntheticSourceOptions options;
+  options.camera.camera = testing::ScaledCamera(320, 240);
+  options.path.kind = PathKind::kHandheld;
+  options.path.duration_s = 1.0;
+  options.path.seed = 7;
+  options.camera.seed = 7;
+  options.scene_options.cache_texel_m = 0.02;
+  return MakeVirtualCamera(options);
+}
+
+TEST(Reconstruct, ASimulatedSequenceGivesATrajectoryOnTheTruthAndAColouredModel) {
+  const testing::TempDir dir;
+  const auto camera = MakeCamera();
+  const ShotStream stream(*camera);
+  ReconstructionOptions options;
+  options.world = WorldFrame::kGroundTruth;
+  const fs::path output = dir.path() / "out";
+  const ReconstructionSummary summary = Reconstruct(stream, camera->response().ToInverseResponse(),
+                                                    camera->vignetting(), options, output);
+  EXPECT_EQ(summary.frames, kFrames) << summary.BriefReport();
+  EXPECT_EQ(summary.frames_fused, kFrames);
+  EXPECT_EQ(summary.frames_rejected + summary.frames_skipped + summary.frames_lost, 0);
+  EXPECT_TRUE(summary.losses.empty());
+  EXPECT_FALSE(summary.interrupted);
+  EXPECT_GT(summary.surfels_written, 5000u);
+  EXPECT_LE(summary.surfels_written, summary.surfels);
+  EXPECT_GT(summary.valid_colour_fraction, 0.9);
+  for (const char* name : {"model.ply", "trajectory.txt", "report.json"}) EXPECT_TRUE(fs::is_regular_file(output / name));
+  EXPECT_FALSE(fs::exists(dir.path() / "out.partial"));
+  // In the ground truth's frame, every pose within the pipeline test's drift bound (1 cm over 24 frames).
+  const std::vector<StampedPose> trajectory = ReadTumTrajectory(output / "trajectory.txt");
+  ASSERT_EQ(trajectory.size(), static_cast<std::size_t>(kFrames));
+  for (int i = 0; i < kFrames; ++i) {
+    const StreamFrame frame = stream.Read(i, nullptr);
+    EXPECT_NEAR(trajectory[i].timestamp, frame.input.timestamp, 1e-6);
+    EXPECT_LT((trajectory[i].world_from_camera.translation() - frame.groundtruth->translation()).norm(), 0.01)
+        << "frame " << i;
+  }
+  // A second run into the same OUTDIR is refused, naming it, unless asked to overwrite.
+  EXPECT_NE(testing::ErrorOf([&] {
+              Reconstruct(stream, camera->response().ToInverseResponse(), camera->vignetting(), options, output);
+            }).find(output.string()),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace hdrslam
