@@ -1,9 +1,8 @@
 // hdrslam-reconstruct: an RGB-D sequence -> an HDR surfel model (model.ply), its trajectory and a report.
 #include <spdlog/spdlog.h>
 
-#include "hdrslam/capture/recorder.h"
 #include "hdrslam/slam/reconstruction.h"
-#include "hdrslam/util/output_paths.h"
+#include "hdrslam/util/interrupt.h"
 #include "slam_cli.h"
 #include "tool_common.h"
 
@@ -55,26 +54,9 @@ int main(int argc, char** argv) {
     options.Check();
   };
   return RunTool(app, context, argc, argv, check_options, [&] {
-    StreamOptions stream_options;
-    if (camera == "fr1" || camera == "fr2" || camera == "fr3")
-      stream_options.camera_preset = camera;
-    else if (!camera.empty())
-      stream_options.camera_yaml = fs::path(camera);
-    ResolveOutputDirectory(output);  // first: a file or device there is named as such, with or without --overwrite
-    CheckOverwrite(output, options.overwrite);
-    const auto stream = OpenRgbdStream(input, stream_options);
-    for (const auto& file : {slam.crf, slam.vignetting, stream_options.camera_yaml, stream->camera().crf,
-                             stream->camera().vignetting})
-      if (file) options.inputs.push_back(*file);
-    // The LDR baseline averages raw levels: it neither needs nor checks a CRF or vignetting map.
-    const StreamCalibration calibration =
-        options.slam.fusion.colour == ColourMode::kLdr
-            ? StreamCalibration{InverseResponse::Srgb(), VignettingMap(), "none (ldr)", "none (ldr)"}
-            : LoadStreamCalibration(stream->camera(), slam.crf, slam.vignetting);
-    spdlog::info("{}; CRF {}; vignetting {}", stream->description(), calibration.crf_source,
-                 calibration.vignetting_source);
     const ReconstructionSummary summary = NamingInput(input, [&] {
-      return Reconstruct(*stream, calibration.crf, calibration.vignetting, options, output, InstallInterruptFlag());
+      return ReconstructSequence(input, StreamOptionsForCamera(camera), slam.crf, slam.vignetting, options, output,
+                                 InstallInterruptFlag());
     });
     spdlog::info("{}", summary.BriefReport());
     spdlog::info("wrote {}", output.string());

@@ -12,6 +12,7 @@
 
 #include "hdrslam/capture/sources.h"
 #include "hdrslam/capture/virtual_shot_input.h"
+#include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/calibration_stack.h"
@@ -113,6 +114,29 @@ TEST(HdrMergeTool, WritesTheExrAndRefusesToOverwrite) {
   EXPECT_EQ(testing::RunToolCommand("export", args + " --overwrite").exit_code, 0);
 }
 
+
+TEST(HdrMerge, ToExrChecksTheOutputBeforeReadingPixels) {
+  testing::TempDir dir;
+  const CameraResponseModel model = BuiltinResponseModel("s-curve");
+  const SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+  const fs::path list = WriteSimulatedStack(stack, dir / "stack");
+  const fs::path crf = dir / "crf.txt";
+  WriteInverseResponse(crf, model.ToInverseResponse(), {"test"});
+  const fs::path image = ReadExposureStack(list).images.front().path;
+  const std::string image_bytes = testing::ReadText(image);
+  // One of the stack's images as the output: refused, with or without overwrite, and left as it was.
+  for (const bool overwrite : {false, true}) {
+    EXPECT_THAT(testing::ErrorOf([&] { MergeExposureStackToExr(list, crf, {}, image, overwrite); }),
+                HasSubstr(image.string()));
+    EXPECT_EQ(testing::ReadText(image), image_bytes);
+  }
+  const fs::path out = dir / "merged.exr";
+  const HdrMergeResult result = MergeExposureStackToExr(list, crf, {}, out, false);
+  EXPECT_EQ(result.radiance.size(), cv::Size(SmallStack().width, SmallStack().height));
+  EXPECT_THAT(testing::ErrorOf([&] { MergeExposureStackToExr(list, crf, {}, out, false); }),
+              HasSubstr("--overwrite"));
+  EXPECT_NO_THROW(MergeExposureStackToExr(list, crf, {}, out, true));
+}
 
 // Section 1 of the export issue: the merge of a static exposure stack agrees with the model's radiance of the same
 // scene. A static virtual camera in the office (its own CRF, vignetting, sensor noise) shoots a stack and, as a

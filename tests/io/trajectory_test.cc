@@ -4,6 +4,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "hdrslam/util/error.h"
@@ -42,6 +43,23 @@ TEST(TumTrajectory, ParsesTheDocumentedExample) {
   // The rotation is orthonormal after normalisation.
   const Eigen::Matrix3d r = poses[1].world_from_camera.linear();
   EXPECT_TRUE((r * r.transpose()).isApprox(Eigen::Matrix3d::Identity(), 1e-12));
+}
+
+TEST(TumTrajectory, OnePoseFromItsSevenNumbersAsTheReaderReadsIt) {
+  TempDir dir;
+  WriteText(dir / "groundtruth.txt", kDocExample);
+  const auto poses = ReadTumTrajectory(dir / "groundtruth.txt");
+  const double numbers[7] = {1.3405, 0.6266, 1.6575, 0.6574, 0.6126, -0.2949, -0.3248};
+  const std::optional<Eigen::Isometry3d> pose = TumPose(numbers);
+  ASSERT_TRUE(pose);
+  EXPECT_TRUE(pose->isApprox(poses[0].world_from_camera, 1e-12));
+  double off_unit[7] = {0, 0, 0, 0, 0, 0, 1.01};  // |q| = 1.01, beyond the 1e-3 tolerance
+  EXPECT_FALSE(TumPose(off_unit));
+  off_unit[6] = 1.0005;  // within it, normalised
+  ASSERT_TRUE(TumPose(off_unit));
+  EXPECT_TRUE(TumPose(off_unit)->linear().isApprox(Eigen::Matrix3d::Identity(), 1e-12));
+  double not_finite[7] = {0, std::nan(""), 0, 0, 0, 0, 1};
+  EXPECT_FALSE(TumPose(not_finite));
 }
 
 TEST(TumTrajectory, SeededRoundTrip) {

@@ -89,5 +89,30 @@ TEST(Reconstruct, ASimulatedSequenceGivesATrajectoryOnTheTruthAndAColouredModel)
             std::string::npos);
 }
 
+TEST(ReconstructSequence, CameraFlagIsAPresetOrAFile) {
+  EXPECT_EQ(StreamOptionsForCamera("fr2").camera_preset, std::optional<std::string>("fr2"));
+  EXPECT_FALSE(StreamOptionsForCamera("fr2").camera_yaml);
+  EXPECT_EQ(StreamOptionsForCamera("my/camera.yaml").camera_yaml, std::optional<fs::path>("my/camera.yaml"));
+  EXPECT_FALSE(StreamOptionsForCamera("my/camera.yaml").camera_preset);
+  EXPECT_FALSE(StreamOptionsForCamera("").camera_yaml);
+  EXPECT_FALSE(StreamOptionsForCamera("").camera_preset);
+}
+
+TEST(ReconstructSequence, AnExistingOutdirIsRefusedBeforeTheSequenceIsOpened) {
+  const testing::TempDir dir;
+  const fs::path output = dir.path() / "out";
+  fs::create_directories(output);
+  ReconstructionOptions options;
+  // The sequence does not exist: the error names OUTDIR, so nothing of the sequence was read.
+  const std::string message = testing::ErrorOf(
+      [&] { ReconstructSequence(dir.path() / "missing", {}, std::nullopt, std::nullopt, options, output); });
+  EXPECT_NE(message.find(output.string()), std::string::npos) << message;
+  EXPECT_NE(message.find("--overwrite"), std::string::npos) << message;
+  options.overwrite = true;
+  const std::string missing = testing::ErrorOf(
+      [&] { ReconstructSequence(dir.path() / "missing", {}, std::nullopt, std::nullopt, options, output); });
+  EXPECT_NE(missing.find((dir.path() / "missing").string()), std::string::npos) << missing;
+}
+
 }  // namespace
 }  // namespace hdrslam

@@ -10,7 +10,9 @@
 #include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/slam/hdr_colour.h"
+#include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
 
 namespace hdrslam {
@@ -234,6 +236,19 @@ void WriteHdrMergeExr(const std::filesystem::path& path, const HdrMergeResult& m
   WriteExrChannels(path, {{"R", rgb[0]}, {"G", rgb[1]}, {"B", rgb[2]}, {"confidence", merge.confidence},
                           {"saturation", merge.saturation}},
                    {{"hdrslam:merge", merge.BriefReport()}});
+}
+
+HdrMergeResult MergeExposureStackToExr(const std::filesystem::path& stack, const std::filesystem::path& crf,
+                                       const std::filesystem::path& vignetting, const std::filesystem::path& output,
+                                       bool overwrite) {
+  std::vector<std::filesystem::path> inputs = {stack, crf, vignetting};
+  for (const StackImage& image : ReadExposureStack(stack).images) inputs.push_back(image.path);
+  CheckOutputPath(output);  // first: a device or FIFO is named as such, with or without overwrite
+  CheckNotAnInput(output, inputs, OutputKind::kFile);
+  CheckOverwrite(output, overwrite);
+  const HdrMergeResult result = MergeExposureStackFiles(stack, crf, vignetting);
+  WriteHdrMergeExr(output, result);
+  return result;
 }
 
 }  // namespace hdrslam

@@ -74,4 +74,12 @@ StackConsistencyResult ExposureStackConsistencyFiles(const std::filesystem::path
 // EXR with channels R, G, B (float), confidence, saturation (docs/formats.md "HDR merge"). Atomic.
 void WriteHdrMergeExr(const std::filesystem::path& path, const HdrMergeResult& merge);
 
+// hdrslam-export merge: MergeExposureStackFiles written to `output` by WriteHdrMergeExr, under the output rules
+// (README "Using the tools"): `output` is checked before any pixel is read. It must be a regular file or absent
+// (a device or FIFO is named as such), must not be an input (the list, its images, the CRF, the vignetting map),
+// and is refused if it exists unless `overwrite`.
+HdrMergeResult MergeExposureStackToExr(const std::filesystem::path& stack, const std::filesystem::path& crf,
+                                       const std::filesystem::path& vignetting, const std::filesystem::path& output,
+                                       bool overwrite);
+
 }  // namespace hdrslam

@@ -49,6 +49,15 @@ std::vector<StampedPose> ReadTumTrajectory(const fs::path& path) {
   return poses;
 }
 
+std::optional<Eigen::Isometry3d> TumPose(const double values[7]) {
+  const Eigen::Vector3d translation(values[0], values[1], values[2]);
+  const Eigen::Quaterniond rotation(values[6], values[3], values[4], values[5]);
+  if (!translation.allFinite() || !rotation.coeffs().allFinite() ||
+      std::abs(rotation.norm() - 1.0) > kQuaternionNormTolerance)
+    return std::nullopt;
+  return Eigen::Isometry3d(Eigen::Translation3d(translation) * rotation.normalized());
+}
+
 void WriteTumTrajectory(const fs::path& path, const std::vector<StampedPose>& poses) {
   std::string text = fmt::format("# {}\n# camera-to-world, camera axes x right, y down, z forward\n", kLayout);
   double previous = -INFINITY;

@@ -340,4 +340,33 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
 }
 
 }  // namespace
+StreamOptions StreamOptionsForCamera(const std::string& camera) {
+  StreamOptions stream_options;
+  if (camera == "fr1" || camera == "fr2" || camera == "fr3")
+    stream_options.camera_preset = camera;
+  else if (!camera.empty())
+    stream_options.camera_yaml = std::filesystem::path(camera);
+  return stream_options;
+}
+
+ReconstructionSummary ReconstructSequence(const std::filesystem::path& sequence, const StreamOptions& stream_options,
+                                          const std::optional<std::filesystem::path>& crf_file,
+                                          const std::optional<std::filesystem::path>& vignetting_file,
+                                          ReconstructionOptions options, const std::filesystem::path& output_directory,
+                                          const std::atomic<bool>* stop) {
+  ResolveOutputDirectory(output_directory);  // first: a file or device there is named as such
+  CheckOverwrite(output_directory, options.overwrite);
+  const auto stream = OpenRgbdStream(sequence, stream_options);
+  for (const auto& file : {crf_file, vignetting_file, stream_options.camera_yaml, stream->camera().crf,
+                           stream->camera().vignetting})
+    if (file) options.inputs.push_back(*file);
+  const StreamCalibration calibration =
+      options.slam.fusion.colour == ColourMode::kLdr
+          ? StreamCalibration{InverseResponse::Srgb(), VignettingMap(), "none (ldr)", "none (ldr)"}
+          : LoadStreamCalibration(stream->camera(), crf_file, vignetting_file);
+  spdlog::info("{}; CRF {}; vignetting {}", stream->description(), calibration.crf_source,
+               calibration.vignetting_source);
+  return Reconstruct(*stream, calibration.crf, calibration.vignetting, options, output_directory, stop);
+}
+
 }  // namespace hdrslam

@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -74,5 +75,20 @@ struct ReconstructionSummary {
 ReconstructionSummary Reconstruct(const RgbdStream& stream, const InverseResponse& crf, const VignettingMap& vignetting,
                                   const ReconstructionOptions& options, const std::filesystem::path& output_directory,
                                   const std::atomic<bool>* stop = nullptr);
+
+// hdrslam-reconstruct's --camera: fr1, fr2 or fr3 are TUM presets, anything else a camera.yaml, empty the
+// sequence's own camera.yaml.
+StreamOptions StreamOptionsForCamera(const std::string& camera);
+
+// hdrslam-reconstruct's one call. Checks `output_directory` first (a file or device there is named as such; an
+// existing one is refused unless options.overwrite), then opens `sequence` and resolves its calibration: the
+// given files, else camera.yaml's, else sRGB (LoadStreamCalibration). The LDR baseline averages raw levels, so it
+// neither needs nor reads a CRF or vignetting map. Logs the stream and calibration, adds the calibration files to
+// options.inputs, and runs Reconstruct.
+ReconstructionSummary ReconstructSequence(const std::filesystem::path& sequence, const StreamOptions& stream_options,
+                                          const std::optional<std::filesystem::path>& crf_file,
+                                          const std::optional<std::filesystem::path>& vignetting_file,
+                                          ReconstructionOptions options, const std::filesystem::path& output_directory,
+                                          const std::atomic<bool>* stop = nullptr);
 
 }  // namespace hdrslam
