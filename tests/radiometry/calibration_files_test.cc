@@ -12,6 +12,10 @@
 #include <cstring>
 #include <fstream>
 #include <random>
+#include <sstream>
+
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/util/error.h"
@@ -418,6 +422,63 @@ TEST(VignettingFile, RejectsBadExrFiles) {
   EXPECT_EQ(cv::norm(ReadVignetting(dir / "foreign.exr", cv::Size(16, 12)).factors(), foreign, cv::NORM_INF), 0.0);
 
   EXPECT_THAT(ErrorOf([&] { ReadVignetting(dir / "none.exr"); }), HasSubstr("none.exr"));
+}
+
+// The warnings f() logs (spdlog's default logger, level warn and up).
+template <typename F>
+std::string WarningsOf(F&& f) {
+  std::ostringstream stream;
+  const auto previous = spdlog::default_logger();
+  auto logger = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::ostream_sink_mt>(stream));
+  logger->set_level(spdlog::level::warn);
+  spdlog::set_default_logger(logger);
+  f();
+  spdlog::set_default_logger(previous);
+  return stream.str();
+}
+
+// Issue 21, item 6: maps from other tools rarely peak at exactly 1. Channel maxima within [0.99, 1.01] are
+// renormalised (each channel divided by its maximum) with one warning naming the file; 0.95 is still refused.
+TEST(VignettingFile, RenormalisesExrMapsWhoseMaximaAreNearlyOne) {
+  TempDir dir;
+  const cv::Mat exact = RandomMap(16, 12, 9);
+  for (const auto& [name, scale] : {std::pair{"low.exr", cv::Vec3f(0.9998f, 1.0f, 0.995f)},
+                                    std::pair{"high.exr", cv::Vec3f(1.0f, 1.009f, 1.0002f)}}) {
+    SCOPED_TRACE(name);
+    cv::Mat scaled;
+    cv::multiply(exact, cv::Scalar(scale[0], scale[1], scale[2]), scaled);
+    WriteBytes(dir / name, MinimalExr(scaled, {"R", "G", "B"}));
+    VignettingMap map;
+    const std::string warnings = WarningsOf([&] { map = ReadVignetting(dir / name, cv::Size(16, 12)); });
+    EXPECT_THAT(warnings, HasSubstr((dir / name).string()));
+    EXPECT_THAT(warnings, HasSubstr("renormalised"));
+    EXPECT_EQ(std::count(warnings.begin(), warnings.end(), '\n'), 1) << warnings;  // one warning, not per channel
+    // Each channel divided by its maximum: the original map back, within float rounding.
+    EXPECT_LT(cv::norm(map.factors(), exact, cv::NORM_INF), 1e-6);
+    std::vector<cv::Mat> planes;
+    cv::split(map.factors(), planes);
+    for (const cv::Mat& plane : planes) {
+      double max_value = 0.0;
+      cv::minMaxLoc(plane, nullptr, &max_value);
+      EXPECT_EQ(max_value, 1.0);
+    }
+  }
+  // A map that is already normalised reads without a warning.
+  WriteBytes(dir / "exact.exr", MinimalExr(exact, {"R", "G", "B"}));
+  EXPECT_EQ(WarningsOf([&] { ReadVignetting(dir / "exact.exr"); }), "");
+  // Outside the window the error stays: 0.95 (a dim map) and 1.05 (over 1) name the file.
+  cv::Mat dim;
+  cv::multiply(exact, cv::Scalar(1.0, 0.95, 1.0), dim);
+  WriteBytes(dir / "dim.exr", MinimalExr(dim, {"R", "G", "B"}));
+  std::string message = ErrorOf([&] { ReadVignetting(dir / "dim.exr"); });
+  EXPECT_THAT(message, HasSubstr((dir / "dim.exr").string()));
+  EXPECT_THAT(message, HasSubstr("channel G has maximum 0.9"));
+  cv::Mat over;
+  cv::multiply(exact, cv::Scalar(1.05, 1.0, 1.0), over);
+  WriteBytes(dir / "over.exr", MinimalExr(over, {"R", "G", "B"}));
+  message = ErrorOf([&] { ReadVignetting(dir / "over.exr"); });
+  EXPECT_THAT(message, HasSubstr((dir / "over.exr").string()));
+  EXPECT_THAT(message, HasSubstr("outside (0, 1]"));
 }
 
 TEST(VignettingFile, WriterRefusesBadMapsAndWritesNothing) {

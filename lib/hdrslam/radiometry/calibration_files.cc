@@ -10,6 +10,8 @@
 #include <ImfOutputFile.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -33,6 +35,9 @@ constexpr int kDefaultValidMax = 254;
 constexpr std::uint32_t kRadicalMagic = 0xC4A1FDD9u;
 constexpr unsigned char kExrMagic[4] = {0x76, 0x2f, 0x31, 0x01};
 constexpr float kUnitMaxTolerance = 1e-5f;
+// An EXR map whose channel maxima all lie in this window is renormalised with a warning (ReadExr).
+constexpr double kRenormaliseMin = 0.99;
+constexpr double kRenormaliseMax = 1.01;
 // Map sizes a header may declare: checked before allocating, so that a corrupt header is an error, not an
 // attempt to allocate gigabytes (found by fuzzing). 8K video is 7680x4320 = 33.2M pixels.
 constexpr std::int64_t kMaxMapSide = 16384;
@@ -292,6 +297,37 @@ VignettingMap ReadGreyVignette(const fs::path& path, std::optional<cv::Size> siz
   return FinishImported(path, rgb, size);
 }
 
+// Maps written by other tools rarely peak at exactly 1 (0.9998, 1.0003: float rounding, a normalisation over a
+// cropped window). When every channel's maximum lies within [kRenormaliseMin, kRenormaliseMax] but some is not
+// 1, each channel is divided by its maximum, with one warning naming the file; outside the window the map is
+// left as it is, so the checks after this reject it with their usual message. Non-finite values are left for
+// Validate to name.
+void RenormaliseNearUnitMax(const fs::path& path, cv::Mat& rgb) {
+  std::array<double, 3> maxima{};
+  for (int y = 0; y < rgb.rows; ++y) {
+    const auto* row = rgb.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < rgb.cols; ++x)
+      for (int c = 0; c < 3; ++c) {
+        if (!std::isfinite(row[x][c])) return;
+        maxima[c] = std::max(maxima[c], static_cast<double>(row[x][c]));
+      }
+  }
+  bool exact = true;
+  for (const double m : maxima) {
+    if (m < kRenormaliseMin || m > kRenormaliseMax) return;
+    exact = exact && m >= 1.0 - kUnitMaxTolerance && m <= 1.0 + 1e-6;  // Validate's bound
+  }
+  if (exact) return;
+  spdlog::warn("{}: vignetting channel maxima R {} G {} B {} are not 1; renormalised (each channel divided by its "
+               "maximum)",
+               path.string(), maxima[0], maxima[1], maxima[2]);
+  for (int y = 0; y < rgb.rows; ++y) {
+    auto* row = rgb.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < rgb.cols; ++x)
+      for (int c = 0; c < 3; ++c) row[x][c] = std::min(1.0f, static_cast<float>(row[x][c] / maxima[c]));
+  }
+}
+
 VignettingMap ReadExr(const fs::path& path, std::optional<cv::Size> size) {
   CheckExrHeader(path);
   cv::Mat rgb;
@@ -324,6 +360,7 @@ VignettingMap ReadExr(const fs::path& path, std::optional<cv::Size> size) {
   } catch (const std::exception& e) {
     ThrowFileError(path, std::string("cannot read OpenEXR: ") + e.what());
   }
+  RenormaliseNearUnitMax(path, rgb);
   const std::string problem = VignettingMap::Validate(rgb);
   if (!problem.empty()) ThrowFileError(path, problem);
   std::vector<cv::Mat> planes;
@@ -332,8 +369,9 @@ VignettingMap ReadExr(const fs::path& path, std::optional<cv::Size> size) {
     double max_value = 0.0;
     cv::minMaxLoc(planes[c], nullptr, &max_value);
     if (max_value < 1.0 - kUnitMaxTolerance)
-      ThrowFileError(path, fmt::format("channel {} has maximum {}, expected 1 (maps are normalised to unit maximum)",
-                                       "RGB"[c], max_value));
+      ThrowFileError(path, fmt::format("channel {} has maximum {}, expected 1 (maps are normalised to unit maximum; "
+                                       "maxima within [{}, {}] are renormalised)",
+                                       "RGB"[c], max_value, kRenormaliseMin, kRenormaliseMax));
   }
   return VignettingMap(rgb);
 }
