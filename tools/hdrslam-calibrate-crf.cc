@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
       "a static camera. Output: the CRF text file of docs/formats.md."};
   ToolContext context;
   AddCommonOptions(app, context);
-  std::filesystem::path input, output, plot, report, compare;
+  std::filesystem::path input, output, plot, report, compare, outliers;
   CrfCalibrationOptions options;
   std::vector<int> valid_range;
   bool overwrite = false;
@@ -31,10 +31,13 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", output,
                  "Output CRF file (text, docs/formats.md); refused if it exists, unless --overwrite")->required();
   app.add_flag("--overwrite", overwrite,
-               "Replace existing output files (-o, --plot, --report); an input (the list file, an image, --compare) "
+               "Replace existing output files (-o, --plot, --report, --outliers); an input (the list file, an image, --compare) "
                "is never replaced");
   app.add_option("--plot", plot, "Write a PNG plot of the three curves (linear and log axes; a difference panel with --compare)");
   app.add_option("--report", report, "Write a JSON report (samples per level, residuals, Ceres summaries)");
+  app.add_option("--outliers", outliers,
+                 "Write an 8-bit PNG mask of the image size: 255 where a pixel's observation in some image is an "
+                 "outlier (in two channels, or its only valid one), 0 elsewhere");
   app.add_option("--compare", compare,
                  "A reference CRF (e.g. ground truth): logs the difference and draws it dashed in the plot");
   app.add_option("--valid-range", valid_range, "Inclusive levels LO HI that carry information [default: detected]")
@@ -63,8 +66,16 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::Range(0, 1000000));
   app.add_option("--seed", options.seed, "Seed of the pixel sampling")->capture_default_str();
   app.add_option("--max-residual", options.max_residual_rms,
-                 "Fail when the per-pixel residual RMS exceeds this (log units; good stacks give 0.05-0.2)")
+                 "Fail when the inliers' residual RMS exceeds this (log units; good stacks give 0.05-0.2). Inliers: "
+                 "observations within 3 robust sigmas (MAD) of the fit; outliers (fill, moved pixels) do not count")
       ->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--min-inlier-fraction", options.min_inlier_fraction,
+                 "Fail when a channel has fewer inliers than this fraction of its observations")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--constant-tolerance", options.constant_tolerance,
+                 "Exclude pixels within this many levels in every image although the exposure varies > 4x (fill, "
+                 "clipped borders; -1 = keep them)")
+      ->capture_default_str()->check(CLI::Range(-1, 255));
 
   auto check_options = [&] {
     if (valid_range.size() == 2) {
@@ -77,6 +88,8 @@ int main(int argc, char** argv) {
   return RunTool(app, context, argc, argv, check_options, [&] {
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the plot is written as PNG (.png)");
     if (!report.empty() && report.extension() != ".json") ThrowFileError(report, "the report is JSON (.json)");
+    if (!outliers.empty() && outliers.extension() != ".png")
+      ThrowFileError(outliers, "the outlier mask is written as PNG (.png)");
     const ExposureStack stack = ReadExposureStack(input);  // the list only: no pixels read yet
     std::vector<std::filesystem::path> inputs = {input, compare};
     for (const StackImage& image : stack.images) inputs.push_back(image.path);
@@ -84,6 +97,7 @@ int main(int argc, char** argv) {
     const auto output_temp = outputs.Add(output);
     const auto plot_temp = outputs.Add(plot);
     const auto report_temp = outputs.Add(report);
+    const auto outliers_temp = outputs.Add(outliers);
     std::optional<InverseResponse> reference;
     if (!compare.empty()) reference = ReadInverseResponse(compare);
 
@@ -93,9 +107,11 @@ int main(int argc, char** argv) {
     const CrfCalibrationResult result = NamingInput(input, [&] { return CalibrateCrf(images, exposures, options); });
     if (!result.ok) {
       spdlog::error("{}: {}", input.string(), result.message);
+      spdlog::error("{}: {}; {}", input.string(), result.BriefReport(), result.OutlierReport());
       return 1;
     }
     spdlog::info("{}", result.BriefReport());
+    spdlog::info("{}", result.OutlierReport());
     if (reference) {
       const CrfError difference = CompareInverseResponse(result.response.table(), reference->table());
       spdlog::info("difference to {} over levels 5..250 after a per-channel scale fit: {}", compare.string(),
@@ -112,6 +128,7 @@ int main(int argc, char** argv) {
     if (!plot.empty())
       WriteImage(plot_temp,
                  RenderResponsePlot(result.response, reference ? &*reference : nullptr, compare.filename()));
+    if (!outliers.empty()) WriteImage(outliers_temp, result.outlier_mask);
     if (!report.empty()) {
       nlohmann::json json = result.ToJson();
       json["input"] = input.string();

@@ -247,3 +247,84 @@ TEST(CalibrateCrfTool, RelativeOutputDirectoriesGiveReadableLists) {
 
 }  // namespace
 }  // namespace hdrslam
+
+namespace hdrslam {
+namespace {
+
+// Issue 21, item 1: --outliers writes the mask (8-bit, image size) of the pixels with an outlier observation; a
+// moving patch is what it shows. The output rules of the other outputs apply (refused if it exists, unless
+// --overwrite; never an input; nothing written when the run fails).
+TEST(CalibrateCrfTool, OutlierMaskCoversAMovingPatch) {
+  TempDir dir;
+  const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
+  StackSimulationOptions options;
+  options.width = 160;
+  options.height = 120;
+  options.num_exposures = 12;
+  options.seed = 2;
+  options.moving_patch_fraction = 0.05;
+  const SimulatedStack stack = SimulateExposureStack(model, options);
+  const fs::path list = WriteSimulatedStack(stack, dir / "stack");
+  fs::create_directories(dir / "out");
+  const fs::path mask_path = dir / "out" / "mask.png", report = dir / "out" / "crf.json";
+  const std::string args = Quote(list) + " -o " + Quote(dir / "out" / "crf.txt") + " --outliers " +
+                           Quote(mask_path) + " --report " + Quote(report);
+  const auto run = RunToolCommand("calibrate-crf", args);
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_NE(run.output.find("outliers:"), std::string::npos) << run.output;
+  EXPECT_NE(run.output.find("inliers R"), std::string::npos) << run.output;
+  const cv::Mat mask = ReadImage(mask_path);
+  ASSERT_EQ(mask.type(), CV_8UC1);
+  ASSERT_EQ(mask.size(), cv::Size(160, 120));
+  EXPECT_EQ(cv::countNonZero((mask != 0) & (mask != 255)), 0);  // 0 or 255 only
+  // The library test's bounds (crf_robust_test.cc): >= 80% of the moved pixels, < 5% of the undisturbed ones.
+  const double moved = static_cast<double>(cv::countNonZero(mask & stack.moved)) / cv::countNonZero(stack.moved);
+  const cv::Mat still = stack.disturbed == 0;
+  const double noise = static_cast<double>(cv::countNonZero(mask & still)) / cv::countNonZero(still);
+  EXPECT_GE(moved, 0.8);
+  EXPECT_LT(noise, 0.05);
+  const auto json = nlohmann::json::parse(ReadText(report));
+  EXPECT_GT(json["outlier_pixel_fraction"].get<double>(), 0.0);
+  EXPECT_GT(json["channels"]["R"]["inlier_fraction"].get<double>(), 0.6);
+  EXPECT_TRUE(json["channels"]["B"].contains("inlier_residual_rms_log"));
+
+  // An existing mask is refused without --overwrite (and nothing else is written), replaced with it.
+  const auto refused = RunToolCommand("calibrate-crf", Quote(list) + " -q -o " + Quote(dir / "out" / "other.txt") +
+                                                           " --outliers " + Quote(mask_path));
+  EXPECT_EQ(refused.exit_code, 1) << refused.output;
+  EXPECT_FALSE(fs::exists(dir / "out" / "other.txt"));
+  EXPECT_EQ(RunToolCommand("calibrate-crf", args + " -q --overwrite").exit_code, 0);
+  // Never an input: the mask path naming a stack image is refused.
+  const auto input = RunToolCommand("calibrate-crf", Quote(list) + " -q -o " + Quote(dir / "out" / "x.txt") +
+                                                         " --overwrite --outliers " + Quote(dir / "stack" / "stack_03.png"));
+  EXPECT_EQ(input.exit_code, 1) << input.output;
+  EXPECT_FALSE(fs::exists(dir / "out" / "x.txt"));
+  // Not PNG: refused before any work.
+  EXPECT_EQ(RunToolCommand("calibrate-crf", Quote(list) + " -q -o " + Quote(dir / "out" / "y.txt") + " --outliers " +
+                                                Quote(dir / "out" / "mask.jpg"))
+                .exit_code,
+            1);
+  EXPECT_FALSE(fs::exists(dir / "out" / "y.txt"));
+}
+
+// Shuffled exposure labels fail with both figures in the message and write nothing, whatever --min-inlier-fraction.
+TEST(CalibrateCrfTool, ShuffledExposuresFailAndTheHelpExplainsTheRule) {
+  StackFixture f;
+  std::string shuffled;
+  const int order[] = {5, 0, 9, 2, 11, 7, 1, 10, 3, 8, 4, 6};
+  for (int k = 0; k < 12; ++k) shuffled += fmt::format("stack/stack_{:02d}.png {}\n", k, f.stack.exposures_ms[order[k]]);
+  WriteText(f.dir / "shuffled.txt", shuffled);
+  const auto run = RunToolCommand("calibrate-crf", f.Args(f.dir / "shuffled.txt", "--outliers " +
+                                                                                      Quote(f.Out("mask.png"))));
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_NE(run.output.find("do not fit the model"), std::string::npos) << run.output;
+  EXPECT_TRUE(ListFiles(f.dir / "out").empty());
+  const auto help = RunToolCommand("calibrate-crf", "--help");
+  EXPECT_NE(help.output.find("--min-inlier-fraction"), std::string::npos);
+  EXPECT_NE(help.output.find("inliers' residual RMS"), std::string::npos);
+  EXPECT_NE(help.output.find("--outliers"), std::string::npos);
+  EXPECT_EQ(RunToolCommand("calibrate-crf", f.Args(f.list, "--min-inlier-fraction 1.5")).exit_code, 2);
+}
+
+}  // namespace
+}  // namespace hdrslam

@@ -12,16 +12,18 @@
 
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/radiometry/crf_costs.h"
+#include "hdrslam/radiometry/crf_internal.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/plot.h"
 #include "hdrslam/util/progress.h"
+#include "hdrslam/util/statistics.h"
 #include "hdrslam/util/timer.h"
 
 namespace hdrslam {
 namespace {
+using namespace crf_internal;
 
-constexpr int kLevels = InverseResponse::kLevels;
 constexpr int kMinObservedLevels = 8;  // fewer observed levels per channel cannot define a curve
 
 // One residual: sample `sample` (a pixel, or a group of pixels of equal irradiance) seen at one exposure,
@@ -41,117 +43,9 @@ struct ChannelFit {
   std::vector<double> g;  // log inverse response, valid levels only meaningful
   std::vector<int> counts;
   int grouped_pixels = 0;
-  double residual_rms = 0.0;
   std::string report;
   bool usable = true;  // Ceres returned a usable solution in every pass
 };
-
-// A clip level is one where pixels pile up: many more than on the few levels next to it.
-bool IsPileUp(const std::array<std::int64_t, kLevels>& histogram, int level, int direction) {
-  std::int64_t neighbours = 0;
-  for (int k = 1; k <= 4; ++k) neighbours += histogram[std::clamp(level - direction * k, 0, kLevels - 1)];
-  return histogram[level] > 0 && histogram[level] > 2 * (neighbours / 4 + 1);
-}
-
-std::pair<int, int> DetectValidRange(const std::vector<cv::Mat>& images, const CrfCalibrationOptions& options) {
-  std::array<std::int64_t, kLevels> histogram{};
-  for (const cv::Mat& image : images) {
-    const auto* p = image.ptr<std::uint8_t>();
-    const std::size_t n = image.total() * 3;
-    for (std::size_t i = 0; i < n; ++i) ++histogram[p[i]];
-  }
-  int lowest = 0, highest = kLevels - 1;
-  while (lowest < kLevels - 1 && histogram[lowest] == 0) ++lowest;
-  while (highest > 0 && histogram[highest] == 0) --highest;
-  int lo = IsPileUp(histogram, lowest, -1) ? lowest + 1 : lowest;
-  int hi = IsPileUp(histogram, highest, +1) ? highest - 1 : highest;
-  if (options.valid_min >= 0) lo = options.valid_min;
-  if (options.valid_max >= 0) hi = options.valid_max;
-  return {lo, hi};
-}
-
-// Per image, a bit per channel (1 << c) marking observations not to use: every channel of a pixel that is
-// overexposed in any channel or within the dilation radius of one (blooming), and any channel whose level
-// contradicts the neighbouring exposures. A static scene's level never falls as the exposure grows, so a
-// level more than `tolerance` below the next shorter exposure's, or above the next longer one's, is an
-// outlier (a moving object, a glitch); both sides of the contradiction are dropped.
-std::vector<cv::Mat> ObservationMasks(const std::vector<cv::Mat>& images, const std::vector<double>& exposures_ms,
-                                      int valid_max, int dilation_px, int tolerance) {
-  std::vector<cv::Mat> masks(images.size());
-  ParallelFor(0, images.size(), [&](std::size_t k) {
-    std::vector<cv::Mat> planes;
-    cv::split(images[k], planes);
-    cv::Mat over = planes[0] > valid_max;
-    over |= planes[1] > valid_max;
-    over |= planes[2] > valid_max;
-    if (dilation_px > 0) {
-      const cv::Mat kernel =
-          cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * dilation_px + 1, 2 * dilation_px + 1));
-      cv::dilate(over, over, kernel);
-    }
-    masks[k] = over & 0x7;
-  });
-  if (tolerance < 0) return masks;
-  std::vector<int> order(images.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return exposures_ms[a] < exposures_ms[b]; });
-  const int num_pixels = images[0].rows * images[0].cols;
-  for (std::size_t r = 1; r < order.size(); ++r) {
-    const int shorter = order[r - 1], longer = order[r];
-    if (exposures_ms[longer] <= exposures_ms[shorter]) continue;  // equal exposures: no ordering to check
-    const auto* a = images[shorter].ptr<cv::Vec3b>();
-    const auto* b = images[longer].ptr<cv::Vec3b>();
-    auto* mask_a = masks[shorter].ptr<std::uint8_t>();
-    auto* mask_b = masks[longer].ptr<std::uint8_t>();
-    for (int p = 0; p < num_pixels; ++p) {
-      for (int c = 0; c < 3; ++c) {
-        if (b[p][c] + tolerance < a[p][c]) {
-          mask_a[p] |= 1 << c;
-          mask_b[p] |= 1 << c;
-        }
-      }
-    }
-  }
-  return masks;
-}
-
-// Stratified sampling: walk the pixels in a seeded random order and keep a pixel when one of its valid
-// observations falls on a level (of any channel) that still has fewer than the target count.
-std::vector<int> SamplePixels(const std::vector<cv::Mat>& images, const std::vector<cv::Mat>& masks, int lo,
-                              int hi, const CrfCalibrationOptions& options) {
-  const int num_pixels = images[0].rows * images[0].cols;
-  std::vector<int> order(num_pixels);
-  std::iota(order.begin(), order.end(), 0);
-  std::mt19937_64 rng(options.seed);
-  std::shuffle(order.begin(), order.end(), rng);
-
-  std::array<std::array<int, kLevels>, 3> counts{};
-  int levels_missing = 3 * (hi - lo + 1);
-  std::vector<int> selected;
-  std::vector<std::array<int, 3>> levels(images.size());
-  for (int pixel : order) {
-    bool wanted = false;
-    for (std::size_t k = 0; k < images.size(); ++k) {
-      const int masked = masks[k].ptr<std::uint8_t>()[pixel];
-      const auto& rgb = images[k].ptr<cv::Vec3b>()[pixel];
-      for (int c = 0; c < 3; ++c) {
-        const int level = rgb[c];
-        levels[k][c] = ((masked >> c & 1) || level < lo || level > hi) ? -1 : level;
-        if (levels[k][c] >= 0 && counts[c][level] < options.samples_per_level) wanted = true;
-      }
-    }
-    if (!wanted) continue;
-    selected.push_back(pixel);
-    for (std::size_t k = 0; k < images.size(); ++k) {
-      for (int c = 0; c < 3; ++c) {
-        const int level = levels[k][c];
-        if (level >= 0 && ++counts[c][level] == options.samples_per_level) --levels_missing;
-      }
-    }
-    if (levels_missing <= 0 || static_cast<int>(selected.size()) >= options.max_pixels) break;
-  }
-  return selected;
-}
 
 // Pool-adjacent-violators: the weighted least-squares non-decreasing fit to values[lo..hi].
 void MakeNonDecreasing(std::vector<double>& values, const std::vector<double>& weights, int lo, int hi) {
@@ -174,15 +68,6 @@ void MakeNonDecreasing(std::vector<double>& values, const std::vector<double>& w
   int i = lo;
   for (const Block& block : blocks)
     for (int k = 0; k < block.size; ++k) values[i++] = block.value;
-}
-
-// Debevec's hat weight over [lo, hi], floored so the end levels still count.
-std::vector<double> HatWeights(int lo, int hi) {
-  std::vector<double> weight(kLevels, 0.0);
-  const double half = 0.5 * (hi - lo) + 1.0;
-  for (int level = lo; level <= hi; ++level)
-    weight[level] = std::max(0.05, std::min(level - lo + 1, hi - level + 1) / half);
-  return weight;
 }
 
 // One Ceres solve of the Debevec-Malik problem for one channel: samples are eliminated (Schur), the reduced
@@ -412,21 +297,6 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
   for (int level = 0; level < kLevels; ++level) monotone_weight[level] = counts[level] + 1.0;
   MakeNonDecreasing(fit.g, monotone_weight, lo, hi);
 
-  // Per-pixel residual RMS under the final curve.
-  const std::vector<double> final_log_irradiance = PixelLogIrradiance(data, fit.g, weight);
-  double sum = 0.0, n = 0.0;
-  const int num_pixels = data.images[0].rows * data.images[0].cols;
-  for (std::size_t k = 0; k < data.images.size(); ++k) {
-    for (int p = 0; p < num_pixels; p += 7) {  // every 7th pixel is plenty for a summary figure
-      const int level = data.Level(k, p);
-      if (level < 0 || !std::isfinite(final_log_irradiance[p])) continue;
-      const double r = final_log_irradiance[p] + data.log_exposures[k] - fit.g[level];
-      sum += r * r;
-      n += 1.0;
-    }
-  }
-  fit.residual_rms = n > 0 ? std::sqrt(sum / n) : 0.0;
-  spdlog::debug("crf: channel {} residuals done {:.3f} s", data.channel, timer.ElapsedSeconds());
   return fit;
 }
 
@@ -438,6 +308,33 @@ std::array<double, kLevels> ToTable(const std::vector<double>& g, int lo, int hi
   const double top_slope = hi > lo ? table[hi] - table[hi - 1] : 0.0;
   for (int level = hi + 1; level < kLevels; ++level) table[level] = table[hi] + (level - hi) * top_slope;
   return table;
+}
+
+// The three channels' fits on one sample.
+std::array<ChannelFit, 3> FitChannels(const std::vector<cv::Mat>& images, const std::vector<cv::Mat>& masks,
+                                      const std::vector<double>& log_exposures, const std::vector<int>& pixels,
+                                      int lo, int hi, const CrfCalibrationOptions& options) {
+  std::array<ChannelFit, 3> fits;
+  Progress progress("fitting response (3 channels)", 3);
+  const auto fit = [&](std::size_t c) {
+    const ChannelData data{images, masks, log_exposures, static_cast<int>(c), lo, hi};
+    fits[c] = FitChannel(data, pixels, options);
+    progress.Step();
+  };
+  // One thread per channel unless told to use fewer: three equal tasks on two cores finish sooner
+  // interleaved than as two rounds.
+  if (options.num_threads > 0 && options.num_threads < 3) ParallelFor(0, 3, fit, options.num_threads);
+  else ParallelTasks(3, fit);
+  progress.Done();
+  return fits;
+}
+
+std::array<std::vector<double>, 3> Curves(const std::array<ChannelFit, 3>& fits) {
+  return {fits[0].g, fits[1].g, fits[2].g};
+}
+
+bool Usable(const std::array<ChannelFit, 3>& fits) {
+  return fits[0].usable && fits[1].usable && fits[2].usable;
 }
 
 }  // namespace
@@ -468,6 +365,12 @@ bool CrfCalibrationOptions::Check() const {
   HDRSLAM_CHECK(smoothness >= 0 && std::isfinite(smoothness), "crf: smoothness must be >= 0 (got {})", smoothness);
   HDRSLAM_CHECK(irradiance_groups >= 0, "crf: irradiance_groups must be >= 0 (got {})", irradiance_groups);
   HDRSLAM_CHECK(max_residual_rms > 0, "crf: max_residual_rms must be > 0 (got {})", max_residual_rms);
+  HDRSLAM_CHECK(inlier_sigmas > 0 && std::isfinite(inlier_sigmas), "crf: inlier_sigmas must be > 0 (got {})",
+                inlier_sigmas);
+  HDRSLAM_CHECK(min_inlier_fraction >= 0 && min_inlier_fraction <= 1,
+                "crf: min_inlier_fraction must be in [0, 1] (got {})", min_inlier_fraction);
+  HDRSLAM_CHECK(constant_tolerance >= -1 && constant_tolerance <= 255,
+                "crf: constant_tolerance must be -1 (off) or 0..255 levels (got {})", constant_tolerance);
   HDRSLAM_CHECK(robust_loss_scale > 0, "crf: robust_loss_scale must be > 0 (got {})", robust_loss_scale);
   std::string why;
   HDRSLAM_CHECK(solver.IsValid(&why), "crf: invalid Ceres solver options: {}", why);
@@ -498,35 +401,61 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
                 hi);
   spdlog::info("crf: {} images {}x{}, valid levels [{}, {}]", images.size(), images[0].cols, images[0].rows, lo, hi);
 
-  const auto masks =
-      ObservationMasks(images, exposures_ms, hi, options.saturation_dilation_px, options.monotonicity_tolerance);
-  spdlog::debug("crf: masks after {:.3f} s", timer.ElapsedSeconds());
-  const std::vector<int> pixels = SamplePixels(images, masks, lo, hi, options);
-  spdlog::debug("crf: sampled {} pixels after {:.3f} s", pixels.size(), timer.ElapsedSeconds());
-  HDRSLAM_CHECK(!pixels.empty(), "crf: no pixel has an unsaturated observation in [{}, {}]", lo, hi);
-
   std::vector<double> log_exposures;
   for (double t : exposures_ms) log_exposures.push_back(std::log(t));
-
   CrfCalibrationResult result;
-  std::array<ChannelFit, 3> fits;
-  Progress progress("fitting response (3 channels)", 3);
-  const auto fit = [&](std::size_t c) {
-    const ChannelData data{images, masks, log_exposures, static_cast<int>(c), lo, hi};
-    fits[c] = FitChannel(data, pixels, options);
-    progress.Step();
-  };
-  // One thread per channel unless told to use fewer: three equal tasks on two cores finish sooner
-  // interleaved than as two rounds.
-  if (options.num_threads > 0 && options.num_threads < 3) ParallelFor(0, 3, fit, options.num_threads);
-  else ParallelTasks(3, fit);
-  progress.Done();
+
+  // What the acceptance judges: every observation in range and away from saturation, outside constant regions.
+  std::vector<cv::Mat> observable = SaturationMasks(images, hi, options.saturation_dilation_px);
+  const cv::Mat constant = ConstantPixels(images, exposures_ms, options.constant_tolerance);
+  MaskPixels(observable, constant);
+  result.constant_fraction = static_cast<double>(cv::countNonZero(constant)) / static_cast<double>(constant.total());
+  if (result.constant_fraction > 0)
+    spdlog::info("crf: {:.1f}% of the pixels are constant across the stack (fill, clipped borders): excluded",
+                 100.0 * result.constant_fraction);
+  // What the fit uses: those, less the observations that contradict the exposure order.
+  std::vector<cv::Mat> masks(observable.size());
+  for (std::size_t k = 0; k < masks.size(); ++k) masks[k] = observable[k].clone();
+  AddMonotonicityOutliers(masks, images, exposures_ms, options.monotonicity_tolerance);
+  spdlog::debug("crf: masks after {:.3f} s", timer.ElapsedSeconds());
+  std::vector<int> pixels = SamplePixels(images, masks, lo, hi, options);
+  spdlog::debug("crf: sampled {} pixels after {:.3f} s", pixels.size(), timer.ElapsedSeconds());
+  if (pixels.empty() && result.constant_fraction > 0) {
+    // Nothing varies with the exposure (the same image at every exposure time): a failure of the stack.
+    result.ok = false;
+    result.message = fmt::format(
+        "the images do not fit the model: {:.1f}% of the pixels are constant across the stack although the "
+        "exposure varies {:.0f}x, and no other pixel has an unsaturated observation (the same image at every "
+        "exposure time?)",
+        100.0 * result.constant_fraction,
+        *std::max_element(exposures_ms.begin(), exposures_ms.end()) /
+            *std::min_element(exposures_ms.begin(), exposures_ms.end()));
+    result.num_images = static_cast<int>(images.size());
+    result.seconds = timer.ElapsedSeconds();
+    return result;
+  }
+  HDRSLAM_CHECK(!pixels.empty(), "crf: no pixel has an unsaturated observation in [{}, {}]", lo, hi);
+
+  std::array<ChannelFit, 3> fits = FitChannels(images, masks, log_exposures, pixels, lo, hi, options);
+  Acceptance acceptance = Evaluate(images, observable, log_exposures, Curves(fits), lo, hi, options.inlier_sigmas);
+  // Refit without the outlier observations: Huber bounds an outlier's pull in pass 1, but not how many there are
+  // on a sparse level, and pass 2's gate is centred on pass 1's curve.
+  if (options.refit_without_outliers && Usable(fits) && cv::countNonZero(acceptance.outlier_pixels) > 0) {
+    for (std::size_t k = 0; k < masks.size(); ++k) masks[k] |= acceptance.outliers[k];
+    std::vector<int> refit_pixels = SamplePixels(images, masks, lo, hi, options);
+    if (!refit_pixels.empty()) {
+      pixels = std::move(refit_pixels);
+      fits = FitChannels(images, masks, log_exposures, pixels, lo, hi, options);
+      acceptance = Evaluate(images, observable, log_exposures, Curves(fits), lo, hi, options.inlier_sigmas);
+      result.refitted = true;
+    }
+  }
+  spdlog::debug("crf: fitted and evaluated after {:.3f} s", timer.ElapsedSeconds());
 
   InverseResponse::Table table{};
   for (int c = 0; c < 3; ++c) {
     table[c] = ToTable(fits[c].g, lo, hi);
     result.samples_per_level[c] = fits[c].counts;
-    result.residual_rms[c] = fits[c].residual_rms;
     result.solver_report[c] = fits[c].report;
     for (int level = lo; level <= hi; ++level)
       if (fits[c].counts[level] < options.min_samples_per_level) result.sparse_levels[c].push_back(level);
@@ -536,19 +465,42 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
                    ChannelName(c), result.sparse_levels[c].size(), options.min_samples_per_level,
                    result.sparse_levels[c].front());
   }
-  result.response = InverseResponse(table, lo, hi);
+  // A curve the fit left flat (U equal at both ends) is a failure of the stack, not an exception.
+  const std::string problem = InverseResponse::Validate(table, lo, hi);
+  if (problem.empty()) result.response = InverseResponse(table, lo, hi);
+  result.residual_rms = acceptance.residual_rms;
+  result.inlier_rms = acceptance.inlier_rms;
+  result.inlier_fraction = acceptance.inlier_fraction;
+  result.robust_sigma = acceptance.robust_sigma;
+  result.outliers_per_image = acceptance.outliers_per_image;
+  result.outliers_per_quadrant = acceptance.outliers_per_quadrant;
+  result.outlier_mask = acceptance.outlier_pixels;
   // Expected failures are results, not exceptions: the tool reports them and writes nothing.
+  const char* const kAdvice =
+      "is the scene static, the camera fixed, and did only the exposure time change between images?";
+  if (!problem.empty()) {
+    result.ok = false;
+    result.message = fmt::format("the images do not fit the model (the fitted response is invalid: {}): {}", problem,
+                                 kAdvice);
+  }
   for (int c = 0; c < 3 && result.ok; ++c) {
     if (!fits[c].usable) {
       result.ok = false;
       result.message = fmt::format("channel {}: the solver found no usable solution ({})", ChannelName(c),
                                    fits[c].report);
-    } else if (fits[c].residual_rms > options.max_residual_rms) {
+    } else if (result.inlier_fraction[c] < options.min_inlier_fraction) {
       result.ok = false;
       result.message = fmt::format(
-          "channel {}: the images do not fit the model (residual RMS {:.3f} > {:.3f} log units): is the scene static, "
-          "the camera fixed, and did only the exposure time change between images?",
-          ChannelName(c), fits[c].residual_rms, options.max_residual_rms);
+          "channel {}: the images do not fit the model (only {:.1f}% of the observations are inliers, minimum "
+          "{:.1f}%; inlier residual RMS {:.3f} log units): {}",
+          ChannelName(c), 100.0 * result.inlier_fraction[c], 100.0 * options.min_inlier_fraction,
+          result.inlier_rms[c], kAdvice);
+    } else if (result.inlier_rms[c] > options.max_residual_rms) {
+      result.ok = false;
+      result.message = fmt::format(
+          "channel {}: the images do not fit the model (inlier residual RMS {:.3f} > {:.3f} log units, {:.1f}% "
+          "inliers): {}",
+          ChannelName(c), result.inlier_rms[c], options.max_residual_rms, 100.0 * result.inlier_fraction[c], kAdvice);
     }
   }
   result.num_pixels = static_cast<int>(pixels.size());
@@ -559,11 +511,36 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
 }
 
 std::string CrfCalibrationResult::BriefReport(bool with_seconds) const {
-  return fmt::format("CRF fit: {} images, {} sampled + {} grouped pixels, levels [{}, {}], residual RMS (log) "
-                     "R {:.4f} G {:.4f} B {:.4f}{}",
+  return fmt::format("CRF fit: {} images, {} sampled + {} grouped pixels, levels [{}, {}], inliers R {:.1f}% G "
+                     "{:.1f}% B {:.1f}%, inlier residual RMS (log) R {:.4f} G {:.4f} B {:.4f} (all observations R "
+                     "{:.4f} G {:.4f} B {:.4f}), {:.1f}% of the pixels constant and excluded{}{}",
                      num_images, num_pixels, num_grouped_pixels, response.valid_min(), response.valid_max(),
-                     residual_rms[0], residual_rms[1], residual_rms[2],
+                     100.0 * inlier_fraction[0], 100.0 * inlier_fraction[1], 100.0 * inlier_fraction[2],
+                     inlier_rms[0], inlier_rms[1], inlier_rms[2], residual_rms[0], residual_rms[1], residual_rms[2],
+                     100.0 * constant_fraction, refitted ? ", refitted without the outliers" : "",
                      with_seconds ? fmt::format(", {:.2f} s", seconds) : std::string());
+}
+
+namespace {
+constexpr const char* kQuadrantNames[4] = {"top-left", "top-right", "bottom-left", "bottom-right"};
+}  // namespace
+
+std::string CrfCalibrationResult::OutlierReport() const {
+  const double flagged =
+      outlier_mask.empty() ? 0.0 : static_cast<double>(cv::countNonZero(outlier_mask)) / outlier_mask.total();
+  if (outliers_per_image.empty() || flagged == 0.0) return "outliers: none";
+  const auto image = std::max_element(outliers_per_image.begin(), outliers_per_image.end());
+  const auto quadrant = std::max_element(outliers_per_quadrant.begin(), outliers_per_quadrant.end());
+  std::string text = fmt::format(
+      "outliers: {:.2f}% of the pixels have one; most in image {} ({:.2f}% of its observations; median over the "
+      "images {:.2f}%), and in the {} quadrant ({:.2f}% of its pixels)",
+      100.0 * flagged, image - outliers_per_image.begin(), 100.0 * *image, 100.0 * Median(outliers_per_image),
+      kQuadrantNames[quadrant - outliers_per_quadrant.begin()], 100.0 * *quadrant);
+  // The bounding box of the flagged pixels, when they gather in one part of the image (a moving object).
+  const cv::Rect box = cv::boundingRect(outlier_mask);
+  if (box.area() < 0.5 * outlier_mask.total())
+    text += fmt::format("; all within x {}..{}, y {}..{}", box.x, box.x + box.width - 1, box.y, box.y + box.height - 1);
+  return text;
 }
 
 nlohmann::json CrfCalibrationResult::ToJson() const {
@@ -573,11 +550,20 @@ nlohmann::json CrfCalibrationResult::ToJson() const {
   json["num_sampled_pixels"] = num_pixels;
   json["num_grouped_pixels"] = num_grouped_pixels;
   json["seconds"] = seconds;
+  json["constant_pixel_fraction"] = constant_fraction;
+  json["outlier_pixel_fraction"] =
+      outlier_mask.empty() ? 0.0 : static_cast<double>(cv::countNonZero(outlier_mask)) / outlier_mask.total();
+  json["outliers_per_image"] = outliers_per_image;
+  for (int q = 0; q < 4; ++q) json["outliers_per_quadrant"][kQuadrantNames[q]] = outliers_per_quadrant[q];
+  json["refitted_without_outliers"] = refitted;
   for (int c = 0; c < 3; ++c) {
     nlohmann::json channel;
     channel["samples_per_level"] = samples_per_level[c];
     channel["levels_with_too_few_samples"] = sparse_levels[c];
     channel["residual_rms_log"] = residual_rms[c];
+    channel["inlier_residual_rms_log"] = inlier_rms[c];
+    channel["inlier_fraction"] = inlier_fraction[c];
+    channel["robust_sigma_log"] = robust_sigma[c];
     channel["ceres_summary"] = solver_report[c];
     json["channels"][ChannelName(c)] = channel;
   }

@@ -31,9 +31,20 @@ struct CrfCalibrationOptions {
   int min_samples_per_level = 20;  // levels with fewer are reported (the prior interpolates them)
   double smoothness = 0.5;         // weight of the second-difference prior relative to a typical level's data
   double robust_loss_scale = 0.1;  // Huber threshold on the weighted residual, log units
-  // A fit whose per-pixel residual RMS exceeds this (log units) is a failure: the images do not follow the
-  // model (a moving scene or camera, automatic gain, ...). Good stacks give 0.05-0.2.
+  // Robust acceptance (docs/calibration.md): a pixel observation is an inlier when its residual (log units) lies
+  // within inlier_sigmas robust sigmas (1.4826 MAD, widened by the level's quantisation) of the channel's median.
+  // The fit fails when a channel's inlier fraction is below min_inlier_fraction, or when its inliers' residual
+  // RMS exceeds max_residual_rms (log units; good stacks give 0.05-0.2): the images do not follow the model (a
+  // moving scene or camera, automatic gain, shuffled exposure times, ...).
+  double inlier_sigmas = 3.0;
+  double min_inlier_fraction = 0.6;
   double max_residual_rms = 0.5;
+  // Pixels whose every channel stays within this many levels in every image although the exposure varies by more
+  // than 4x (fill, clipped borders) are excluded before sampling; -1 = keep them.
+  int constant_tolerance = 2;
+  // Refit once without the first fit's outlier observations, so that moving or misregistered pixels do not bias
+  // the curve (the acceptance figures are those of the refit, over all observations).
+  bool refit_without_outliers = true;
   // Pass 2 groups all pixels into this many samples of equal irradiance (under the pass-1 curve) and refits
   // with every pixel of the stack; 0 = pass 1 only (the stratified sample).
   int irradiance_groups = 1000;
@@ -51,7 +62,15 @@ struct CrfCalibrationResult {
   InverseResponse response;
   std::array<std::vector<int>, 3> samples_per_level;  // 256 counts per channel
   std::array<std::vector<int>, 3> sparse_levels;      // valid levels with < min_samples_per_level
-  std::array<double, 3> residual_rms{};              // unweighted, log units
+  std::array<double, 3> residual_rms{};     // unweighted, log units, all observations
+  std::array<double, 3> inlier_rms{};       // the same over the inliers (compared with max_residual_rms)
+  std::array<double, 3> inlier_fraction{};  // of the channel's observations (compared with min_inlier_fraction)
+  std::array<double, 3> robust_sigma{};     // 1.4826 MAD of the residuals, log units
+  double constant_fraction = 0.0;           // of the pixels, excluded as constant across the stack
+  std::vector<double> outliers_per_image;   // fraction of each image's observations (all channels) that are outliers
+  std::array<double, 4> outliers_per_quadrant{};  // fraction of the pixels flagged: top-left, top-right, bottom-left, -right
+  cv::Mat outlier_mask;  // CV_8UC1, image size: 255 where a pixel had an outlier observation in any image/channel
+  bool refitted = false;  // the curve is the refit without the first fit's outliers
   std::array<std::string, 3> solver_report;          // Ceres BriefReport of the final pass
   int num_pixels = 0;          // pass 1: stratified sample, one unknown each
   int num_grouped_pixels = 0;  // pass 2: pixels behind the irradiance groups (0 if pass 2 is off)
@@ -59,6 +78,7 @@ struct CrfCalibrationResult {
   double seconds = 0.0;
 
   std::string BriefReport(bool with_seconds = true) const;  // without: the same text for the same inputs
+  std::string OutlierReport() const;  // where the outliers lie: the worst image and quadrant, the excluded pixels
   nlohmann::json ToJson() const;
 };
 

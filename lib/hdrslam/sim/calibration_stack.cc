@@ -40,6 +40,31 @@ cv::Mat UniformSmoothField(int width, int height, std::mt19937_64& rng) {
   return equalised;
 }
 
+// The fill strips and the outlier observations, drawn after the images so that they do not change the rest.
+void AddFillAndOutliers(SimulatedStack& stack, const StackSimulationOptions& options) {
+  std::mt19937_64 rng(options.seed * 104729u + 3u);
+  const int w = options.width, h = options.height;
+  const cv::Vec3b fill(static_cast<std::uint8_t>(options.fill_rgb[0]), static_cast<std::uint8_t>(options.fill_rgb[1]),
+                       static_cast<std::uint8_t>(options.fill_rgb[2]));
+  std::uniform_int_distribution<int> jitter(0, options.fill_jitter_px);
+  std::uniform_int_distribution<int> pixel(0, w * h - 1), level(0, 255);
+  for (cv::Mat& image : stack.images) {
+    if (options.fill_border_px > 0) {
+      const int border = options.fill_border_px + jitter(rng);
+      cv::Mat strips = cv::Mat::ones(h, w, CV_8UC1) * 255;
+      strips(cv::Rect(border, border, w - 2 * border, h - 2 * border)).setTo(0);
+      image.setTo(fill, strips);
+      stack.disturbed |= strips;
+    }
+    const int outliers = static_cast<int>(std::lround(options.outlier_fraction * w * h));
+    for (int i = 0; i < outliers; ++i) {
+      const int p = pixel(rng);
+      for (int c = 0; c < 3; ++c) image.ptr<cv::Vec3b>()[p][c] = static_cast<std::uint8_t>(level(rng));
+      stack.disturbed.ptr<std::uint8_t>()[p] = 255;
+    }
+  }
+}
+
 }  // namespace
 
 bool StackSimulationOptions::Check() const {
@@ -54,6 +79,17 @@ bool StackSimulationOptions::Check() const {
                 max_irradiance);
   HDRSLAM_CHECK(mid_grey_electrons > 0 && read_noise_electrons >= 0,
                 "stack simulation: mid_grey_electrons must be > 0 and read_noise_electrons >= 0");
+  HDRSLAM_CHECK(fill_border_px >= 0 && fill_jitter_px >= 0 && 2 * (fill_border_px + fill_jitter_px) < std::min(width, height),
+                "stack simulation: fill_border_px and fill_jitter_px must be >= 0 and leave an interior (got {}, {})",
+                fill_border_px, fill_jitter_px);
+  for (const int level : fill_rgb)
+    HDRSLAM_CHECK(level >= 0 && level <= 255, "stack simulation: fill_rgb levels must be in 0..255 (got {})", level);
+  HDRSLAM_CHECK(outlier_fraction >= 0 && outlier_fraction <= 1,
+                "stack simulation: outlier_fraction must be in [0, 1] (got {})", outlier_fraction);
+  HDRSLAM_CHECK(moving_patch_fraction >= 0 && moving_patch_fraction <= 0.5,
+                "stack simulation: moving_patch_fraction must be in [0, 0.5] (got {})", moving_patch_fraction);
+  HDRSLAM_CHECK(moving_patch_gain > 0 && std::isfinite(moving_patch_gain),
+                "stack simulation: moving_patch_gain must be > 0 (got {})", moving_patch_gain);
   return true;
 }
 
@@ -83,6 +119,17 @@ SimulatedStack SimulateExposureStack(const CameraResponseModel& response, const 
   for (int c = 0; c < 3; ++c) mid_exposure[c] = response.channels[c].Inverse(128.0 / 255.0);
 
   const int n = options.num_exposures;
+  // The moving patch's square, one seeded position per image.
+  std::mt19937_64 patch_rng(options.seed * 7919u + 17u);
+  const int side = static_cast<int>(std::lround(std::sqrt(options.moving_patch_fraction * w * h)));
+  std::vector<cv::Rect> patches;
+  for (int k = 0; k < n; ++k) {
+    std::uniform_int_distribution<int> px(0, std::max(0, w - side)), py(0, std::max(0, h - side));
+    const int x0 = px(patch_rng), y0 = py(patch_rng);
+    patches.emplace_back(x0, y0, side, side);
+  }
+  stack.disturbed = cv::Mat::zeros(h, w, CV_8UC1);
+  stack.moved = cv::Mat::zeros(h, w, CV_8UC1);
   Progress progress("simulating exposure stack", n);
   for (int k = 0; k < n; ++k, progress.Step()) {
     const double t = n == 1 ? options.min_exposure_ms
@@ -96,20 +143,38 @@ SimulatedStack SimulateExposureStack(const CameraResponseModel& response, const 
       std::normal_distribution<double> normal(0.0, 1.0);
       const auto* e = stack.irradiance.ptr<cv::Vec3f>(static_cast<int>(row));
       auto* out = image.ptr<cv::Vec3b>(static_cast<int>(row));
+      const cv::Rect& patch = patches[k];
+      const bool patch_row = side > 0 && static_cast<int>(row) >= patch.y && static_cast<int>(row) < patch.br().y;
       for (int x = 0; x < w; ++x) {
+        const bool covered = patch_row && x >= patch.x && x < patch.br().x;
+        cv::Vec3b unmoved;
         for (int c = 0; c < 3; ++c) {
-          const double exposure = t * e[x][c];
-          const double electrons = exposure / mid_exposure[c] * options.mid_grey_electrons;
-          const double sigma = std::sqrt(std::max(electrons, 0.0) + options.read_noise_electrons *
-                                                                        options.read_noise_electrons);
-          const double noisy = std::max(0.0, electrons + sigma * normal(row_rng));
-          const double y_value = response.channels[c].Forward(noisy / options.mid_grey_electrons * mid_exposure[c]);
-          out[x][c] = static_cast<std::uint8_t>(std::clamp(std::lround(y_value * 255.0), 0L, 255L));
+          // One normal draw per channel whatever the options, so the undisturbed pixels stay the same.
+          const double z = normal(row_rng);
+          const auto render = [&](double gain) {
+            const double electrons = gain * t * e[x][c] / mid_exposure[c] * options.mid_grey_electrons;
+            const double sigma = std::sqrt(std::max(electrons, 0.0) + options.read_noise_electrons *
+                                                                          options.read_noise_electrons);
+            const double noisy = std::max(0.0, electrons + sigma * z);
+            const double y_value =
+                response.channels[c].Forward(noisy / options.mid_grey_electrons * mid_exposure[c]);
+            return static_cast<std::uint8_t>(std::clamp(std::lround(y_value * 255.0), 0L, 255L));
+          };
+          unmoved[c] = render(1.0);
+          out[x][c] = covered ? render(options.moving_patch_gain) : unmoved[c];
         }
+        if (!covered) continue;
+        stack.disturbed.ptr<std::uint8_t>(static_cast<int>(row))[x] = 255;
+        const cv::Vec3b& seen = out[x];
+        bool changed = false;
+        for (int c = 0; c < 3; ++c) changed = changed || (seen[c] >= 2 && std::abs(seen[c] - unmoved[c]) > 4);
+        if (changed && std::max({seen[0], seen[1], seen[2]}) <= 253)
+          stack.moved.ptr<std::uint8_t>(static_cast<int>(row))[x] = 255;
       }
     });
     stack.images.push_back(image);
   }
+  AddFillAndOutliers(stack, options);
   return stack;
 }
 
