@@ -11,6 +11,7 @@
 #include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/util/heatmap.h"
 #include "hdrslam/util/plot.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 namespace {
@@ -46,12 +47,7 @@ cv::Mat ReportHistogram(const std::string& title, const std::string& x_label, co
   std::vector<double> finite;
   for (double v : values)
     if (std::isfinite(v)) finite.push_back(v);
-  double top = 0.0;
-  if (!finite.empty()) {
-    const std::size_t rank = finite.size() * 99 / 100;
-    std::nth_element(finite.begin(), finite.begin() + rank, finite.end());
-    top = finite[rank];
-  }
+  const double top = finite.empty() ? 0.0 : Percentile(std::move(finite), 99.0);
   PlotPanel panel{title, x_label + " (last bin: the 1% beyond)", "fraction", false,
                   {HistogramSeries(values, kBins, top, "", cv::Scalar(30, 90, 200))}};
   return RenderPlot({panel});

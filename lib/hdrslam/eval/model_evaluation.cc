@@ -12,6 +12,7 @@
 #include "hdrslam/radiometry/display.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 namespace {
@@ -130,7 +131,7 @@ ModelEvaluation EvaluateModel(const Scene& scene, const SurfelPlyData& ply, cons
     if (std::isfinite(d)) distances.push_back(d), distances_float.push_back(d);
   result.surface_outliers = model.size() - distances.size();
   result.surface_distance_m = ErrorStatistics::Of(distances);
-  result.surface_distance_p90_m = Percentile(distances_float, 90.0);
+  result.surface_distance_p90_m = distances_float.empty() ? 0.0 : Percentile(std::move(distances_float), 90.0);
 
   // Classes of true luminance: bounds from the seen surface (area-weighted) or from the evaluated surfels.
   std::vector<double> voxel_luminance;

@@ -12,6 +12,7 @@
 #include "hdrslam/sim/render.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 namespace {
@@ -41,27 +42,6 @@ std::uint64_t OffsetKey(std::uint64_t key, int dx, int dy, int dz) {
   // Neighbour cells; callers stay away from the clamped border, so the fields do not over- or underflow.
   const std::int64_t d = dx + (std::int64_t{dy} << 21) + (std::int64_t{dz} << 42);
   return static_cast<std::uint64_t>(static_cast<std::int64_t>(key) + d);
-}
-
-}  // namespace
-
-double Percentile(std::vector<float> values, double percent) {
-  if (values.empty()) return 0.0;
-  const std::size_t rank = std::min(
-      values.size() - 1, static_cast<std::size_t>(std::max(1.0, std::ceil(percent / 100.0 * values.size()))) - 1);
-  std::nth_element(values.begin(), values.begin() + rank, values.end());
-  return values[rank];
-}
-
-namespace {
-
-double Median(std::vector<double>* values) {
-  if (values->empty()) return std::numeric_limits<double>::quiet_NaN();
-  const std::size_t half = values->size() / 2;
-  std::nth_element(values->begin(), values->begin() + half, values->end());
-  double m = (*values)[half];
-  if (values->size() % 2 == 0) m = 0.5 * (m + *std::max_element(values->begin(), values->begin() + half));
-  return m;
 }
 
 }  // namespace
@@ -364,13 +344,13 @@ RadianceErrorResult RadianceError(const std::vector<Eigen::Vector3d>& truth, con
   // A CRF fixes each channel only up to scale: truth_c ~ scale_c estimate_c, scale_c = median(truth / estimate).
   if (fit == ScaleFit::kPerChannel) {
     for (int c = 0; c < 3; ++c) {
-      const double m = Median(&ratios[c]);
+      const double m = Median(std::move(ratios[c]));
       result.channel_scale[c] = std::isfinite(m) ? m : 1.0;
     }
   } else {
     std::vector<double> pooled;
     for (const auto& r : ratios) pooled.insert(pooled.end(), r.begin(), r.end());
-    const double m = Median(&pooled);
+    const double m = Median(std::move(pooled));
     result.channel_scale.setConstant(std::isfinite(m) ? m : 1.0);
   }
   result.evaluated = evaluated.size();

@@ -82,9 +82,6 @@ struct CompletenessResult {
 CompletenessResult ValidColourCompleteness(const SeenSurface& seen, const ModelSamples& model,
                                            double radius_m = 0.01, int num_threads = 0);
 
-// Nearest-rank percentile (percent in [0, 100]) of an unsorted copy; 0 for no values.
-double Percentile(std::vector<float> values, double percent);
-
 // -------------------------------------------------------------------------------------- radiance error
 struct RadianceErrorOptions {
   // The truth of a surfel is Scene::RadianceAt: the radiance of the nearest surface point within this distance

@@ -8,6 +8,7 @@
 #include <Eigen/SVD>
 
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 
@@ -35,10 +36,7 @@ ErrorStatistics ErrorStatistics::Of(std::vector<double> errors) {
   }
   s.mean = sum / errors.size();
   s.rmse = std::sqrt(sum2 / errors.size());
-  const std::size_t half = errors.size() / 2;
-  std::nth_element(errors.begin(), errors.begin() + half, errors.end());
-  s.median = errors[half];
-  if (errors.size() % 2 == 0) s.median = 0.5 * (s.median + *std::max_element(errors.begin(), errors.begin() + half));
+  s.median = Median(std::move(errors));
   return s;
 }
 

@@ -12,6 +12,7 @@
 #include "hdrslam/slam/hdr_colour.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/progress.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 
@@ -59,12 +60,9 @@ StackFiles ReadStackFiles(const std::filesystem::path& stack_path, const std::fi
   return files;
 }
 
-double NthValue(std::vector<float> values, double percent) {  // nearest rank; 0 for none
-  if (values.empty()) return 0.0;
-  const std::size_t rank = std::min(values.size() - 1,
-                                    static_cast<std::size_t>(std::max(1.0, std::ceil(percent / 100.0 * values.size()))) - 1);
-  std::nth_element(values.begin(), values.begin() + rank, values.end());
-  return values[rank];
+// util/statistics.h's nearest-rank Percentile, 0 for no values (the report prints a number, not NaN).
+double PercentileOrZero(const std::vector<float>& values, double percent) {
+  return values.empty() ? 0.0 : Percentile(values, percent);
 }
 
 }  // namespace
@@ -198,10 +196,10 @@ StackConsistencyResult ExposureStackConsistency(const std::vector<cv::Mat>& imag
         differences.push_back(worst);
       }
     pair.pixels = differences.size();
-    pair.median = NthValue(differences, 50.0);
-    pair.p90 = NthValue(differences, 90.0);
+    pair.median = PercentileOrZero(differences, 50.0);
+    pair.p90 = PercentileOrZero(differences, 90.0);
     for (int c = 0; c < 3; ++c) {
-      pair.median_ratio[c] = ratios[c].empty() ? 1.0 : NthValue(ratios[c], 50.0);
+      pair.median_ratio[c] = ratios[c].empty() ? 1.0 : PercentileOrZero(ratios[c], 50.0);
       result.worst_ratio_deviation = std::max(result.worst_ratio_deviation, std::abs(pair.median_ratio[c] - 1.0));
     }
     result.differences.insert(result.differences.end(), differences.begin(), differences.end());
@@ -211,8 +209,8 @@ StackConsistencyResult ExposureStackConsistency(const std::vector<cv::Mat>& imag
   }
   progress.Done();
   result.pixels = result.differences.size();
-  result.median = NthValue(result.differences, 50.0);
-  result.p90 = NthValue(result.differences, 90.0);
+  result.median = PercentileOrZero(result.differences, 50.0);
+  result.p90 = PercentileOrZero(result.differences, 90.0);
   return result;
 }
 

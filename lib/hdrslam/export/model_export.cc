@@ -14,6 +14,7 @@
 #include "hdrslam/util/interrupt.h"
 #include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;

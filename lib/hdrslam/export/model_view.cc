@@ -9,6 +9,7 @@
 #include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 namespace {

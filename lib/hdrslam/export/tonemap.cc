@@ -8,6 +8,7 @@
 #include "hdrslam/radiometry/display.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 namespace {

@@ -16,6 +16,7 @@
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/plot.h"
 #include "hdrslam/util/progress.h"
+#include "hdrslam/util/statistics.h"
 #include "hdrslam/util/timer.h"
 
 namespace hdrslam {
@@ -212,9 +213,7 @@ ceres::Solver::Summary Solve(const std::vector<Observation>& observations, int n
   }
   // The prior's strength is relative to a typical level's data, so it interpolates sparse levels and barely
   // moves well-sampled ones.
-  std::vector<double> sampled(counts.begin() + lo, counts.begin() + hi + 1);
-  std::nth_element(sampled.begin(), sampled.begin() + sampled.size() / 2, sampled.end());
-  const double typical = std::max(1.0, sampled[sampled.size() / 2]);
+  const double typical = std::max(1.0, Median(std::vector<double>(counts.begin() + lo, counts.begin() + hi + 1)));
   for (int level = lo + 1; level < hi; ++level) {
     problem.AddResidualBlock(CrfSmoothnessCost::Create(std::sqrt(options.smoothness * typical) * weight[level]),
                              nullptr, &g[level - 1], &g[level], &g[level + 1]);
@@ -382,9 +381,7 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
       const int a = std::max(lo, level - 1), b = std::min(hi, level + 1);
       slope[level] = std::max(1e-9, (fit.g[b] - fit.g[a]) / std::max(1, b - a));
     }
-    std::vector<double> sorted(slope.begin() + lo, slope.begin() + hi + 1);
-    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-    const double typical_slope = sorted[sorted.size() / 2];
+    const double typical_slope = Median(std::vector<double>(slope.begin() + lo, slope.begin() + hi + 1));
     std::vector<double> outlier_threshold(kLevels, 0.0);
     for (int level = lo; level <= hi; ++level) {
       weight[level] *= std::min(1.0, typical_slope / slope[level]);

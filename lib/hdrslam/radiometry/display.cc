@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstddef>
 
+#include "hdrslam/util/statistics.h"
+
 namespace hdrslam {
 namespace {
 
@@ -32,14 +34,6 @@ class SrgbTable {
 std::uint8_t SrgbEncode8(double linear) {
   static const SrgbTable table;
   return table(linear);
-}
-
-double Percentile(std::vector<double>& values, double percentile) {
-  if (values.empty()) return std::nan("");
-  const auto wanted = static_cast<std::size_t>(std::ceil(percentile / 100.0 * values.size()));
-  const std::size_t rank = std::min(values.size() - 1, wanted > 0 ? wanted - 1 : 0);
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(rank), values.end());
-  return values[rank];
 }
 
 double PercentileScale(std::vector<double>& luminance, double percentile) {

@@ -16,11 +16,8 @@ inline double Luminance709(double r, double g, double b) { return 0.2126 * r + 0
 // linear part).
 std::uint8_t SrgbEncode8(double linear);
 
-// The `percentile` (0, 100], nearest rank, of `values` (reordered); NaN when empty.
-double Percentile(std::vector<double>& values, double percentile);
-
 // 1 / (the `percentile` (0, 100], nearest rank, of `luminance`), or 1 when it is empty or that value is not
-// positive and finite. Reorders `luminance`.
+// positive and finite (util/statistics.h's Percentile).
 double PercentileScale(std::vector<double>& luminance, double percentile);
 
 }  // namespace hdrslam

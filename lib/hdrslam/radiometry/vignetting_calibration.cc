@@ -28,15 +28,6 @@ LinearTable MakeLinearTable(const InverseResponse& crf) {
   return table;
 }
 
-double Median(std::vector<double>& values) {
-  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const auto mid = values.begin() + values.size() / 2;
-  std::nth_element(values.begin(), mid, values.end());
-  double m = *mid;
-  if (values.size() % 2 == 0) m = 0.5 * (m + *std::max_element(values.begin(), mid));
-  return m;
-}
-
 // Mean after dropping `trim` of the values at each end.
 double TrimmedMean(std::vector<double>& values, double trim) {
   std::sort(values.begin(), values.end());

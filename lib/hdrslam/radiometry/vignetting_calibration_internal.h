@@ -23,8 +23,6 @@ constexpr float kInvalid = -1.0f;
 using LinearTable = std::array<std::array<float, 256>, 3>;
 LinearTable MakeLinearTable(const InverseResponse& crf);
 
-// The median (the mean of the two middle values for an even count; NaN when empty). Reorders `values`.
-double Median(std::vector<double>& values);
 // Mean after dropping `trim` of the values at each end.
 double TrimmedMean(std::vector<double>& values, double trim);
 // Robust location of `values` (ratios near m): median, then Cauchy IRLS with scale `scale` (relative).

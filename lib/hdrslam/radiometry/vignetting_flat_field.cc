@@ -19,6 +19,7 @@
 #include "hdrslam/util/input_file.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/progress.h"
+#include "hdrslam/util/statistics.h"
 #include "hdrslam/util/timer.h"
 
 namespace hdrslam {
@@ -244,10 +245,10 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
             if (tilt > 0.0) values.push_back(u / (frames[k].exposure_ms * std::exp(f[0]) * tilt));
           }
           if (values.empty()) continue;
-          scratch = values;
-          const double median = Median(scratch);
+          const double median = Median(values);
           if (pass == 0) {
-            for (double& v : scratch) v = std::abs(v - median) / median;
+            scratch.resize(values.size());
+            for (std::size_t k = 0; k < values.size(); ++k) scratch[k] = std::abs(values[k] - median) / median;
             spread[c].at<float>(y, x) = static_cast<float>(1.4826 * Median(scratch));
             valid[c].at<uchar>(y, x) = 1;
           } else {
@@ -264,7 +265,7 @@ VignettingCalibrationResult CalibrateVignettingFlatField(const std::vector<FlatF
         for (int y = 0; y < height; ++y)
           for (int x = 0; x < width; ++x)
             if (valid[c].at<uchar>(y, x)) mads.push_back(spread[c].at<float>(y, x));
-        floor_mad[c] = std::max(1e-4, Median(mads));
+        floor_mad[c] = std::max(1e-4, Median(std::move(mads)));
       }
   }
   // Pixels never validly observed: the cell value if the cell was fitted, else grown in from the neighbours.

@@ -7,28 +7,14 @@
 #include <fmt/format.h>
 
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 namespace {
 
 inline float Luminance(const cv::Vec3f& rgb) { return 0.2126f * rgb[0] + 0.7152f * rgb[1] + 0.0722f * rgb[2]; }
 
-struct WeightedValue {
-  float value, weight;
-};
-
-// The weighted median: the smallest value whose cumulative weight reaches half the total.
-float WeightedMedian(std::vector<WeightedValue>* values) {
-  std::sort(values->begin(), values->end(), [](const auto& a, const auto& b) { return a.value < b.value; });
-  double total = 0;
-  for (const auto& v : *values) total += v.weight;
-  double cumulative = 0;
-  for (const auto& v : *values) {
-    cumulative += v.weight;
-    if (cumulative >= 0.5 * total) return v.value;
-  }
-  return values->back().value;
-}
+using WeightedValue = std::pair<float, float>;  // (value, weight), weight > 0
 
 }  // namespace
 
@@ -81,11 +67,12 @@ ExposureEstimate EstimateExposure(const Frame& frame, const Eigen::Isometry3d& w
   }
   estimate.pixels = static_cast<int>(log_ratios.size());
   if (estimate.pixels < options.min_pixels) return estimate;
-  const float median = WeightedMedian(&log_ratios);
+  // Every weight is > 0 (zero-weight pixels are skipped above), so neither weighted median is util's NaN.
+  const auto median = static_cast<float>(WeightedMedian(log_ratios));
   std::vector<WeightedValue> deviations;
   deviations.reserve(log_ratios.size());
-  for (const auto& v : log_ratios) deviations.push_back({std::abs(v.value - median), v.weight});
-  estimate.spread = WeightedMedian(&deviations);
+  for (const auto& [value, weight] : log_ratios) deviations.push_back({std::abs(value - median), weight});
+  estimate.spread = static_cast<float>(WeightedMedian(std::move(deviations)));
   estimate.exposure_ms = std::exp2(static_cast<double>(median));
   estimate.ok = estimate.exposure_ms >= options.min_exposure_ms && estimate.exposure_ms <= options.max_exposure_ms;
   return estimate;
