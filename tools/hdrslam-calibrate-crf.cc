@@ -90,7 +90,8 @@ int main(int argc, char** argv) {
     const std::vector<cv::Mat> images = LoadStackImages(stack);
     std::vector<double> exposures;
     for (const auto& image : stack.images) exposures.push_back(image.exposure_ms);
-    const CrfCalibrationResult result = NamingInput(input, [&] { return CalibrateCrf(images, exposures, options); });
+    const CrfCalibrationResult result =
+        RethrowNamingFile(input, [&] { return CalibrateCrf(images, exposures, options); });
     if (!result.ok) {
       spdlog::error("{}: {}", input.string(), result.message);
       return 1;

@@ -90,7 +90,7 @@ int main(int argc, char** argv) {
     if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the heat map is written as PNG (.png)");
     // The frames' files (from the list or the sequence's index, no pixels read) are inputs no output may replace.
     std::vector<fs::path> inputs = {input, crf_path, compare};
-    NamingInput(input, [&] {
+    RethrowNamingFile(input, [&] {
       if (flat_mode) {
         for (const StackImage& image : ReadExposureStack(input).images) inputs.push_back(image.path);
         return;
@@ -122,7 +122,7 @@ int main(int argc, char** argv) {
       crf_path = "srgb";
       return InverseResponse::Srgb();
     };
-    const VignettingCalibrationResult result = NamingInput(input, [&] {
+    const VignettingCalibrationResult result = RethrowNamingFile(input, [&] {
       // The CRF is resolved from a sequence directory's camera.yaml before any image is read.
       std::optional<fs::path> yaml_crf;
       if (crf_path.empty() && fs::is_directory(input) && fs::exists(input / "camera.yaml"))

@@ -137,7 +137,7 @@ int main(int argc, char** argv) {
     options.stop = InstallInterruptFlag();  // Ctrl-C: stop at the next view, remove the partial output, exit 130
     // Its errors name their files; an allocation failure (a huge --camera) names the model.
     const ExportResult result =
-        NamingInputOnAllocationFailure(model, [&] { return ExportModel(model, output, options); });
+        RethrowNamingFile(model, [&] { return ExportModel(model, output, options); }, FileNaming::kAllocationFailures);
     spdlog::info("{}", result.BriefReport());
     spdlog::info("wrote {}", output.string());
     return 0;

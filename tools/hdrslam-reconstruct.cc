@@ -73,7 +73,7 @@ int main(int argc, char** argv) {
             : LoadStreamCalibration(stream->camera(), slam.crf, slam.vignetting);
     spdlog::info("{}; CRF {}; vignetting {}", stream->description(), calibration.crf_source,
                  calibration.vignetting_source);
-    const ReconstructionSummary summary = NamingInput(input, [&] {
+    const ReconstructionSummary summary = RethrowNamingFile(input, [&] {
       return Reconstruct(*stream, calibration.crf, calibration.vignetting, options, output, InstallInterruptFlag());
     });
     spdlog::info("{}", summary.BriefReport());

@@ -3,13 +3,12 @@
 
 #include <filesystem>
 #include <functional>
-#include <new>
 #include <string>
 
 #include <CLI/CLI.hpp>
-#include <opencv2/core.hpp>
 
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/rethrow_naming_file.h"  // RethrowNamingFile, which every tool uses on its input
 
 namespace hdrslam {
 
@@ -20,37 +19,6 @@ struct ToolContext {
 
 // Adds -v/-q, --threads and --config (TOML/INI via CLI11, keys = long flag names) to `app`.
 void AddCommonOptions(CLI::App& app, ToolContext& context);
-
-// Runs f() and returns its result. An allocation failure (std::bad_alloc, or OpenCV's "Failed to allocate",
-// cv::Error::StsNoMem) becomes "INPUT: out of memory while processing (...)": main would report a bare
-// std::bad_alloc, or OpenCV's message, without the file that asked for gigabytes.
-template <typename F>
-decltype(auto) NamingInputOnAllocationFailure(const std::filesystem::path& input, F&& f) {
-  try {
-    return f();
-  } catch (const std::bad_alloc& e) {
-    ThrowFileError(input, fmt::format("out of memory while processing ({})", e.what()));
-  } catch (const cv::Exception& e) {
-    if (e.code != cv::Error::StsNoMem) throw;
-    ThrowFileError(input, fmt::format("out of memory while processing (OpenCV: {})", e.err));
-  }
-}
-
-// Runs f() and returns its result. An hdrslam::Error whose message does not already name `input` is
-// rethrown as "INPUT: message", so library errors (which know no file names) still name the culprit; and an
-// allocation failure names it as NamingInputOnAllocationFailure does.
-template <typename F>
-decltype(auto) NamingInput(const std::filesystem::path& input, F&& f) {
-  return NamingInputOnAllocationFailure(input, [&]() -> decltype(auto) {
-    try {
-      return f();
-    } catch (const Error& e) {
-      const std::string message = e.what();
-      if (message.find(input.string()) != std::string::npos) throw;
-      ThrowFileError(input, message);
-    }
-  });
-}
 
 // Creates `directory` (and parents) unless it exists; an existing non-directory is an error naming it.
 void PrepareOutputDirectory(const std::filesystem::path& directory);

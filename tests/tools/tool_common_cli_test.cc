@@ -1,6 +1,6 @@
 // What every tool shares (tools/tool_common.h, the hdrslam_tool_common library), called without a tool
-// executable: NamingInput's message rules, PrepareOutputDirectory, and RunTool's exit codes, shared flag checks
-// and the tracing of an options error to the flag that causes it.
+// executable: PrepareOutputDirectory, and RunTool's exit codes, shared flag checks and the tracing of an options
+// error to the flag that causes it.
 #include "tool_common.h"
 
 #include <gmock/gmock.h>
@@ -8,7 +8,6 @@
 
 #include <cstdlib>
 #include <filesystem>
-#include <new>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -26,30 +25,6 @@ using ::testing::Not;
 using testing::ErrorOf;
 using testing::TempDir;
 using testing::WriteText;
-
-// ------------------------------------------------------------------------------------------------ NamingInput
-TEST(NamingInput, ReturnsTheResultAndPrefixesErrorsThatDoNotNameTheInput) {
-  EXPECT_EQ(NamingInput("in.png", [] { return 42; }), 42);
-  EXPECT_EQ(ErrorOf([] { NamingInput("in.png", []() -> int { throw Error("bad pixel"); }); }), "in.png: bad pixel");
-  // A message that names the input already is passed on unchanged.
-  EXPECT_EQ(ErrorOf([] { NamingInput("in.png", []() -> int { throw Error("in.png:3: bad line"); }); }),
-            "in.png:3: bad line");
-  // Other exceptions are not hdrslam's messages: they pass through untouched.
-  EXPECT_THROW(NamingInput("in.png", []() -> int { throw std::logic_error("x"); }), std::logic_error);
-}
-
-TEST(NamingInput, AllocationFailuresNameTheInput) {
-  EXPECT_THAT(ErrorOf([] { NamingInput("big.exr", []() -> int { throw std::bad_alloc(); }); }),
-              HasSubstr("big.exr: out of memory while processing ("));
-  const cv::Exception no_memory(cv::Error::StsNoMem, "Failed to allocate 99 bytes", "f", "file.cpp", 1);
-  EXPECT_THAT(ErrorOf([&] { NamingInputOnAllocationFailure("big.exr", [&]() -> int { throw no_memory; }); }),
-              HasSubstr("big.exr: out of memory while processing (OpenCV: Failed to allocate 99 bytes)"));
-  // Any other OpenCV error is rethrown as it is.
-  const cv::Exception other(cv::Error::StsBadArg, "bad argument", "f", "file.cpp", 1);
-  EXPECT_THROW(NamingInputOnAllocationFailure("big.exr", [&]() -> int { throw other; }), cv::Exception);
-  // NamingInputOnAllocationFailure alone leaves library errors as they are.
-  EXPECT_EQ(ErrorOf([] { NamingInputOnAllocationFailure("big.exr", []() -> int { throw Error("bad"); }); }), "bad");
-}
 
 // ------------------------------------------------------------------------------------------ PrepareOutputDirectory
 TEST(PrepareOutputDirectory, CreatesParentsAcceptsADirectoryAndRejectsAFile) {

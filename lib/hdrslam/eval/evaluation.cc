@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <new>
 #include <optional>
 
 #include <opencv2/core.hpp>
@@ -16,28 +15,11 @@
 #include "hdrslam/sim/virtual_camera.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
+#include "hdrslam/util/rethrow_naming_file.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
 namespace {
-
-// Runs f(); an error whose message does not name `input` is rethrown as "INPUT: message", and an allocation
-// failure as "INPUT: out of memory while processing (...)", so that a comparison's failure names the candidate.
-template <typename F>
-auto NamingFile(const fs::path& input, F&& f) {
-  try {
-    return f();
-  } catch (const Error& e) {
-    const std::string message = e.what();
-    if (message.find(input.string()) != std::string::npos) throw;
-    ThrowFileError(input, message);
-  } catch (const std::bad_alloc& e) {
-    ThrowFileError(input, fmt::format("out of memory while processing ({})", e.what()));
-  } catch (const cv::Exception& e) {
-    if (e.code != cv::Error::StsNoMem) throw;
-    ThrowFileError(input, fmt::format("out of memory while processing (OpenCV: {})", e.err));
-  }
-}
 
 // "builtin:NAME" or a built-in name, else a scene YAML file.
 SceneDescription TruthScene(const std::string& truth) {
@@ -163,14 +145,14 @@ CrfEvaluation EvaluateCrfFiles(const fs::path& candidate_file, const fs::path& t
   CrfEvaluation crf;
   crf.candidate = ReadInverseResponse(candidate_file);
   crf.truth = ReadInverseResponse(truth_file);
-  crf.error = NamingFile(candidate_file, [&] { return CompareInverseResponse(crf.candidate, crf.truth); });
+  crf.error = RethrowNamingFile(candidate_file, [&] { return CompareInverseResponse(crf.candidate, crf.truth); });
   return crf;
 }
 
 VignettingError EvaluateVignettingFiles(const fs::path& candidate_file, const fs::path& truth_file) {
   const VignettingMap truth = ReadVignetting(truth_file);
   const VignettingMap candidate = ReadVignetting(candidate_file, cv::Size(truth.width(), truth.height()));
-  return NamingFile(candidate_file, [&] { return CompareVignetting(candidate, truth); });
+  return RethrowNamingFile(candidate_file, [&] { return CompareVignetting(candidate, truth); });
 }
 
 }  // namespace hdrslam

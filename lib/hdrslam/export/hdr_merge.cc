@@ -12,6 +12,7 @@
 #include "hdrslam/slam/hdr_colour.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/progress.h"
+#include "hdrslam/util/rethrow_naming_file.h"
 #include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
@@ -133,11 +134,10 @@ HdrMergeResult MergeExposureStack(const std::vector<cv::Mat>& images, const std:
 HdrMergeResult MergeExposureStackFiles(const std::filesystem::path& stack_path, const std::filesystem::path& crf_path,
                                        const std::filesystem::path& vignetting_path, const HdrMergeOptions& options) {
   const StackFiles files = ReadStackFiles(stack_path, crf_path, vignetting_path);
-  try {
-    return MergeExposureStack(files.images, files.exposures_ms, files.crf, files.vignetting, options);
-  } catch (const Error& e) {
-    ThrowFileError(stack_path, e.what());
-  }
+  return RethrowNamingFile(
+      stack_path,
+      [&] { return MergeExposureStack(files.images, files.exposures_ms, files.crf, files.vignetting, options); },
+      FileNaming::kEveryError);
 }
 
 std::string StackConsistencyResult::BriefReport() const {
@@ -219,11 +219,10 @@ StackConsistencyResult ExposureStackConsistencyFiles(const std::filesystem::path
                                                      const std::filesystem::path& vignetting_path,
                                                      const HdrMergeOptions& options) {
   const StackFiles files = ReadStackFiles(stack_path, crf_path, vignetting_path);
-  try {
-    return ExposureStackConsistency(files.images, files.exposures_ms, files.crf, files.vignetting, options);
-  } catch (const Error& e) {
-    ThrowFileError(stack_path, e.what());
-  }
+  return RethrowNamingFile(
+      stack_path,
+      [&] { return ExposureStackConsistency(files.images, files.exposures_ms, files.crf, files.vignetting, options); },
+      FileNaming::kEveryError);
 }
 
 void WriteHdrMergeExr(const std::filesystem::path& path, const HdrMergeResult& merge) {

@@ -11,6 +11,7 @@
 #include "hdrslam/io/yaml_file.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/rethrow_naming_file.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -93,20 +94,12 @@ CameraInfo ReadCameraYaml(const fs::path& path) {
   camera.crf = ReadOptionalPath(yaml, "crf");
   camera.vignetting = ReadOptionalPath(yaml, "vignetting");
 
-  try {
-    camera.Check();
-  } catch (const Error& e) {
-    ThrowFileError(path, e.what());
-  }
+  RethrowNamingFile(path, [&] { camera.Check(); }, FileNaming::kEveryError);
   return camera;
 }
 
 void WriteCameraYaml(const fs::path& path, const CameraInfo& camera) {
-  try {
-    camera.Check();
-  } catch (const Error& e) {
-    ThrowFileError(path, std::string("refusing to write: ") + e.what());
-  }
+  RethrowNamingFile(path, [&] { camera.Check(); }, FileNaming::kEveryError, "refusing to write: ");
   cv::FileStorage storage(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   storage.write("width", camera.width);
   storage.write("height", camera.height);

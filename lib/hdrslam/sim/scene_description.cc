@@ -14,6 +14,7 @@
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/rethrow_naming_file.h"
 
 namespace hdrslam {
 namespace fs = std::filesystem;
@@ -86,16 +87,6 @@ Eigen::Isometry3d ReadPose(const YamlMap& r) {
 std::string ItemName(const YamlFile& file, const YAML::Node& item, const std::string& where) {
   const std::string name = YamlMap::PeekString(file, item, "name");
   return name.empty() ? where : fmt::format("{} ({})", where, name);
-}
-
-// Runs a Check-style function and turns its message into one naming the file.
-template <typename F>
-void CheckIn(const fs::path& file, F&& check) {
-  try {
-    check();
-  } catch (const Error& e) {
-    ThrowFileError(file, e.what());
-  }
 }
 
 Material ReadMaterial(const YamlFile& file, const YAML::Node& node, const std::string& where) {
@@ -309,16 +300,12 @@ SceneDescription ReadSceneYaml(const fs::path& path) {
     light.visible = r.Bool("visible", true);
     scene.area_lights.push_back(light);
   }
-  CheckIn(path, [&] { scene.Check(); });
+  RethrowNamingFile(path, [&] { scene.Check(); }, FileNaming::kEveryError);
   return scene;
 }
 
 void WriteSceneYaml(const fs::path& path, const SceneDescription& scene) {
-  try {
-    scene.Check();
-  } catch (const Error& e) {
-    ThrowFileError(path, std::string("refusing to write: ") + e.what());
-  }
+  RethrowNamingFile(path, [&] { scene.Check(); }, FileNaming::kEveryError, "refusing to write: ");
   cv::FileStorage out(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   WriteYamlString(out, "name", scene.name);
   WriteVector(out, "ambient", scene.ambient);
