@@ -8,6 +8,7 @@
 #include <cstdint>
 
 #include "hdrslam/capture/controller.h"
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -115,18 +116,13 @@ class AutoController final : public ExposureController {
 
 }  // namespace
 
-const char* ToString(MeteringMode mode) {
-  switch (mode) {
-    case MeteringMode::kMean: return "mean";
-    case MeteringMode::kMedian: return "median";
-  }
-  return "unknown";
-}
+constexpr EnumName<MeteringMode> kMeteringModeNames[] = {{MeteringMode::kMean, "mean"},
+                                                          {MeteringMode::kMedian, "median"}};
+
+const char* ToString(MeteringMode mode) { return ToName(mode, kMeteringModeNames, "unknown"); }
 
 MeteringMode MeteringModeFromString(const std::string& name) {
-  if (name == "mean") return MeteringMode::kMean;
-  if (name == "median") return MeteringMode::kMedian;
-  throw Error(fmt::format("unknown metering mode '{}' (expected mean or median)", name));
+  return FromName(name, kMeteringModeNames, "metering mode", {"expected ", " or "});
 }
 
 bool FixedControllerOptions::Check() const {

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "hdrslam/radiometry/display.h"
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/statistics.h"
@@ -66,19 +67,15 @@ cv::Mat LocalTonemap(const cv::Mat& radiance, const cv::Mat& valid, const Tonema
 
 }  // namespace
 
-const char* ToString(TonemapOperator op) {
-  switch (op) {
-    case TonemapOperator::kExposure: return "exposure";
-    case TonemapOperator::kReinhard: return "reinhard";
-    case TonemapOperator::kLocal: return "local";
-  }
-  return "?";
-}
+constexpr EnumName<TonemapOperator> kTonemapOperatorNames[] = {
+    {TonemapOperator::kExposure, "exposure"},
+    {TonemapOperator::kReinhard, "reinhard"},
+    {TonemapOperator::kLocal, "local"}};
+
+const char* ToString(TonemapOperator op) { return ToName(op, kTonemapOperatorNames); }
 
 TonemapOperator TonemapOperatorFromString(const std::string& name) {
-  for (TonemapOperator op : {TonemapOperator::kExposure, TonemapOperator::kReinhard, TonemapOperator::kLocal})
-    if (name == ToString(op)) return op;
-  throw Error("unknown tonemap operator '" + name + "' (exposure, reinhard, local)");
+  return FromName(name, kTonemapOperatorNames, "tonemap operator", {"", ", "});
 }
 
 bool TonemapOptions::Check() const {

@@ -4,26 +4,19 @@
 #include <cmath>
 #include <limits>
 
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
 
-const char* ToString(ResponseShape shape) {
-  switch (shape) {
-    case ResponseShape::kSCurve: return "s-curve";
-    case ResponseShape::kGammaKnee: return "gamma-knee";
-    case ResponseShape::kCompressive: return "compressive";
-    case ResponseShape::kSrgb: return "srgb";
-    case ResponseShape::kLinear: return "linear";
-  }
-  return "?";
-}
+constexpr EnumName<ResponseShape> kResponseShapeNames[] = {
+    {ResponseShape::kSCurve, "s-curve"}, {ResponseShape::kGammaKnee, "gamma-knee"},
+    {ResponseShape::kCompressive, "compressive"}, {ResponseShape::kSrgb, "srgb"}, {ResponseShape::kLinear, "linear"}};
+
+const char* ToString(ResponseShape shape) { return ToName(shape, kResponseShapeNames); }
 
 ResponseShape ResponseShapeFromString(const std::string& name) {
-  for (auto shape : {ResponseShape::kSCurve, ResponseShape::kGammaKnee, ResponseShape::kCompressive,
-                     ResponseShape::kSrgb, ResponseShape::kLinear})
-    if (name == ToString(shape)) return shape;
-  throw Error("unknown response shape '" + name + "' (expected s-curve, gamma-knee, compressive, srgb, linear)");
+  return FromName(name, kResponseShapeNames, "response shape", {"expected ", ", "});
 }
 
 double ResponseCurve::Forward(double x) const {

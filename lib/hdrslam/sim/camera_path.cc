@@ -10,6 +10,7 @@
 
 #include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/seeds.h"
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -143,20 +144,15 @@ Eigen::Isometry3d Trajectory::At(double timestamp) const {
 }
 
 // ------------------------------------------------------------------------------------------ paths
-const char* ToString(PathKind kind) {
-  switch (kind) {
-    case PathKind::kStatic: return "static";
-    case PathKind::kHandheld: return "handheld";
-    case PathKind::kOrbit: return "orbit";
-    case PathKind::kPan: return "pan";
-  }
-  return "?";
-}
+constexpr EnumName<PathKind> kPathKindNames[] = {{PathKind::kStatic, "static"},
+                                                  {PathKind::kHandheld, "handheld"},
+                                                  {PathKind::kOrbit, "orbit"},
+                                                  {PathKind::kPan, "pan"}};
+
+const char* ToString(PathKind kind) { return ToName(kind, kPathKindNames); }
 
 PathKind PathKindFromString(const std::string& name) {
-  for (auto kind : {PathKind::kStatic, PathKind::kHandheld, PathKind::kOrbit, PathKind::kPan})
-    if (name == ToString(kind)) return kind;
-  throw Error("unknown camera path '" + name + "' (expected static, handheld, orbit, pan)");
+  return FromName(name, kPathKindNames, "camera path", {"expected ", ", "});
 }
 
 bool PathOptions::Check() const {

@@ -13,6 +13,7 @@
 #include "hdrslam/io/yaml_file.h"
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/rethrow_naming_file.h"
 
@@ -22,23 +23,13 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-template <typename Kind, std::size_t N>
-Kind KindFromString(const std::string& name, const std::pair<const char*, Kind> (&names)[N], const char* what) {
-  std::string list;
-  for (const auto& [n, k] : names) {
-    if (name == n) return k;
-    list += list.empty() ? n : fmt::format(", {}", n);
-  }
-  throw Error(fmt::format("unknown {} '{}' (expected one of: {})", what, name, list));
-}
-
-constexpr std::pair<const char*, TextureKind> kTextureNames[] = {{"none", TextureKind::kNone},
-                                                                 {"noise", TextureKind::kNoise},
-                                                                 {"checker", TextureKind::kChecker},
-                                                                 {"stripes", TextureKind::kStripes},
-                                                                 {"marks", TextureKind::kMarks}};
-constexpr std::pair<const char*, ShapeKind> kShapeNames[] = {
-    {"box", ShapeKind::kBox}, {"sphere", ShapeKind::kSphere}, {"plane", ShapeKind::kPlane}, {"mesh", ShapeKind::kMesh}};
+constexpr EnumName<TextureKind> kTextureNames[] = {{TextureKind::kNone, "none"},
+                                                   {TextureKind::kNoise, "noise"},
+                                                   {TextureKind::kChecker, "checker"},
+                                                   {TextureKind::kStripes, "stripes"},
+                                                   {TextureKind::kMarks, "marks"}};
+constexpr EnumName<ShapeKind> kShapeNames[] = {
+    {ShapeKind::kBox, "box"}, {ShapeKind::kSphere, "sphere"}, {ShapeKind::kPlane, "plane"}, {ShapeKind::kMesh, "mesh"}};
 
 bool Finite(const Eigen::Vector3d& v) { return v.allFinite(); }
 std::string Str(const Eigen::Vector3d& v) { return fmt::format("[{}, {}, {}]", v.x(), v.y(), v.z()); }
@@ -131,18 +122,10 @@ void WritePose(cv::FileStorage& out, const Eigen::Isometry3d& pose) {
 
 }  // namespace
 
-const char* ToString(TextureKind kind) {
-  for (const auto& [n, k] : kTextureNames)
-    if (k == kind) return n;
-  return "?";
-}
-TextureKind TextureKindFromString(const std::string& name) { return KindFromString(name, kTextureNames, "texture kind"); }
-const char* ToString(ShapeKind kind) {
-  for (const auto& [n, k] : kShapeNames)
-    if (k == kind) return n;
-  return "?";
-}
-ShapeKind ShapeKindFromString(const std::string& name) { return KindFromString(name, kShapeNames, "shape kind"); }
+const char* ToString(TextureKind kind) { return ToName(kind, kTextureNames); }
+TextureKind TextureKindFromString(const std::string& name) { return FromName(name, kTextureNames, "texture kind"); }
+const char* ToString(ShapeKind kind) { return ToName(kind, kShapeNames); }
+ShapeKind ShapeKindFromString(const std::string& name) { return FromName(name, kShapeNames, "shape kind"); }
 
 Eigen::Vector3d EulerDegFromRotation(const Eigen::Matrix3d& rotation) {
   // R = Rz(c) Ry(b) Rx(a): R20 = -sin b, R21 = cos b sin a, R22 = cos b cos a, R10 = sin c cos b, R00 = cos c cos b.

@@ -5,6 +5,7 @@
 
 #include <spdlog/fmt/fmt.h>
 
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -22,14 +23,12 @@ bool MapExposureOptions::Check() const {
   return true;
 }
 
-const char* ToString(ExposureDecision decision) {
-  switch (decision) {
-    case ExposureDecision::kDecrease: return "decrease";
-    case ExposureDecision::kKeep: return "keep";
-    case ExposureDecision::kIncrease: return "increase";
-  }
-  return "?";
-}
+constexpr EnumName<ExposureDecision> kExposureDecisionNames[] = {
+    {ExposureDecision::kDecrease, "decrease"},
+    {ExposureDecision::kKeep, "keep"},
+    {ExposureDecision::kIncrease, "increase"}};
+
+const char* ToString(ExposureDecision decision) { return ToName(decision, kExposureDecisionNames); }
 
 std::string MapExposureResult::BriefReport() const {
   return fmt::format("{} -> {:.4g} ms ({} saturated pixels, vote {:.3g} of {:.3g})", ToString(decision),

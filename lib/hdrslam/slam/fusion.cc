@@ -23,6 +23,7 @@
 #include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/slam/surfel_projection.h"
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -67,19 +68,11 @@ float MeasurementRadius(const cv::Vec3f& vertex, const cv::Vec3f& normal, float 
 
 }  // namespace
 
-const char* ToString(ColourMode mode) {
-  switch (mode) {
-    case ColourMode::kHdr: return "hdr";
-    case ColourMode::kLdr: return "ldr";
-  }
-  return "?";
-}
+constexpr EnumName<ColourMode> kColourModeNames[] = {{ColourMode::kHdr, "hdr"}, {ColourMode::kLdr, "ldr"}};
 
-ColourMode ColourModeFromString(const std::string& name) {
-  if (name == "hdr") return ColourMode::kHdr;
-  if (name == "ldr") return ColourMode::kLdr;
-  throw Error(fmt::format("unknown colour mode '{}' (expected one of: hdr, ldr)", name));
-}
+const char* ToString(ColourMode mode) { return ToName(mode, kColourModeNames); }
+
+ColourMode ColourModeFromString(const std::string& name) { return FromName(name, kColourModeNames, "colour mode"); }
 
 bool FusionOptions::Check() const {
   HDRSLAM_CHECK(index_supersample >= 1 && index_supersample <= 8,

@@ -13,6 +13,7 @@
 #include "hdrslam/io/trajectory.h"
 #include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
@@ -135,12 +136,13 @@ bool StopLost(const LossMonitor& monitor, const ReconstructionOptions& options) 
 
 }  // namespace
 
-const char* ToString(WorldFrame world) { return world == WorldFrame::kGroundTruth ? "groundtruth" : "first"; }
+constexpr EnumName<WorldFrame> kWorldFrameNames[] = {{WorldFrame::kFirstCamera, "first"},
+                                                      {WorldFrame::kGroundTruth, "groundtruth"}};
+
+const char* ToString(WorldFrame world) { return ToName(world, kWorldFrameNames); }
 
 WorldFrame WorldFrameFromString(const std::string& name) {
-  if (name == "first") return WorldFrame::kFirstCamera;
-  if (name == "groundtruth") return WorldFrame::kGroundTruth;
-  throw Error(fmt::format("unknown world frame '{}' (choose first or groundtruth)", name));
+  return FromName(name, kWorldFrameNames, "world frame", {"choose ", " or "});
 }
 
 bool ReconstructionOptions::Check() const {
