@@ -120,7 +120,7 @@ int main(int argc, char** argv) {
       ThrowFileError(cli.plot, "the heat map is written as PNG (.png)");
     // The frames' files (from the list or the sequence's index, no pixels read) are inputs no output may replace.
     std::vector<fs::path> inputs = {cli.input, cli.crf_path, cli.compare};
-    for (const fs::path& file : NamingInput(cli.input, [&] { return VignettingInputFiles(cli.input, flat_mode); }))
+    for (const fs::path& file : RethrowNamingFile(cli.input, [&] { return VignettingInputFiles(cli.input, flat_mode); }))
       inputs.push_back(file);
     AtomicOutputs outputs(cli.overwrite, inputs);  // all or nothing
     const auto output_temp = outputs.Add(cli.output);
@@ -128,7 +128,7 @@ int main(int argc, char** argv) {
     const auto report_temp = outputs.Add(cli.report);
     std::optional<VignettingMap> reference;
     if (!cli.compare.empty()) reference = ReadVignetting(cli.compare);
-    const VignettingCalibrationResult result = NamingInput(cli.input, [&] {
+    const VignettingCalibrationResult result = RethrowNamingFile(cli.input, [&] {
       const StreamCalibration calibration = LoadCrf(cli);  // before any image is read
       cli.crf_path = calibration.crf_source;  // for the report
       const InverseResponse& crf = calibration.crf;

@@ -39,7 +39,8 @@ int main(int argc, char** argv) {
     options.stop = InstallInterruptFlag();  // Ctrl-C: stop at the next view, remove the partial output, exit 130
     // Its errors name their files; an allocation failure (a huge --camera) names the model.
     const ExportResult result =
-        NamingInputOnAllocationFailure(cli.model, [&] { return ExportModel(cli.model, cli.output, options); });
+        RethrowNamingFile(cli.model, [&] { return ExportModel(cli.model, cli.output, options); },
+                          FileNaming::kAllocationFailures);
     spdlog::info("{}", result.BriefReport());
     spdlog::info("wrote {}", cli.output.string());
     return 0;

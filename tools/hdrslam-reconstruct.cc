@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
     options.Check();
   };
   return RunTool(app, context, argc, argv, check_options, [&] {
-    const ReconstructionSummary summary = NamingInput(input, [&] {
+    const ReconstructionSummary summary = RethrowNamingFile(input, [&] {
       return ReconstructSequence(input, StreamOptionsForCamera(camera), slam.crf, slam.vignetting, options, output,
                                  InstallInterruptFlag());
     });

@@ -14,6 +14,7 @@
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 
@@ -61,12 +62,9 @@ StackFiles ReadStackFiles(const std::filesystem::path& stack_path, const std::fi
   return files;
 }
 
-double NthValue(std::vector<float> values, double percent) {  // nearest rank; 0 for none
-  if (values.empty()) return 0.0;
-  const std::size_t rank = std::min(values.size() - 1,
-                                    static_cast<std::size_t>(std::max(1.0, std::ceil(percent / 100.0 * values.size()))) - 1);
-  std::nth_element(values.begin(), values.begin() + rank, values.end());
-  return values[rank];
+// util/statistics.h's nearest-rank Percentile, 0 for no values (the report prints a number, not NaN).
+double PercentileOrZero(const std::vector<float>& values, double percent) {
+  return values.empty() ? 0.0 : Percentile(values, percent);
 }
 
 }  // namespace
@@ -137,11 +135,10 @@ HdrMergeResult MergeExposureStack(const std::vector<cv::Mat>& images, const std:
 HdrMergeResult MergeExposureStackFiles(const std::filesystem::path& stack_path, const std::filesystem::path& crf_path,
                                        const std::filesystem::path& vignetting_path, const HdrMergeOptions& options) {
   const StackFiles files = ReadStackFiles(stack_path, crf_path, vignetting_path);
-  try {
-    return MergeExposureStack(files.images, files.exposures_ms, files.crf, files.vignetting, options);
-  } catch (const Error& e) {
-    ThrowFileError(stack_path, e.what());
-  }
+  return RethrowNamingFile(
+      stack_path,
+      [&] { return MergeExposureStack(files.images, files.exposures_ms, files.crf, files.vignetting, options); },
+      FileNaming::kEveryError);
 }
 
 std::string StackConsistencyResult::BriefReport() const {
@@ -200,10 +197,10 @@ StackConsistencyResult ExposureStackConsistency(const std::vector<cv::Mat>& imag
         differences.push_back(worst);
       }
     pair.pixels = differences.size();
-    pair.median = NthValue(differences, 50.0);
-    pair.p90 = NthValue(differences, 90.0);
+    pair.median = PercentileOrZero(differences, 50.0);
+    pair.p90 = PercentileOrZero(differences, 90.0);
     for (int c = 0; c < 3; ++c) {
-      pair.median_ratio[c] = ratios[c].empty() ? 1.0 : NthValue(ratios[c], 50.0);
+      pair.median_ratio[c] = ratios[c].empty() ? 1.0 : PercentileOrZero(ratios[c], 50.0);
       result.worst_ratio_deviation = std::max(result.worst_ratio_deviation, std::abs(pair.median_ratio[c] - 1.0));
     }
     result.differences.insert(result.differences.end(), differences.begin(), differences.end());
@@ -213,8 +210,8 @@ StackConsistencyResult ExposureStackConsistency(const std::vector<cv::Mat>& imag
   }
   progress.Done();
   result.pixels = result.differences.size();
-  result.median = NthValue(result.differences, 50.0);
-  result.p90 = NthValue(result.differences, 90.0);
+  result.median = PercentileOrZero(result.differences, 50.0);
+  result.p90 = PercentileOrZero(result.differences, 90.0);
   return result;
 }
 
@@ -223,11 +220,10 @@ StackConsistencyResult ExposureStackConsistencyFiles(const std::filesystem::path
                                                      const std::filesystem::path& vignetting_path,
                                                      const HdrMergeOptions& options) {
   const StackFiles files = ReadStackFiles(stack_path, crf_path, vignetting_path);
-  try {
-    return ExposureStackConsistency(files.images, files.exposures_ms, files.crf, files.vignetting, options);
-  } catch (const Error& e) {
-    ThrowFileError(stack_path, e.what());
-  }
+  return RethrowNamingFile(
+      stack_path,
+      [&] { return ExposureStackConsistency(files.images, files.exposures_ms, files.crf, files.vignetting, options); },
+      FileNaming::kEveryError);
 }
 
 void WriteHdrMergeExr(const std::filesystem::path& path, const HdrMergeResult& merge) {

@@ -13,6 +13,7 @@
 #include "hdrslam/io/yaml_file.h"
 #include "hdrslam/sim/scene.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/enum_names.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -21,23 +22,13 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-template <typename Kind, std::size_t N>
-Kind KindFromString(const std::string& name, const std::pair<const char*, Kind> (&names)[N], const char* what) {
-  std::string list;
-  for (const auto& [n, k] : names) {
-    if (name == n) return k;
-    list += list.empty() ? n : fmt::format(", {}", n);
-  }
-  throw Error(fmt::format("unknown {} '{}' (expected one of: {})", what, name, list));
-}
-
-constexpr std::pair<const char*, TextureKind> kTextureNames[] = {{"none", TextureKind::kNone},
-                                                                 {"noise", TextureKind::kNoise},
-                                                                 {"checker", TextureKind::kChecker},
-                                                                 {"stripes", TextureKind::kStripes},
-                                                                 {"marks", TextureKind::kMarks}};
-constexpr std::pair<const char*, ShapeKind> kShapeNames[] = {
-    {"box", ShapeKind::kBox}, {"sphere", ShapeKind::kSphere}, {"plane", ShapeKind::kPlane}, {"mesh", ShapeKind::kMesh}};
+constexpr EnumName<TextureKind> kTextureNames[] = {{TextureKind::kNone, "none"},
+                                                   {TextureKind::kNoise, "noise"},
+                                                   {TextureKind::kChecker, "checker"},
+                                                   {TextureKind::kStripes, "stripes"},
+                                                   {TextureKind::kMarks, "marks"}};
+constexpr EnumName<ShapeKind> kShapeNames[] = {
+    {ShapeKind::kBox, "box"}, {ShapeKind::kSphere, "sphere"}, {ShapeKind::kPlane, "plane"}, {ShapeKind::kMesh, "mesh"}};
 
 bool Finite(const Eigen::Vector3d& v) { return v.allFinite(); }
 std::string Str(const Eigen::Vector3d& v) { return fmt::format("[{}, {}, {}]", v.x(), v.y(), v.z()); }
@@ -88,16 +79,6 @@ std::string ItemName(const YamlFile& file, const YAML::Node& item, const std::st
   return name.empty() ? where : fmt::format("{} ({})", where, name);
 }
 
-// Runs a Check-style function and turns its message into one naming the file.
-template <typename F>
-void CheckIn(const fs::path& file, F&& check) {
-  try {
-    check();
-  } catch (const Error& e) {
-    ThrowFileError(file, e.what());
-  }
-}
-
 Material ReadMaterial(const YamlFile& file, const YAML::Node& node, const std::string& where) {
   const YamlMap r(file, node, where + " material", {"albedo", "texture", "emission"});
   Material m;
@@ -140,18 +121,10 @@ void WritePose(cv::FileStorage& out, const Eigen::Isometry3d& pose) {
 
 }  // namespace
 
-const char* ToString(TextureKind kind) {
-  for (const auto& [n, k] : kTextureNames)
-    if (k == kind) return n;
-  return "?";
-}
-TextureKind TextureKindFromString(const std::string& name) { return KindFromString(name, kTextureNames, "texture kind"); }
-const char* ToString(ShapeKind kind) {
-  for (const auto& [n, k] : kShapeNames)
-    if (k == kind) return n;
-  return "?";
-}
-ShapeKind ShapeKindFromString(const std::string& name) { return KindFromString(name, kShapeNames, "shape kind"); }
+const char* ToString(TextureKind kind) { return ToName(kind, kTextureNames); }
+TextureKind TextureKindFromString(const std::string& name) { return FromName(name, kTextureNames, "texture kind"); }
+const char* ToString(ShapeKind kind) { return ToName(kind, kShapeNames); }
+ShapeKind ShapeKindFromString(const std::string& name) { return FromName(name, kShapeNames, "shape kind"); }
 
 Eigen::Vector3d EulerDegFromRotation(const Eigen::Matrix3d& rotation) {
   // R = Rz(c) Ry(b) Rx(a): R20 = -sin b, R21 = cos b sin a, R22 = cos b cos a, R10 = sin c cos b, R00 = cos c cos b.
@@ -309,16 +282,12 @@ SceneDescription ReadSceneYaml(const fs::path& path) {
     light.visible = r.Bool("visible", true);
     scene.area_lights.push_back(light);
   }
-  CheckIn(path, [&] { scene.Check(); });
+  RethrowNamingFile(path, [&] { scene.Check(); }, FileNaming::kEveryError);
   return scene;
 }
 
 void WriteSceneYaml(const fs::path& path, const SceneDescription& scene) {
-  try {
-    scene.Check();
-  } catch (const Error& e) {
-    ThrowFileError(path, std::string("refusing to write: ") + e.what());
-  }
+  RethrowNamingFile(path, [&] { scene.Check(); }, FileNaming::kEveryError, "refusing to write: ");
   cv::FileStorage out(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   WriteYamlString(out, "name", scene.name);
   WriteVector(out, "ambient", scene.ambient);
