@@ -1,44 +1,26 @@
 // hdrslam-calibrate-crf: camera response (CRF) calibration from an exposure stack of a static scene.
-#include <ctime>
-
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/eval/calibration_metrics.h"
-#include "hdrslam/io/image_io.h"
-#include "hdrslam/io/sequence.h"
-#include "hdrslam/radiometry/calibration_files.h"
-#include "hdrslam/radiometry/crf_calibration.h"
-#include "hdrslam/util/atomic_file.h"
-#include "hdrslam/util/error.h"
-#include "hdrslam/util/provenance.h"
-#include "hdrslam/version.h"
+#include "hdrslam/radiometry/crf_calibration_run.h"
 #include "tool_common.h"
 
-int main(int argc, char** argv) {
-  using namespace hdrslam;
-  CLI::App app{
-      "Calibrate the inverse camera response U(I) = f^-1(I) per channel from >= 3 differently exposed 8-bit images "
-      "of a static scene (Debevec-Malik model fitted with Ceres, robust loss, smoothness prior, monotone result).\n"
-      "INPUT is a list file ('path exposure_ms' lines) or a sequence directory (rgb.txt + exposure.txt) recorded by "
-      "a static camera. Output: the CRF text file of docs/formats.md."};
-  ToolContext context;
-  AddCommonOptions(app, context);
-  std::filesystem::path input, output, plot, report, compare, outliers;
-  CrfCalibrationOptions options;
-  std::vector<int> valid_range;
-  bool overwrite = false;
-  app.add_option("INPUT", input, "Exposure stack: list file or sequence directory")->required();
-  app.add_option("-o,--output", output,
+namespace {
+
+void AddCalibrationFlags(CLI::App& app, hdrslam::CrfCalibrationFiles& files, hdrslam::CrfCalibrationOptions& options,
+                         std::vector<int>& valid_range) {
+  app.add_option("INPUT", files.input, "Exposure stack: list file or sequence directory")->required();
+  app.add_option("-o,--output", files.output,
                  "Output CRF file (text, docs/formats.md); refused if it exists, unless --overwrite")->required();
-  app.add_flag("--overwrite", overwrite,
+  app.add_flag("--overwrite", files.overwrite,
                "Replace existing output files (-o, --plot, --report, --outliers); an input (the list file, an image, --compare) "
                "is never replaced");
-  app.add_option("--plot", plot, "Write a PNG plot of the three curves (linear and log axes; a difference panel with --compare)");
-  app.add_option("--report", report, "Write a JSON report (samples per level, residuals, Ceres summaries)");
-  app.add_option("--outliers", outliers,
+  app.add_option("--plot", files.plot, "Write a PNG plot of the three curves (linear and log axes; a difference panel with --compare)");
+  app.add_option("--report", files.report, "Write a JSON report (samples per level, residuals, Ceres summaries)");
+  app.add_option("--outliers", files.outliers,
                  "Write an 8-bit PNG mask of the image size: 255 where a pixel's observation in some image is an "
                  "outlier (in two channels, or its only valid one), 0 elsewhere");
-  app.add_option("--compare", compare,
+  app.add_option("--compare", files.compare,
                  "A reference CRF (e.g. ground truth): logs the difference and draws it dashed in the plot");
   app.add_option("--valid-range", valid_range, "Inclusive levels LO HI that carry information [default: detected]")
       ->expected(2)->check(CLI::Range(0, 255));
@@ -76,6 +58,23 @@ int main(int argc, char** argv) {
                  "Exclude pixels within this many levels in every image although the exposure varies > 4x (fill, "
                  "clipped borders; -1 = keep them)")
       ->capture_default_str()->check(CLI::Range(-1, 255));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace hdrslam;
+  CLI::App app{
+      "Calibrate the inverse camera response U(I) = f^-1(I) per channel from >= 3 differently exposed 8-bit images "
+      "of a static scene (Debevec-Malik model fitted with Ceres, robust loss, smoothness prior, monotone result).\n"
+      "INPUT is a list file ('path exposure_ms' lines) or a sequence directory (rgb.txt + exposure.txt) recorded by "
+      "a static camera. Output: the CRF text file of docs/formats.md."};
+  ToolContext context;
+  AddCommonOptions(app, context);
+  CrfCalibrationFiles files;
+  CrfCalibrationOptions options;
+  std::vector<int> valid_range;
+  AddCalibrationFlags(app, files, options, valid_range);
 
   auto check_options = [&] {
     if (valid_range.size() == 2) {
@@ -86,57 +85,21 @@ int main(int argc, char** argv) {
     options.Check();
   };
   return RunTool(app, context, argc, argv, check_options, [&] {
-    if (!plot.empty() && plot.extension() != ".png") ThrowFileError(plot, "the plot is written as PNG (.png)");
-    if (!report.empty() && report.extension() != ".json") ThrowFileError(report, "the report is JSON (.json)");
-    if (!outliers.empty() && outliers.extension() != ".png")
-      ThrowFileError(outliers, "the outlier mask is written as PNG (.png)");
-    const ExposureStack stack = ReadExposureStack(input);  // the list only: no pixels read yet
-    std::vector<std::filesystem::path> inputs = {input, compare};
-    for (const StackImage& image : stack.images) inputs.push_back(image.path);
-    AtomicOutputs outputs(overwrite, inputs);  // all or nothing
-    const auto output_temp = outputs.Add(output);
-    const auto plot_temp = outputs.Add(plot);
-    const auto report_temp = outputs.Add(report);
-    const auto outliers_temp = outputs.Add(outliers);
-    std::optional<InverseResponse> reference;
-    if (!compare.empty()) reference = ReadInverseResponse(compare);
-
-    const std::vector<cv::Mat> images = LoadStackImages(stack);
-    std::vector<double> exposures;
-    for (const auto& image : stack.images) exposures.push_back(image.exposure_ms);
-    const CrfCalibrationResult result = RethrowNamingFile(input, [&] { return CalibrateCrf(images, exposures, options); });
+    const CrfCalibrationRun run = CalibrateCrfFiles(files, options);
+    const CrfCalibrationResult& result = run.result;
     if (!result.ok) {
-      spdlog::error("{}: {}", input.string(), result.message);
-      spdlog::error("{}: {}; {}", input.string(), result.BriefReport(), result.OutlierReport());
+      spdlog::error("{}: {}", files.input.string(), result.message);
+      spdlog::error("{}: {}; {}", files.input.string(), result.BriefReport(), result.OutlierReport());
       return 1;
     }
     spdlog::info("{}", result.BriefReport());
     spdlog::info("{}", result.OutlierReport());
-    if (reference) {
-      const CrfError difference = CompareInverseResponse(result.response.table(), reference->table());
-      spdlog::info("difference to {} over levels 5..250 after a per-channel scale fit: {}", compare.string(),
+    if (run.reference) {
+      const CrfError difference = CompareInverseResponse(result.response.table(), run.reference->table());
+      spdlog::info("difference to {} over levels 5..250 after a per-channel scale fit: {}", files.compare.string(),
                    difference.BriefReport());
     }
-
-    // The header's date is the provenance time (SOURCE_DATE_EPOCH when set); the fit's line leaves out its
-    // duration, so the same inputs give the same file.
-    WriteInverseResponse(output_temp, result.response,
-                         {fmt::format("hdrslam-calibrate-crf {} on {} ({} images), {}", HDRSLAM_VERSION,
-                                      input.filename().string(), images.size(),
-                                      FormatProvenanceTime("%Y-%m-%dT%H:%M:%SZ")),
-                          result.BriefReport(/*with_seconds=*/false)});
-    if (!plot.empty())
-      WriteImage(plot_temp,
-                 RenderResponsePlot(result.response, reference ? &*reference : nullptr, compare.filename()));
-    if (!outliers.empty()) WriteImage(outliers_temp, result.outlier_mask);
-    if (!report.empty()) {
-      nlohmann::json json = result.ToJson();
-      json["input"] = input.string();
-      json["output"] = output.string();
-      WriteTextFileAtomic(report_temp, json.dump(2) + "\n");
-    }
-    outputs.CommitAll();
-    spdlog::info("wrote {}", output.string());
+    spdlog::info("wrote {}", files.output.string());
     return 0;
   });
 }
