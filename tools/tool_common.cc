@@ -122,22 +122,23 @@ std::map<CLI::Option*, std::string> CaptureDefaults(CLI::App& app) {
   return defaults;
 }
 
-// The library's options messages begin with the struct and field: "TrackingOptions.max_translation_m = nan must
-// be > 0", "SurfelFilter.box: need ...", "reconstruction options: max_frames must be ...", "stack simulation:
-// need ...". WithoutFieldName keeps the reason ("must be > 0"), for when one flag explains the error;
-// WithoutStructName keeps the field as well ("max_depth_m = 1 must be > 5"), for when several flags do.
+// The library's options messages begin with the struct and field (util/check_options.h):
+// "TrackingOptions.max_translation_m = nan must be > 0", "PreprocessOptions.max_depth_m = 1 must be >
+// min_depth_m = 5", "SurfelFilter.box: need ...", "ExportOptions: no output asked for". WithoutFieldName keeps
+// the reason ("must be > 0"), for when one flag explains the error; WithoutStructName keeps the field as well
+// ("max_depth_m = 1 must be > min_depth_m = 5"), for when several flags do.
 std::string StripPrefix(const std::string& message, const std::regex& prefix) {
   const std::string rest = std::regex_replace(message, prefix, "", std::regex_constants::format_first_only);
   return rest.empty() ? message : rest;
 }
 std::string WithoutFieldName(const std::string& message) {
   static const std::regex prefix(
-      R"(^(?:[A-Z]\w*(?:Options|Filter)(?:\.[\w\[\]]+)*(?: = \S+)?(?::\s*|\s+)|[a-z][a-z ]*:\s*))"
+      R"(^(?:[A-Z]\w*(?:(?:Options|Filter)(?:\.[\w\[\]]+)*|(?:\.[\w\[\]]+)+)(?: = \S+)?(?::\s*|\s+)|[a-z][a-z ]*:\s*))"
       R"((?:[a-z]+_[a-z_]*(?: = \S+)? (?=must))?)");
   return StripPrefix(message, prefix);
 }
 std::string WithoutStructName(const std::string& message) {
-  static const std::regex prefix(R"(^(?:[A-Z]\w*(?:Options|Filter)(?:\.|:\s*)|[a-z][a-z ]*:\s*))");
+  static const std::regex prefix(R"(^(?:[A-Z]\w*(?:Options|Filter):\s*|[A-Z]\w*\.|[a-z][a-z ]*:\s*))");
   return StripPrefix(message, prefix);
 }
 
@@ -255,7 +256,7 @@ std::string CheckOptions(CLI::App& app, const std::map<CLI::Option*, std::string
     }
     // A flag without a default to set back (an empty list: --box, --up) is found by the field's name instead:
     // "SurfelFilter.box: ..." is --box, "TrackingOptions.max_translation_m ..." --max-translation.
-    static const std::regex field_name(R"(^(?:[A-Z]\w*(?:Options|Filter)\.|[a-z][a-z ]*: )([a-z_]+))");
+    static const std::regex field_name(R"(^(?:[A-Z]\w*\.|[a-z][a-z ]*: )([a-z_]+))");
     static const std::regex unit(R"(_(?:m|deg|ms|s|px|hz|frames)$)");
     std::smatch match;
     if (explaining.empty() && std::regex_search(original, match, field_name)) {

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <spdlog/fmt/fmt.h>
 
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -37,12 +38,11 @@ cv::Mat Colourise(const cv::Mat& plane, double lo, double hi, int colormap) {
 }  // namespace
 
 bool HeatmapOptions::Check() const {
-  HDRSLAM_CHECK(colormap >= 0 && colormap <= 21, "HeatmapOptions.colormap = {} is not a cv::ColormapTypes value",
-                colormap);
-  HDRSLAM_CHECK(max_panel_width >= 16, "HeatmapOptions.max_panel_width = {} must be >= 16", max_panel_width);
+  HDRSLAM_CHECK_OPTION_IN(HeatmapOptions, colormap, 0, 21, "a cv::ColormapTypes value");
+  HDRSLAM_CHECK_OPTION_GE(HeatmapOptions, max_panel_width, 16);
   if (min_value && max_value)
-    HDRSLAM_CHECK(*max_value > *min_value, "HeatmapOptions min_value {} must be below max_value {}", *min_value,
-                  *max_value);
+    HDRSLAM_CHECK(*max_value > *min_value, "HeatmapOptions.max_value = {} must be > min_value = {}", *max_value,
+                  *min_value);
   return true;
 }
 
