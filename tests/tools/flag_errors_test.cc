@@ -43,7 +43,8 @@ TEST(FlagErrors, AreUsageErrorsNamingTheFlagBeforeAnyWork) {
       {"reconstruct", "{d}/seq -o ''", "--output: an empty value is not allowed"},
       // More of each tool: the number checks, the options' Check() through its flag (as typed: -o, not --output).
       {"reconstruct", rec + "--max-rotation inf", "--max-rotation: 'inf' is not a finite number"},
-      {"reconstruct", rec + "--min-depth 5 --max-depth 1", "--min-depth 5, --max-depth 1: need 0 < min_depth_m < max_depth_m (got 5, 1)"},
+      {"reconstruct", rec + "--min-depth 5 --max-depth 1",
+       "--min-depth 5, --max-depth 1: max_depth_m = 1 must be > min_depth_m = 5"},
       {"reconstruct", rec + "--control-min-exposure 50 --control-max-exposure 10",
        "--control-min-exposure 50, --control-max-exposure 10"},
       {"reconstruct", "'' -o {d}/out", "SEQDIR: an empty value is not allowed"},

@@ -5,20 +5,17 @@
 
 #include <spdlog/fmt/fmt.h>
 
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
 
 bool MapExposureOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(sigma) && sigma > 0.0, "MapExposureOptions.sigma = {} must be > 0", sigma);
-  HDRSLAM_CHECK(std::isfinite(step) && step > 1.0, "MapExposureOptions.step = {} must be > 1", step);
-  HDRSLAM_CHECK(keep_fraction >= 0.0 && keep_fraction < 1.0, "MapExposureOptions.keep_fraction = {} must lie in [0, 1)",
-                keep_fraction);
-  HDRSLAM_CHECK(std::isfinite(min_exposure_ms) && min_exposure_ms > 0.0,
-                "MapExposureOptions.min_exposure_ms = {} must be > 0", min_exposure_ms);
-  HDRSLAM_CHECK(std::isfinite(max_exposure_ms) && max_exposure_ms >= min_exposure_ms,
-                "MapExposureOptions.max_exposure_ms = {} must be >= min_exposure_ms ({})", max_exposure_ms,
-                min_exposure_ms);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(MapExposureOptions, sigma, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(MapExposureOptions, step, 1);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(MapExposureOptions, keep_fraction, 0, 1);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(MapExposureOptions, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(MapExposureOptions, max_exposure_ms, min_exposure_ms);
   return true;
 }
 

@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -33,10 +34,10 @@ float WeightedMedian(std::vector<WeightedValue>* values) {
 }  // namespace
 
 bool ExposureEstimationOptions::Check() const {
-  HDRSLAM_CHECK(min_pixels >= 1, "exposure estimation options: min_pixels must be >= 1 (got {})", min_pixels);
-  HDRSLAM_CHECK(max_depth_difference_m > 0, "exposure estimation options: max_depth_difference_m must be > 0");
-  HDRSLAM_CHECK(min_exposure_ms > 0 && max_exposure_ms > min_exposure_ms,
-                "exposure estimation options: need 0 < min_exposure_ms < max_exposure_ms");
+  HDRSLAM_CHECK_OPTION_GE(ExposureEstimationOptions, min_pixels, 1);
+  HDRSLAM_CHECK_OPTION_GT(ExposureEstimationOptions, max_depth_difference_m, 0);
+  HDRSLAM_CHECK_OPTION_GT(ExposureEstimationOptions, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_GT(ExposureEstimationOptions, max_exposure_ms, min_exposure_ms);
   return true;
 }
 

@@ -14,6 +14,7 @@
 #include "hdrslam/slam/kernels/bilateral_row_kernel.h"
 #include "hdrslam/slam/kernels/unit_normals_kernel.h"
 #include "hdrslam/slam/rectify.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -228,17 +229,18 @@ std::array<std::array<float, 256>, 3> InverseVarianceLut(const InverseResponse& 
 }  // namespace
 
 bool PreprocessOptions::Check() const {
-  HDRSLAM_CHECK(min_depth_m > 0 && max_depth_m > min_depth_m,
-                "preprocess options: need 0 < min_depth_m < max_depth_m (got {}, {})", min_depth_m, max_depth_m);
-  HDRSLAM_CHECK(bilateral_diameter >= 1 && bilateral_diameter <= 15,
-                "preprocess options: bilateral_diameter must be in [1, 15] (got {})", bilateral_diameter);
-  HDRSLAM_CHECK(bilateral_sigma_depth_m > 0 && bilateral_sigma_pixels > 0,
-                "preprocess options: bilateral sigmas must be > 0");
-  HDRSLAM_CHECK(max_depth_jump > 0, "preprocess options: max_depth_jump must be > 0 (got {})", max_depth_jump);
-  HDRSLAM_CHECK(normal_baseline_px >= 1 && normal_baseline_px <= 8,
-                "preprocess options: normal_baseline_px must be in [1, 8] (got {})", normal_baseline_px);
-  HDRSLAM_CHECK(read_noise_levels >= 0 && shot_noise_levels >= 0 && read_noise_levels + shot_noise_levels > 0,
-                "preprocess options: read_noise_levels and shot_noise_levels must be >= 0, not both 0");
+  HDRSLAM_CHECK_OPTION_GT(PreprocessOptions, min_depth_m, 0);
+  HDRSLAM_CHECK_OPTION_GT(PreprocessOptions, max_depth_m, min_depth_m);
+  HDRSLAM_CHECK_OPTION_IN(PreprocessOptions, bilateral_diameter, 1, 15);
+  HDRSLAM_CHECK_OPTION_GT(PreprocessOptions, bilateral_sigma_depth_m, 0);
+  HDRSLAM_CHECK_OPTION_GT(PreprocessOptions, bilateral_sigma_pixels, 0);
+  HDRSLAM_CHECK_OPTION_GT(PreprocessOptions, max_depth_jump, 0);
+  HDRSLAM_CHECK_OPTION_IN(PreprocessOptions, normal_baseline_px, 1, 8);
+  HDRSLAM_CHECK_OPTION_GE(PreprocessOptions, read_noise_levels, 0);
+  HDRSLAM_CHECK_OPTION_GE(PreprocessOptions, shot_noise_levels, 0);
+  HDRSLAM_CHECK(read_noise_levels + shot_noise_levels > 0,
+                "PreprocessOptions.read_noise_levels = {} and shot_noise_levels = {} must not both be 0",
+                read_noise_levels, shot_noise_levels);
   return true;
 }
 

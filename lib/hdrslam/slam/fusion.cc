@@ -23,6 +23,7 @@
 #include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/slam/surfel_projection.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -82,26 +83,16 @@ ColourMode ColourModeFromString(const std::string& name) {
 }
 
 bool FusionOptions::Check() const {
-  HDRSLAM_CHECK(index_supersample >= 1 && index_supersample <= 8,
-                "FusionOptions.index_supersample = {} must lie in [1, 8]", index_supersample);
-  HDRSLAM_CHECK(std::isfinite(max_depth_difference_m) && max_depth_difference_m > 0.0f,
-                "FusionOptions.max_depth_difference_m = {} must be > 0", max_depth_difference_m);
-  HDRSLAM_CHECK(max_normal_angle_deg > 0.0f && max_normal_angle_deg <= 180.0f,
-                "FusionOptions.max_normal_angle_deg = {} must lie in (0, 180]", max_normal_angle_deg);
-  HDRSLAM_CHECK(std::isfinite(normal_gate_depth_m) && normal_gate_depth_m >= 0.0f,
-                "FusionOptions.normal_gate_depth_m = {} must be >= 0 (0: a fixed gate)", normal_gate_depth_m);
-  HDRSLAM_CHECK(max_normal_angle_cap_deg >= max_normal_angle_deg && max_normal_angle_cap_deg <= 180.0f,
-                "FusionOptions.max_normal_angle_cap_deg = {} must lie in [max_normal_angle_deg = {}, 180]",
-                max_normal_angle_cap_deg, max_normal_angle_deg);
-  HDRSLAM_CHECK(std::isfinite(confidence_sigma) && confidence_sigma > 0.0f,
-                "FusionOptions.confidence_sigma = {} must be > 0", confidence_sigma);
-  HDRSLAM_CHECK(std::isfinite(stable_weight) && stable_weight >= 0.0f, "FusionOptions.stable_weight = {} must be >= 0",
-                stable_weight);
-  HDRSLAM_CHECK(unstable_max_age_frames >= 0, "FusionOptions.unstable_max_age_frames = {} must be >= 0",
-                unstable_max_age_frames);
-  HDRSLAM_CHECK(std::isfinite(max_radius_m) && max_radius_m > 0.0f, "FusionOptions.max_radius_m = {} must be > 0",
-                max_radius_m);
-  HDRSLAM_CHECK(num_threads >= 0, "FusionOptions.num_threads = {} must be >= 0 (0 = all cores)", num_threads);
+  HDRSLAM_CHECK_OPTION_IN(FusionOptions, index_supersample, 1, 8);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(FusionOptions, max_depth_difference_m, 0);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(FusionOptions, max_normal_angle_deg, 0, 180);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(FusionOptions, normal_gate_depth_m, 0, "0: a fixed gate");
+  HDRSLAM_CHECK_OPTION_IN(FusionOptions, max_normal_angle_cap_deg, max_normal_angle_deg, 180);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(FusionOptions, confidence_sigma, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(FusionOptions, stable_weight, 0);
+  HDRSLAM_CHECK_OPTION_GE(FusionOptions, unstable_max_age_frames, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(FusionOptions, max_radius_m, 0);
+  HDRSLAM_CHECK_OPTION_GE(FusionOptions, num_threads, 0, "0 = all cores");
   return true;
 }
 

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/timer.h"
 
@@ -36,8 +37,7 @@ bool SlamOptions::Check() const {
   prediction.Check();
   exposure_control.Check();
   exposure_estimation.Check();
-  HDRSLAM_CHECK(initial_exposure_ms > 0, "slam options: initial_exposure_ms must be > 0 (got {})",
-                initial_exposure_ms);
+  HDRSLAM_CHECK_OPTION_GT(SlamOptions, initial_exposure_ms, 0);
   return true;
 }
 

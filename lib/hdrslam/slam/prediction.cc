@@ -11,6 +11,7 @@
 #include "hdrslam/slam/kernels/splat_conics_kernel.h"
 #include "hdrslam/slam/kernels/splat_row_kernel.h"
 #include "hdrslam/slam/surfel_projection.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -45,15 +46,11 @@ struct PredictionScratch {
 }  // namespace
 
 bool PredictionOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(stable_weight) && stable_weight >= 0.0f,
-                "PredictionOptions.stable_weight = {} must be >= 0", stable_weight);
-  HDRSLAM_CHECK(recent_frames >= 0, "PredictionOptions.recent_frames = {} must be >= 0", recent_frames);
-  HDRSLAM_CHECK(std::isfinite(max_depth_m) && max_depth_m > kNearM, "PredictionOptions.max_depth_m = {} must be > {}",
-                max_depth_m, kNearM);
-  HDRSLAM_CHECK(same_surface_depth_fraction >= 0.0f && same_surface_depth_fraction < 0.5f,
-                "PredictionOptions.same_surface_depth_fraction = {} must lie in [0, 0.5)",
-                same_surface_depth_fraction);
-  HDRSLAM_CHECK(num_threads >= 0, "PredictionOptions.num_threads = {} must be >= 0 (0 = all cores)", num_threads);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(PredictionOptions, stable_weight, 0);
+  HDRSLAM_CHECK_OPTION_GE(PredictionOptions, recent_frames, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(PredictionOptions, max_depth_m, kNearM);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(PredictionOptions, same_surface_depth_fraction, 0, 0.5f);
+  HDRSLAM_CHECK_OPTION_GE(PredictionOptions, num_threads, 0, "0 = all cores");
   return true;
 }
 

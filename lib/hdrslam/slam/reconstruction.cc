@@ -13,6 +13,7 @@
 #include "hdrslam/io/trajectory.h"
 #include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
@@ -145,9 +146,8 @@ WorldFrame WorldFrameFromString(const std::string& name) {
 
 bool ReconstructionOptions::Check() const {
   slam.Check();
-  HDRSLAM_CHECK(max_frames >= 0, "reconstruction options: max_frames must be >= 0 (got {})", max_frames);
-  HDRSLAM_CHECK(max_lost_frames >= 0, "reconstruction options: max_lost_frames must be >= 0 (got {})",
-                max_lost_frames);
+  HDRSLAM_CHECK_OPTION_GE(ReconstructionOptions, max_frames, 0);
+  HDRSLAM_CHECK_OPTION_GE(ReconstructionOptions, max_lost_frames, 0);
   return true;
 }
 

@@ -133,7 +133,7 @@ CameraInfo ElasticFusionDefaultCamera() {
 
 bool StreamOptions::Check() const {
   HDRSLAM_CHECK(!camera_preset || *camera_preset == "fr1" || *camera_preset == "fr2" || *camera_preset == "fr3",
-                "camera preset must be fr1, fr2 or fr3 (got '{}')", camera_preset.value_or(""));
+                "StreamOptions.camera_preset = '{}' must be fr1, fr2 or fr3", camera_preset.value_or(""));
   return true;
 }
 

@@ -10,6 +10,7 @@
 
 #include "hdrslam/radiometry/display.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
 #include "hdrslam/util/soa.h"
@@ -68,10 +69,8 @@ void SurfelPlyData::Compact(const std::vector<std::uint8_t>& keep) {
 }
 
 bool SurfelPlyOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(min_weight) && min_weight >= 0.0f,
-                "SurfelPlyOptions.min_weight must be finite and >= 0, got {}", min_weight);
-  HDRSLAM_CHECK(preview_percentile > 0.0 && preview_percentile <= 100.0,
-                "SurfelPlyOptions.preview_percentile must be in (0, 100], got {}", preview_percentile);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(SurfelPlyOptions, min_weight, 0);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(SurfelPlyOptions, preview_percentile, 0, 100);
   return true;
 }
 

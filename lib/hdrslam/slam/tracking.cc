@@ -15,6 +15,7 @@
 
 #include "hdrslam/geometry/rigid.h"
 #include "hdrslam/slam/kernels/tracking_row_kernel.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -273,20 +274,15 @@ bool TrackingOptions::Check() const {
   for (int level = 0; level < kPyramidLevels; ++level)
     HDRSLAM_CHECK(iterations[level] >= 0 && iterations[level] <= 1000,
                   "TrackingOptions.iterations[{}] = {} must lie in [0, 1000]", level, iterations[level]);
-  HDRSLAM_CHECK(std::isfinite(icp_weight) && icp_weight >= 0.0, "TrackingOptions.icp_weight = {} must be >= 0",
-                icp_weight);
-  HDRSLAM_CHECK(std::isfinite(max_point_distance_m) && max_point_distance_m > 0.0,
-                "TrackingOptions.max_point_distance_m = {} must be > 0", max_point_distance_m);
-  HDRSLAM_CHECK(max_normal_angle_deg > 0.0 && max_normal_angle_deg < 90.0,
-                "TrackingOptions.max_normal_angle_deg = {} must lie in (0, 90)", max_normal_angle_deg);
-  HDRSLAM_CHECK(std::isfinite(max_photometric_residual) && max_photometric_residual > 0.0,
-                "TrackingOptions.max_photometric_residual = {} must be > 0", max_photometric_residual);
-  HDRSLAM_CHECK(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0,
-                "TrackingOptions.min_inlier_ratio = {} must lie in [0, 1]", min_inlier_ratio);
-  HDRSLAM_CHECK(max_icp_rmse_m > 0.0, "TrackingOptions.max_icp_rmse_m = {} must be > 0", max_icp_rmse_m);
-  HDRSLAM_CHECK(max_translation_m > 0.0, "TrackingOptions.max_translation_m = {} must be > 0", max_translation_m);
-  HDRSLAM_CHECK(max_rotation_deg > 0.0, "TrackingOptions.max_rotation_deg = {} must be > 0", max_rotation_deg);
-  HDRSLAM_CHECK(num_threads >= 0, "TrackingOptions.num_threads = {} must be >= 0", num_threads);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(TrackingOptions, icp_weight, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(TrackingOptions, max_point_distance_m, 0);
+  HDRSLAM_CHECK_OPTION_IN_OPEN(TrackingOptions, max_normal_angle_deg, 0, 90);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(TrackingOptions, max_photometric_residual, 0);
+  HDRSLAM_CHECK_OPTION_IN(TrackingOptions, min_inlier_ratio, 0, 1);
+  HDRSLAM_CHECK_OPTION_GT(TrackingOptions, max_icp_rmse_m, 0);
+  HDRSLAM_CHECK_OPTION_GT(TrackingOptions, max_translation_m, 0);
+  HDRSLAM_CHECK_OPTION_GT(TrackingOptions, max_rotation_deg, 0);
+  HDRSLAM_CHECK_OPTION_GE(TrackingOptions, num_threads, 0);
   HDRSLAM_CHECK(use_photometric || icp_weight > 0.0,
                 "TrackingOptions.icp_weight = 0 with use_photometric = false leaves no term to track with");
   return true;
