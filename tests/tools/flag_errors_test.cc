@@ -62,7 +62,7 @@ TEST(FlagErrors, AreUsageErrorsNamingTheFlagBeforeAnyWork) {
       {"capture", cap + "--controller auto --auto-max-exposure 0", "--auto-max-exposure 0: must be > 0 (got 0)"},
       {"capture", cap + "--controller map --control-step 0.9", "--control-step 0.9: must be > 1"},
       {"capture", "simulate crf-stack -o {d}/out --min-exposure 20 --max-exposure 10",
-       "--min-exposure 20, --max-exposure 10: need 0 < min_exposure_ms <= max_exposure_ms"},
+       "--min-exposure 20, --max-exposure 10: max_exposure_ms = 10 must be >= min_exposure_ms = 20"},
       {"capture", "--source synthetic:office -o ''", "--output: an empty value is not allowed"},
   };
   TempDir work;

@@ -8,6 +8,7 @@
 
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/progress.h"
@@ -43,17 +44,15 @@ cv::Mat UniformSmoothField(int width, int height, std::mt19937_64& rng) {
 }  // namespace
 
 bool StackSimulationOptions::Check() const {
-  HDRSLAM_CHECK(width >= 8 && height >= 8, "stack simulation: width and height must be >= 8 (got {}x{})", width,
-                height);
-  HDRSLAM_CHECK(num_exposures >= 1, "stack simulation: num_exposures must be >= 1 (got {})", num_exposures);
-  HDRSLAM_CHECK(min_exposure_ms > 0 && max_exposure_ms >= min_exposure_ms,
-                "stack simulation: need 0 < min_exposure_ms <= max_exposure_ms (got {}, {})", min_exposure_ms,
-                max_exposure_ms);
-  HDRSLAM_CHECK(min_irradiance > 0 && max_irradiance > min_irradiance,
-                "stack simulation: need 0 < min_irradiance < max_irradiance (got {}, {})", min_irradiance,
-                max_irradiance);
-  HDRSLAM_CHECK(mid_grey_electrons > 0 && read_noise_electrons >= 0,
-                "stack simulation: mid_grey_electrons must be > 0 and read_noise_electrons >= 0");
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, width, 8);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, height, 8);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, num_exposures, 1);
+  HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, max_exposure_ms, min_exposure_ms);
+  HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, min_irradiance, 0);
+  HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, max_irradiance, min_irradiance);
+  HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, mid_grey_electrons, 0);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, read_noise_electrons, 0);
   return true;
 }
 

@@ -10,6 +10,7 @@
 
 #include "hdrslam/geometry/rigid.h"
 #include "hdrslam/sim/seeds.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -160,34 +161,26 @@ PathKind PathKindFromString(const std::string& name) {
 }
 
 bool PathOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(start_time_s), "path: start_time_s must be finite (got {})", start_time_s);
-  HDRSLAM_CHECK(std::isfinite(duration_s) && duration_s >= 0.0, "path: duration_s must be finite and >= 0 (got {})",
-                duration_s);
-  HDRSLAM_CHECK(std::isfinite(keyframe_rate_hz) && keyframe_rate_hz > 0.0,
-                "path: keyframe_rate_hz must be finite and > 0 (got {})", keyframe_rate_hz);
+  HDRSLAM_CHECK_OPTION_FINITE(PathOptions, start_time_s);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(PathOptions, duration_s, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(PathOptions, keyframe_rate_hz, 0);
   HDRSLAM_CHECK(duration_s * keyframe_rate_hz <= 1e7,
-                "path: duration_s x keyframe_rate_hz must be <= 1e7 keyframes (got {})", duration_s * keyframe_rate_hz);
-  HDRSLAM_CHECK(std::isfinite(speed_m_s) && speed_m_s >= 0.0, "path: speed_m_s must be finite and >= 0 (got {})",
-                speed_m_s);
-  HDRSLAM_CHECK(std::isfinite(angular_speed_deg_s) && angular_speed_deg_s >= 0.0,
-                "path: angular_speed_deg_s must be finite and >= 0 (got {})", angular_speed_deg_s);
-  HDRSLAM_CHECK(std::isfinite(pan_amplitude_deg) && pan_amplitude_deg > 0.0 && pan_amplitude_deg <= 80.0,
-                "path: pan_amplitude_deg must be in (0, 80] (got {})", pan_amplitude_deg);
-  HDRSLAM_CHECK(std::isfinite(jitter_m) && jitter_m >= 0.0, "path: jitter_m must be finite and >= 0 (got {})",
-                jitter_m);
-  HDRSLAM_CHECK(std::isfinite(jitter_deg) && jitter_deg >= 0.0 && jitter_deg <= 10.0,
-                "path: jitter_deg must be in [0, 10] (got {})", jitter_deg);
-  HDRSLAM_CHECK(std::isfinite(whip_duration_s) && whip_duration_s >= 0.0,
-                "path: whip_duration_s must be finite and >= 0 (got {})", whip_duration_s);
+                "PathOptions.duration_s = {} x keyframe_rate_hz = {} must be <= 1e7 keyframes", duration_s,
+                keyframe_rate_hz);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(PathOptions, speed_m_s, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(PathOptions, angular_speed_deg_s, 0);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(PathOptions, pan_amplitude_deg, 0, 80);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(PathOptions, jitter_m, 0);
+  HDRSLAM_CHECK_OPTION_IN(PathOptions, jitter_deg, 0, 10);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(PathOptions, whip_duration_s, 0);
   if (whip_duration_s > 0.0) {
     HDRSLAM_CHECK(std::isfinite(whip_start_s) && whip_start_s >= 0.0 && whip_start_s + whip_duration_s <= duration_s,
-                  "path: the whip pan [{}, {}] s must lie within the path's [0, {}] s", whip_start_s,
-                  whip_start_s + whip_duration_s, duration_s);
-    HDRSLAM_CHECK(std::isfinite(whip_angle_deg) && std::abs(whip_angle_deg) <= 180.0,
-                  "path: whip_angle_deg must be in [-180, 180] (got {})", whip_angle_deg);
+                  "PathOptions.whip_start_s = {}: the whip pan [{}, {}] s must lie within the path's [0, {}] s",
+                  whip_start_s, whip_start_s, whip_start_s + whip_duration_s, duration_s);
+    HDRSLAM_CHECK_OPTION_IN(PathOptions, whip_angle_deg, -180, 180);
     // The yaw profile is sampled by the keyframes: fewer than 8 over it would cut its corners.
     HDRSLAM_CHECK(whip_duration_s * keyframe_rate_hz >= 8.0,
-                  "path: whip_duration_s = {} s is too short for keyframe_rate_hz = {} (needs >= 8 keyframes)",
+                  "PathOptions.whip_duration_s = {} is too short for keyframe_rate_hz = {} (needs >= 8 keyframes)",
                   whip_duration_s, keyframe_rate_hz);
   }
   return true;

@@ -11,6 +11,7 @@
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/radiometry/vignetting.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/progress.h"
 
@@ -18,17 +19,16 @@ namespace hdrslam {
 namespace fs = std::filesystem;
 
 bool VignettingShape::Check() const {
-  HDRSLAM_CHECK(k1 > -1.0 && k1 <= 0.0, "VignettingShape.k1 = {} must lie in (-1, 0]", k1);
-  HDRSLAM_CHECK(k2 > -1.0 && k2 <= 0.0, "VignettingShape.k2 = {} must lie in (-1, 0]", k2);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(VignettingShape, k1, -1, 0);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(VignettingShape, k2, -1, 0);
   HDRSLAM_CHECK(k1 * 1.21 * (1 + channel_spread) + k2 * 1.47 > -0.9,
-                "VignettingShape k1 = {}, k2 = {}: falloff too strong (map would reach 0 in the corners)", k1, k2);
-  HDRSLAM_CHECK(channel_spread >= 0.0 && channel_spread < 0.5, "VignettingShape.channel_spread = {} must lie in [0, 0.5)",
-                channel_spread);
-  HDRSLAM_CHECK(std::abs(centre_x) < 0.25 && std::abs(centre_y) < 0.25,
-                "VignettingShape.centre_x/centre_y = {}/{} must lie in (-0.25, 0.25)", centre_x, centre_y);
-  HDRSLAM_CHECK(aspect > 0.5 && aspect < 2.0, "VignettingShape.aspect = {} must lie in (0.5, 2)", aspect);
-  HDRSLAM_CHECK(non_radial >= 0.0 && non_radial < 0.2, "VignettingShape.non_radial = {} must lie in [0, 0.2)",
-                non_radial);
+                "VignettingShape.k1 = {} with k2 = {} is too strong a falloff (the map would reach 0 in the corners)",
+                k1, k2);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(VignettingShape, channel_spread, 0, 0.5);
+  HDRSLAM_CHECK_OPTION_IN_OPEN(VignettingShape, centre_x, -0.25, 0.25);
+  HDRSLAM_CHECK_OPTION_IN_OPEN(VignettingShape, centre_y, -0.25, 0.25);
+  HDRSLAM_CHECK_OPTION_IN_OPEN(VignettingShape, aspect, 0.5, 2);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(VignettingShape, non_radial, 0, 0.2);
   return true;
 }
 
@@ -59,30 +59,23 @@ cv::Mat MakeVignettingMap(int width, int height, const VignettingShape& shape) {
 }
 
 bool FlatFieldSimulationOptions::Check() const {
-  HDRSLAM_CHECK(width >= 16 && height >= 16, "FlatFieldSimulationOptions width x height = {}x{} must be >= 16x16",
-                width, height);
-  HDRSLAM_CHECK(num_frames >= 1, "FlatFieldSimulationOptions.num_frames = {} must be >= 1", num_frames);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldSimulationOptions, width, 16);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldSimulationOptions, height, 16);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldSimulationOptions, num_frames, 1);
   shape.Check();
-  HDRSLAM_CHECK(min_gradient >= 0.0 && max_gradient >= min_gradient && max_gradient < 1.0,
-                "FlatFieldSimulationOptions min_gradient/max_gradient = {}/{} must satisfy 0 <= min <= max < 1",
-                min_gradient, max_gradient);
-  HDRSLAM_CHECK(min_gain > 0.0 && max_gain >= min_gain, "FlatFieldSimulationOptions min_gain/max_gain = {}/{} invalid",
-                min_gain, max_gain);
-  HDRSLAM_CHECK(light_tint >= 0.0 && light_tint < 0.5, "FlatFieldSimulationOptions.light_tint = {} must lie in [0, 0.5)",
-                light_tint);
-  HDRSLAM_CHECK(shadow_probability >= 0.0 && shadow_probability <= 1.0,
-                "FlatFieldSimulationOptions.shadow_probability = {} must lie in [0, 1]", shadow_probability);
-  HDRSLAM_CHECK(shadow_depth >= 0.0 && shadow_depth < 1.0, "FlatFieldSimulationOptions.shadow_depth = {} must lie in [0, 1)",
-                shadow_depth);
-  HDRSLAM_CHECK(shadow_radius_px > 0.0, "FlatFieldSimulationOptions.shadow_radius_px = {} must be > 0", shadow_radius_px);
-  HDRSLAM_CHECK(min_exposure_ms > 0.0 && max_exposure_ms >= min_exposure_ms,
-                "FlatFieldSimulationOptions min_exposure_ms/max_exposure_ms = {}/{} invalid", min_exposure_ms,
-                max_exposure_ms);
-  HDRSLAM_CHECK(peak_level > 1.0 && peak_level < 255.0, "FlatFieldSimulationOptions.peak_level = {} must lie in (1, 255)",
-                peak_level);
-  HDRSLAM_CHECK(peak_electrons > 0.0, "FlatFieldSimulationOptions.peak_electrons = {} must be > 0", peak_electrons);
-  HDRSLAM_CHECK(read_noise_electrons >= 0.0, "FlatFieldSimulationOptions.read_noise_electrons = {} must be >= 0",
-                read_noise_electrons);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldSimulationOptions, min_gradient, 0);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(FlatFieldSimulationOptions, max_gradient, min_gradient, 1);
+  HDRSLAM_CHECK_OPTION_GT(FlatFieldSimulationOptions, min_gain, 0);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldSimulationOptions, max_gain, min_gain);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(FlatFieldSimulationOptions, light_tint, 0, 0.5);
+  HDRSLAM_CHECK_OPTION_IN(FlatFieldSimulationOptions, shadow_probability, 0, 1);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(FlatFieldSimulationOptions, shadow_depth, 0, 1);
+  HDRSLAM_CHECK_OPTION_GT(FlatFieldSimulationOptions, shadow_radius_px, 0);
+  HDRSLAM_CHECK_OPTION_GT(FlatFieldSimulationOptions, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldSimulationOptions, max_exposure_ms, min_exposure_ms);
+  HDRSLAM_CHECK_OPTION_IN_OPEN(FlatFieldSimulationOptions, peak_level, 1, 255);
+  HDRSLAM_CHECK_OPTION_GT(FlatFieldSimulationOptions, peak_electrons, 0);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldSimulationOptions, read_noise_electrons, 0);
   return true;
 }
 

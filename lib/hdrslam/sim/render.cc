@@ -5,15 +5,15 @@
 #include <cmath>
 
 #include "hdrslam/geometry/pinhole.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
 namespace hdrslam {
 
 bool RenderOptions::Check() const {
-  HDRSLAM_CHECK(num_threads >= 0, "render options: num_threads must be >= 0 (got {})", num_threads);
-  HDRSLAM_CHECK(std::isfinite(max_distance_m) && max_distance_m > 0.0,
-                "render options: max_distance_m must be finite and > 0 (got {})", max_distance_m);
+  HDRSLAM_CHECK_OPTION_GE(RenderOptions, num_threads, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(RenderOptions, max_distance_m, 0);
   return true;
 }
 

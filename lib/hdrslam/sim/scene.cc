@@ -15,6 +15,7 @@
 #include "hdrslam/sim/bvh.h"
 #include "hdrslam/sim/lighting_cache.h"
 #include "hdrslam/sim/textures.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -288,9 +289,8 @@ struct Scene::Impl {
 };
 
 bool SceneOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(cache_texel_m) && cache_texel_m >= 1e-4 && cache_texel_m <= 10.0,
-                "scene options: cache_texel_m must be in [1e-4, 10] metres (got {})", cache_texel_m);
-  HDRSLAM_CHECK(num_threads >= 0, "scene options: num_threads must be >= 0 (got {})", num_threads);
+  HDRSLAM_CHECK_OPTION_IN(SceneOptions, cache_texel_m, 1e-4, 10);
+  HDRSLAM_CHECK_OPTION_GE(SceneOptions, num_threads, 0);
   return true;
 }
 

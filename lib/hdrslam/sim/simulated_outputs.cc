@@ -14,6 +14,7 @@
 #include "hdrslam/io/trajectory.h"
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
 #include "hdrslam/util/progress.h"
@@ -83,9 +84,8 @@ bool BracketedSimulationOptions::Check() const {
   HDRSLAM_CHECK(!exposures_ms.empty(), "BracketedSimulationOptions.exposures_ms is empty");
   for (double e : exposures_ms)
     HDRSLAM_CHECK(std::isfinite(e) && e > 0.0, "BracketedSimulationOptions.exposures_ms: {} must be > 0", e);
-  HDRSLAM_CHECK(std::isfinite(frame_rate_hz) && frame_rate_hz > 0.0,
-                "BracketedSimulationOptions.frame_rate_hz = {} must be > 0", frame_rate_hz);
-  HDRSLAM_CHECK(max_frames >= 0, "BracketedSimulationOptions.max_frames = {} must be >= 0", max_frames);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(BracketedSimulationOptions, frame_rate_hz, 0);
+  HDRSLAM_CHECK_OPTION_GE(BracketedSimulationOptions, max_frames, 0);
   return true;
 }
 

@@ -10,6 +10,7 @@
 
 #include "hdrslam/geometry/pinhole.h"
 #include "hdrslam/sim/seeds.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -86,48 +87,33 @@ double SensorResponse::ExposureForLevel(int channel, double level) const {
 
 // ------------------------------------------------------------------------------------------ options
 bool SensorNoiseOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(electrons_at_unit) && electrons_at_unit > 0.0,
-                "sensor noise: electrons_at_unit must be finite and > 0 (got {})", electrons_at_unit);
-  HDRSLAM_CHECK(std::isfinite(read_noise_electrons) && read_noise_electrons >= 0.0,
-                "sensor noise: read_noise_electrons must be finite and >= 0 (got {})", read_noise_electrons);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(SensorNoiseOptions, electrons_at_unit, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(SensorNoiseOptions, read_noise_electrons, 0);
   return true;
 }
 
 bool DepthNoiseOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(min_range_m) && min_range_m >= 0.0, "depth noise: min_range_m must be >= 0 (got {})",
-                min_range_m);
-  HDRSLAM_CHECK(std::isfinite(max_range_m) && max_range_m > min_range_m,
-                "depth noise: max_range_m must be finite and > min_range_m (got {} <= {})", max_range_m, min_range_m);
-  HDRSLAM_CHECK(std::isfinite(sigma_base_m) && sigma_base_m >= 0.0,
-                "depth noise: sigma_base_m must be finite and >= 0 (got {})", sigma_base_m);
-  HDRSLAM_CHECK(std::isfinite(sigma_quadratic_per_m) && sigma_quadratic_per_m >= 0.0,
-                "depth noise: sigma_quadratic_per_m must be finite and >= 0 (got {})", sigma_quadratic_per_m);
-  HDRSLAM_CHECK(std::isfinite(sigma_offset_m), "depth noise: sigma_offset_m must be finite (got {})", sigma_offset_m);
-  HDRSLAM_CHECK(max_incidence_deg > 0.0 && max_incidence_deg <= 90.0,
-                "depth noise: max_incidence_deg must be in (0, 90] (got {})", max_incidence_deg);
-  HDRSLAM_CHECK(dropout_probability >= 0.0 && dropout_probability < 1.0,
-                "depth noise: dropout_probability must be in [0, 1) (got {})", dropout_probability);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(DepthNoiseOptions, min_range_m, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(DepthNoiseOptions, max_range_m, min_range_m);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(DepthNoiseOptions, sigma_base_m, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(DepthNoiseOptions, sigma_quadratic_per_m, 0);
+  HDRSLAM_CHECK_OPTION_FINITE(DepthNoiseOptions, sigma_offset_m);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(DepthNoiseOptions, max_incidence_deg, 0, 90);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(DepthNoiseOptions, dropout_probability, 0, 1);
   return true;
 }
 
 bool ExposureLimits::Check() const {
-  HDRSLAM_CHECK(std::isfinite(min_exposure_ms) && min_exposure_ms > 0.0,
-                "exposure limits: min_exposure_ms must be finite and > 0 (got {})", min_exposure_ms);
-  HDRSLAM_CHECK(std::isfinite(max_exposure_ms) && max_exposure_ms >= min_exposure_ms,
-                "exposure limits: max_exposure_ms must be finite and >= min_exposure_ms (got {} < {})",
-                max_exposure_ms, min_exposure_ms);
-  HDRSLAM_CHECK(std::isfinite(min_gain) && min_gain > 0.0, "exposure limits: min_gain must be finite and > 0 (got {})",
-                min_gain);
-  HDRSLAM_CHECK(std::isfinite(max_gain) && max_gain >= min_gain,
-                "exposure limits: max_gain must be finite and >= min_gain (got {} < {})", max_gain, min_gain);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(ExposureLimits, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(ExposureLimits, max_exposure_ms, min_exposure_ms);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(ExposureLimits, min_gain, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(ExposureLimits, max_gain, min_gain);
   return true;
 }
 
 bool MotionBlurOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(subframe_ms) && subframe_ms > 0.0,
-                "motion blur: subframe_ms must be finite and > 0 (got {})", subframe_ms);
-  HDRSLAM_CHECK(max_subframes >= 1 && max_subframes <= 256, "motion blur: max_subframes must be in [1, 256] (got {})",
-                max_subframes);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(MotionBlurOptions, subframe_ms, 0);
+  HDRSLAM_CHECK_OPTION_IN(MotionBlurOptions, max_subframes, 1, 256);
   return true;
 }
 
@@ -140,8 +126,8 @@ bool VirtualCameraOptions::Check() const {
   for (const Blackout& blackout : blackouts)
     HDRSLAM_CHECK(std::isfinite(blackout.start_s) && blackout.start_s >= 0.0 && std::isfinite(blackout.duration_s) &&
                       blackout.duration_s > 0.0,
-                  "blackout {}:{}: the start must be >= 0 s and the duration > 0 s", blackout.start_s,
-                  blackout.duration_s);
+                  "VirtualCameraOptions.blackouts: the start {} s must be >= 0 and the duration {} s > 0",
+                  blackout.start_s, blackout.duration_s);
   // `render` is checked by the ViewRenderer it configures.
   return true;
 }
