@@ -59,7 +59,7 @@ TEST(FlagErrors, AreUsageErrorsNamingTheFlagBeforeAnyWork) {
       {"calibrate-vignetting", "flat-field {d}/list.txt -o {d}/v.exr --loss-scale inf", "--loss-scale: 'inf'"},
       {"calibrate-vignetting", "scene {d}/seq -o {d}/v.exr --curvature-sigma nan", "--curvature-sigma: 'nan'"},
       {"capture", cap + "--controller fixed --exposure nan", "--exposure: 'nan' is not a finite number"},
-      {"capture", cap + "--controller auto --auto-max-exposure 0", "--auto-max-exposure 0: must be > 0 (got 0)"},
+      {"capture", cap + "--controller auto --auto-max-exposure 0", "--auto-max-exposure 0: must be > 0"},
       {"capture", cap + "--controller map --control-step 0.9", "--control-step 0.9: must be > 1"},
       {"capture", "simulate crf-stack -o {d}/out --min-exposure 20 --max-exposure 10",
        "--min-exposure 20, --max-exposure 10: max_exposure_ms = 10 must be >= min_exposure_ms = 20"},

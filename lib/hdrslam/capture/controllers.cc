@@ -8,6 +8,7 @@
 #include <cstdint>
 
 #include "hdrslam/capture/controller.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -130,32 +131,26 @@ MeteringMode MeteringModeFromString(const std::string& name) {
 }
 
 bool FixedControllerOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(exposure_ms) && exposure_ms > 0.0, "fixed controller: exposure_ms must be > 0 (got {})",
-                exposure_ms);
-  HDRSLAM_CHECK(std::isfinite(gain) && gain > 0.0, "fixed controller: gain must be > 0 (got {})", gain);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(FixedControllerOptions, exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(FixedControllerOptions, gain, 0);
   return true;
 }
 
 bool AutoControllerOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(target_level) && target_level >= 1.0 && target_level <= 254.0,
-                "auto controller: target_level must be in [1, 254] (got {})", target_level);
-  HDRSLAM_CHECK(std::isfinite(damping) && damping > 0.0 && damping <= 1.0,
-                "auto controller: damping must be in (0, 1] (got {})", damping);
-  HDRSLAM_CHECK(std::isfinite(dead_band) && dead_band >= 0.0, "auto controller: dead_band must be >= 0 (got {})",
-                dead_band);
-  HDRSLAM_CHECK(std::isfinite(max_step) && max_step > 0.0, "auto controller: max_step must be > 0 (got {})", max_step);
-  HDRSLAM_CHECK(std::isfinite(initial_exposure_ms) && initial_exposure_ms > 0.0,
-                "auto controller: initial_exposure_ms must be > 0 (got {})", initial_exposure_ms);
-  HDRSLAM_CHECK(std::isfinite(max_exposure_ms) && max_exposure_ms > 0.0,
-                "auto controller: max_exposure_ms must be > 0 (got {})", max_exposure_ms);
+  HDRSLAM_CHECK_OPTION_IN(AutoControllerOptions, target_level, 1, 254);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(AutoControllerOptions, damping, 0, 1);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(AutoControllerOptions, dead_band, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(AutoControllerOptions, max_step, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(AutoControllerOptions, initial_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(AutoControllerOptions, max_exposure_ms, 0);
   return true;
 }
 
 bool ScheduleControllerOptions::Check() const {
-  HDRSLAM_CHECK(!exposures_ms.empty(), "schedule controller: exposures_ms is empty");
+  HDRSLAM_CHECK(!exposures_ms.empty(), "ScheduleControllerOptions.exposures_ms is empty");
   for (double e : exposures_ms)
-    HDRSLAM_CHECK(std::isfinite(e) && e > 0.0, "schedule controller: exposure {} ms must be finite and > 0", e);
-  HDRSLAM_CHECK(std::isfinite(gain) && gain > 0.0, "schedule controller: gain {} must be finite and > 0", gain);
+    HDRSLAM_CHECK(std::isfinite(e) && e > 0.0, "ScheduleControllerOptions.exposures_ms: {} must be > 0", e);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(ScheduleControllerOptions, gain, 0);
   return true;
 }
 

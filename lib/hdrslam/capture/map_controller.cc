@@ -4,6 +4,7 @@
 
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/slam/rgbd_stream.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -45,7 +46,7 @@ class MapController : public ExposureController {
 
 bool MapControllerOptions::Check() const {
   slam.Check();
-  HDRSLAM_CHECK(gain > 0, "map controller options: gain must be > 0 (got {})", gain);
+  HDRSLAM_CHECK_OPTION_GT(MapControllerOptions, gain, 0);
   return true;
 }
 

@@ -9,6 +9,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "hdrslam/capture/sources.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -110,16 +111,14 @@ class OpenCVSource final : public FrameSource {
 }  // namespace
 
 bool OpenCVSourceOptions::Check() const {
-  HDRSLAM_CHECK(index >= 0, "opencv source: index must be >= 0 (got {})", index);
-  HDRSLAM_CHECK(width > 0 && height > 0, "opencv source: width and height must be > 0 (got {}x{})", width, height);
-  HDRSLAM_CHECK(std::isfinite(exposure_units_per_ms) && exposure_units_per_ms > 0.0,
-                "opencv source: exposure_units_per_ms must be > 0 (got {})", exposure_units_per_ms);
-  HDRSLAM_CHECK(std::isfinite(min_exposure_ms) && min_exposure_ms > 0.0 && max_exposure_ms >= min_exposure_ms,
-                "opencv source: need 0 < min_exposure_ms <= max_exposure_ms (got {} and {})", min_exposure_ms,
-                max_exposure_ms);
-  HDRSLAM_CHECK(std::isfinite(gain_units_per_unity) && gain_units_per_unity >= 0.0,
-                "opencv source: gain_units_per_unity must be >= 0 (got {})", gain_units_per_unity);
-  HDRSLAM_CHECK(std::isfinite(max_gain) && max_gain >= 1.0, "opencv source: max_gain must be >= 1 (got {})", max_gain);
+  HDRSLAM_CHECK_OPTION_GE(OpenCVSourceOptions, index, 0);
+  HDRSLAM_CHECK_OPTION_GT(OpenCVSourceOptions, width, 0);
+  HDRSLAM_CHECK_OPTION_GT(OpenCVSourceOptions, height, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(OpenCVSourceOptions, exposure_units_per_ms, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(OpenCVSourceOptions, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_GE(OpenCVSourceOptions, max_exposure_ms, min_exposure_ms);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(OpenCVSourceOptions, gain_units_per_unity, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(OpenCVSourceOptions, max_gain, 1);
   return true;
 }
 

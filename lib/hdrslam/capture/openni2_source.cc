@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "hdrslam/capture/sources.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 #ifdef HDRSLAM_HAVE_OPENNI2
@@ -16,17 +17,15 @@
 namespace hdrslam {
 
 bool OpenNI2SourceOptions::Check() const {
-  HDRSLAM_CHECK(width > 0 && height > 0, "openni2 source: width and height must be > 0 (got {}x{})", width, height);
-  HDRSLAM_CHECK(std::isfinite(fps) && fps > 0.0, "openni2 source: fps must be > 0 (got {})", fps);
-  HDRSLAM_CHECK(std::isfinite(exposure_units_per_ms) && exposure_units_per_ms > 0.0,
-                "openni2 source: exposure_units_per_ms must be > 0 (got {})", exposure_units_per_ms);
-  HDRSLAM_CHECK(std::isfinite(gain_units_per_unity) && gain_units_per_unity > 0.0,
-                "openni2 source: gain_units_per_unity must be > 0 (got {})", gain_units_per_unity);
-  HDRSLAM_CHECK(std::isfinite(min_exposure_ms) && min_exposure_ms > 0.0 && max_exposure_ms >= min_exposure_ms,
-                "openni2 source: need 0 < min_exposure_ms <= max_exposure_ms (got {} and {})", min_exposure_ms,
-                max_exposure_ms);
-  HDRSLAM_CHECK(std::isfinite(max_gain) && max_gain >= 1.0, "openni2 source: max_gain must be >= 1 (got {})", max_gain);
-  HDRSLAM_CHECK(timeout_ms > 0, "openni2 source: timeout_ms must be > 0 (got {})", timeout_ms);
+  HDRSLAM_CHECK_OPTION_GT(OpenNI2SourceOptions, width, 0);
+  HDRSLAM_CHECK_OPTION_GT(OpenNI2SourceOptions, height, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(OpenNI2SourceOptions, fps, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(OpenNI2SourceOptions, exposure_units_per_ms, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(OpenNI2SourceOptions, gain_units_per_unity, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(OpenNI2SourceOptions, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_GE(OpenNI2SourceOptions, max_exposure_ms, min_exposure_ms);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(OpenNI2SourceOptions, max_gain, 1);
+  HDRSLAM_CHECK_OPTION_GT(OpenNI2SourceOptions, timeout_ms, 0);
   return true;
 }
 

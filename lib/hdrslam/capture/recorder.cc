@@ -21,6 +21,7 @@
 
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/image_io.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/output_paths.h"
 #include "hdrslam/util/progress.h"
@@ -275,21 +276,17 @@ double GreenPercentile(const cv::Mat& rgb, double fraction) {
 }  // namespace
 
 bool RecordOptions::Check() const {
-  HDRSLAM_CHECK(max_frames >= 0, "record options: max_frames must be >= 0 (got {})", max_frames);
+  HDRSLAM_CHECK_OPTION_GE(RecordOptions, max_frames, 0);
   return true;
 }
 
 bool StackCaptureOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(min_exposure_ms) && min_exposure_ms > 0.0,
-                "stack capture: min_exposure_ms must be > 0 (got {})", min_exposure_ms);
-  HDRSLAM_CHECK(std::isfinite(max_exposure_ms) && max_exposure_ms > min_exposure_ms,
-                "stack capture: max_exposure_ms must be > min_exposure_ms (got {} and {})", max_exposure_ms,
-                min_exposure_ms);
-  HDRSLAM_CHECK(steps >= 2, "stack capture: steps must be >= 2 (got {})", steps);
-  HDRSLAM_CHECK(frames_per_step >= 1, "stack capture: frames_per_step must be >= 1 (got {})", frames_per_step);
-  HDRSLAM_CHECK(settle_frames >= 0, "stack capture: settle_frames must be >= 0 (got {})", settle_frames);
-  HDRSLAM_CHECK(std::isfinite(flat_target_level) && flat_target_level >= 16.0 && flat_target_level <= 250.0,
-                "stack capture: flat_target_level must be in [16, 250] (got {})", flat_target_level);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(StackCaptureOptions, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(StackCaptureOptions, max_exposure_ms, min_exposure_ms);
+  HDRSLAM_CHECK_OPTION_GE(StackCaptureOptions, steps, 2);
+  HDRSLAM_CHECK_OPTION_GE(StackCaptureOptions, frames_per_step, 1);
+  HDRSLAM_CHECK_OPTION_GE(StackCaptureOptions, settle_frames, 0);
+  HDRSLAM_CHECK_OPTION_IN(StackCaptureOptions, flat_target_level, 16, 250);
   return true;
 }
 

@@ -11,6 +11,7 @@
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/sim/flat_field.h"
 #include "hdrslam/sim/simulated_outputs.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -21,8 +22,7 @@ bool SyntheticSourceOptions::Check() const {
   path.Check();
   scene_options.Check();
   HDRSLAM_CHECK(!scene.empty(), "SyntheticSourceOptions.scene is empty");
-  HDRSLAM_CHECK(std::isfinite(frame_rate_hz) && frame_rate_hz > 0.0 && frame_rate_hz <= 1000.0,
-                "SyntheticSourceOptions.frame_rate_hz = {} must lie in (0, 1000]", frame_rate_hz);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(SyntheticSourceOptions, frame_rate_hz, 0, 1000);
   return true;
 }
 
