@@ -186,7 +186,8 @@ TEST(Completeness, OptionsAreChecked) {
   EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), ::testing::HasSubstr("min_frames"));
   options = {};
   options.max_depth_m = options.min_depth_m;
-  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), ::testing::HasSubstr("depth range"));
+  EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }),
+              ::testing::HasSubstr("max_depth_m = 0 must be > min_depth_m = 0"));
   options = {};
   options.max_incidence_deg = 95.0;
   EXPECT_THAT(testing::ErrorOf([&] { options.Check(); }), ::testing::HasSubstr("max_incidence_deg"));

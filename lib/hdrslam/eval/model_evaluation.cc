@@ -10,6 +10,7 @@
 #include <spdlog/fmt/fmt.h>
 
 #include "hdrslam/radiometry/display.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -44,11 +45,9 @@ std::array<double, 2> Terciles(const std::vector<double>& values, const std::vec
 
 bool ModelEvaluationOptions::Check() const {
   radiance.Check();
-  HDRSLAM_CHECK(std::isfinite(completeness_radius_m) && completeness_radius_m > 0.0,
-                "ModelEvaluationOptions.completeness_radius_m must be > 0, got {}", completeness_radius_m);
-  HDRSLAM_CHECK(std::isfinite(max_surface_distance_m) && max_surface_distance_m > 0.0,
-                "ModelEvaluationOptions.max_surface_distance_m must be > 0, got {}", max_surface_distance_m);
-  HDRSLAM_CHECK(num_threads >= 0, "ModelEvaluationOptions.num_threads must be >= 0, got {}", num_threads);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(ModelEvaluationOptions, completeness_radius_m, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(ModelEvaluationOptions, max_surface_distance_m, 0);
+  HDRSLAM_CHECK_OPTION_GE(ModelEvaluationOptions, num_threads, 0);
   return true;
 }
 

@@ -10,6 +10,7 @@
 
 #include "hdrslam/geometry/pinhole.h"
 #include "hdrslam/sim/render.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -82,16 +83,14 @@ ModelSamples ModelSamplesFromPly(const SurfelPlyData& ply) {
 
 // ------------------------------------------------------------------------------------------ completeness
 bool SeenSurfaceOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(voxel_m) && voxel_m > 0.0, "SeenSurfaceOptions.voxel_m must be > 0, got {}", voxel_m);
-  HDRSLAM_CHECK(pixel_stride >= 1, "SeenSurfaceOptions.pixel_stride must be >= 1, got {}", pixel_stride);
-  HDRSLAM_CHECK(visibility_factor >= 1, "SeenSurfaceOptions.visibility_factor must be >= 1, got {}",
-                visibility_factor);
-  HDRSLAM_CHECK(min_frames >= 1, "SeenSurfaceOptions.min_frames must be >= 1, got {}", min_frames);
-  HDRSLAM_CHECK(min_cos > 0.0 && min_cos <= 1.0, "SeenSurfaceOptions.min_cos must be in (0, 1], got {}", min_cos);
-  HDRSLAM_CHECK(min_depth_m >= 0.0 && max_depth_m > min_depth_m,
-                "SeenSurfaceOptions: the depth range [{}, {}] m is empty", min_depth_m, max_depth_m);
-  HDRSLAM_CHECK(max_incidence_deg > 0.0 && max_incidence_deg <= 90.0,
-                "SeenSurfaceOptions.max_incidence_deg must be in (0, 90], got {}", max_incidence_deg);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(SeenSurfaceOptions, voxel_m, 0);
+  HDRSLAM_CHECK_OPTION_GE(SeenSurfaceOptions, pixel_stride, 1);
+  HDRSLAM_CHECK_OPTION_GE(SeenSurfaceOptions, visibility_factor, 1);
+  HDRSLAM_CHECK_OPTION_GE(SeenSurfaceOptions, min_frames, 1);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(SeenSurfaceOptions, min_cos, 0, 1);
+  HDRSLAM_CHECK_OPTION_GE(SeenSurfaceOptions, min_depth_m, 0);
+  HDRSLAM_CHECK_OPTION_GT(SeenSurfaceOptions, max_depth_m, min_depth_m);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(SeenSurfaceOptions, max_incidence_deg, 0, 90);
   return true;
 }
 
@@ -295,8 +294,7 @@ CompletenessResult ValidColourCompleteness(const SeenSurface& seen, const ModelS
 
 // ---------------------------------------------------------------------------------------- radiance error
 bool RadianceErrorOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(surface_tolerance_m) && surface_tolerance_m > 0.0,
-                "RadianceErrorOptions.surface_tolerance_m must be > 0, got {}", surface_tolerance_m);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(RadianceErrorOptions, surface_tolerance_m, 0);
   return true;
 }
 

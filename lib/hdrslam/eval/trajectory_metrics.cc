@@ -7,19 +7,16 @@
 
 #include <Eigen/SVD>
 
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
 
 bool TrajectoryMetricsOptions::Check() const {
-  HDRSLAM_CHECK(std::isfinite(max_time_difference_s) && max_time_difference_s >= 0.0,
-                "TrajectoryMetricsOptions.max_time_difference_s must be finite and >= 0, got {}",
-                max_time_difference_s);
-  HDRSLAM_CHECK(std::isfinite(time_offset_s), "TrajectoryMetricsOptions.time_offset_s must be finite");
-  HDRSLAM_CHECK(std::isfinite(rpe_delta_s) && rpe_delta_s >= 0.0,
-                "TrajectoryMetricsOptions.rpe_delta_s must be finite and >= 0, got {}", rpe_delta_s);
-  HDRSLAM_CHECK(rpe_delta_frames >= 1, "TrajectoryMetricsOptions.rpe_delta_frames must be >= 1, got {}",
-                rpe_delta_frames);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(TrajectoryMetricsOptions, max_time_difference_s, 0);
+  HDRSLAM_CHECK_OPTION_FINITE(TrajectoryMetricsOptions, time_offset_s);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(TrajectoryMetricsOptions, rpe_delta_s, 0);
+  HDRSLAM_CHECK_OPTION_GE(TrajectoryMetricsOptions, rpe_delta_frames, 1);
   return true;
 }
 
