@@ -10,6 +10,7 @@
 #include "hdrslam/radiometry/display.h"
 #include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/interrupt.h"
 #include "hdrslam/util/output_paths.h"
@@ -91,12 +92,12 @@ bool ExportOptions::Check() const {
   tonemap.Check();
   render.Check();
   if (poses_file.empty() && poses.empty()) orbit.Check();
-  HDRSLAM_CHECK(intrinsics.width > 0 && intrinsics.height > 0 && intrinsics.width <= 16384 &&
-                    intrinsics.height <= 16384,
-                "ExportOptions.intrinsics: the image size must be in [1, 16384], got {}x{}", intrinsics.width,
-                intrinsics.height);
-  HDRSLAM_CHECK(intrinsics.fx > 0 && intrinsics.fy > 0 && std::isfinite(intrinsics.cx) && std::isfinite(intrinsics.cy),
-                "ExportOptions.intrinsics: need fx, fy > 0 and finite cx, cy");
+  HDRSLAM_CHECK_OPTION_IN(ExportOptions, intrinsics.width, 1, 16384);
+  HDRSLAM_CHECK_OPTION_IN(ExportOptions, intrinsics.height, 1, 16384);
+  HDRSLAM_CHECK_OPTION_GT(ExportOptions, intrinsics.fx, 0);
+  HDRSLAM_CHECK_OPTION_GT(ExportOptions, intrinsics.fy, 0);
+  HDRSLAM_CHECK_OPTION_FINITE(ExportOptions, intrinsics.cx);
+  HDRSLAM_CHECK_OPTION_FINITE(ExportOptions, intrinsics.cy);
   for (const Eigen::Isometry3d& pose : poses)
     HDRSLAM_CHECK(pose.matrix().allFinite(), "ExportOptions.poses: a pose is not finite");
   return true;

@@ -7,6 +7,7 @@
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/radiometry/display.h"
 #include "hdrslam/slam/surfel_ply.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -25,11 +26,8 @@ std::string PoseString(const Eigen::Isometry3d& pose) {
 }  // namespace
 
 bool ModelRenderOptions::Check() const {
-  HDRSLAM_CHECK(max_depth_m > 0.0f && std::isfinite(max_depth_m), "ModelRenderOptions.max_depth_m must be > 0, got {}",
-                max_depth_m);
-  HDRSLAM_CHECK(same_surface_depth_fraction >= 0.0f && same_surface_depth_fraction < 1.0f,
-                "ModelRenderOptions.same_surface_depth_fraction must be in [0, 1), got {}",
-                same_surface_depth_fraction);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(ModelRenderOptions, max_depth_m, 0);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(ModelRenderOptions, same_surface_depth_fraction, 0, 1);
   return true;
 }
 
@@ -76,11 +74,9 @@ ModelView RenderModelView(const SurfelMap& map, const Eigen::Isometry3d& world_f
 }
 
 bool OrbitOptions::Check() const {
-  HDRSLAM_CHECK(views >= 1 && views <= 100000, "OrbitOptions.views must be in [1, 100000], got {}", views);
-  HDRSLAM_CHECK(elevation_deg > -90.0 && elevation_deg < 90.0, "OrbitOptions.elevation_deg must be in (-90, 90), got {}",
-                elevation_deg);
-  HDRSLAM_CHECK(distance_factor > 0.0 && std::isfinite(distance_factor),
-                "OrbitOptions.distance_factor must be > 0, got {}", distance_factor);
+  HDRSLAM_CHECK_OPTION_IN(OrbitOptions, views, 1, 100000);
+  HDRSLAM_CHECK_OPTION_IN_OPEN(OrbitOptions, elevation_deg, -90, 90);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(OrbitOptions, distance_factor, 0);
   HDRSLAM_CHECK(up.allFinite() && up.norm() > 1e-9, "OrbitOptions.up must be a non-zero vector");
   return true;
 }

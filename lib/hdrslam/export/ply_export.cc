@@ -10,6 +10,7 @@
 
 #include "hdrslam/radiometry/display.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/progress.h"
 
@@ -26,10 +27,8 @@ constexpr std::size_t kChunk = 1 << 16;                     // vertices per writ
 }  // namespace
 
 bool SurfelFilter::Check() const {
-  HDRSLAM_CHECK(std::isfinite(min_weight) && min_weight >= 0.0f, "SurfelFilter.min_weight must be >= 0, got {}",
-                min_weight);
-  HDRSLAM_CHECK(std::isfinite(min_confidence) && min_confidence >= 0.0f,
-                "SurfelFilter.min_confidence must be >= 0, got {}", min_confidence);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(SurfelFilter, min_weight, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(SurfelFilter, min_confidence, 0);
   HDRSLAM_CHECK(keep_valid || keep_underexposed || keep_overexposed, "SurfelFilter: no colour state is kept");
   if (box) {
     const auto& [lo, hi] = *box;

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "hdrslam/radiometry/display.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 
@@ -81,18 +82,12 @@ TonemapOperator TonemapOperatorFromString(const std::string& name) {
 }
 
 bool TonemapOptions::Check() const {
-  HDRSLAM_CHECK(percentile > 0.0 && percentile <= 100.0, "TonemapOptions.percentile must be in (0, 100], got {}",
-                percentile);
-  HDRSLAM_CHECK(std::isfinite(exposure_stops) && std::abs(exposure_stops) <= 64.0,
-                "TonemapOptions.exposure_stops must be within +-64, got {}", exposure_stops);
-  HDRSLAM_CHECK(reinhard_key > 0.0 && reinhard_key <= 1.0, "TonemapOptions.reinhard_key must be in (0, 1], got {}",
-                reinhard_key);
-  HDRSLAM_CHECK(local_contrast > 1.0 && std::isfinite(local_contrast),
-                "TonemapOptions.local_contrast must be > 1, got {}", local_contrast);
-  HDRSLAM_CHECK(local_sigma_px > 0.0 && local_sigma_px <= 100.0,
-                "TonemapOptions.local_sigma_px must be in (0, 100], got {}", local_sigma_px);
-  HDRSLAM_CHECK(local_sigma_log10 > 0.0 && std::isfinite(local_sigma_log10),
-                "TonemapOptions.local_sigma_log10 must be > 0, got {}", local_sigma_log10);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(TonemapOptions, percentile, 0, 100);
+  HDRSLAM_CHECK_OPTION_IN(TonemapOptions, exposure_stops, -64, 64);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(TonemapOptions, reinhard_key, 0, 1);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(TonemapOptions, local_contrast, 1);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(TonemapOptions, local_sigma_px, 0, 100);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(TonemapOptions, local_sigma_log10, 0);
   return true;
 }
 
