@@ -10,6 +10,7 @@
 
 #include "hdrslam/io/yaml_file.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 
 namespace hdrslam {
@@ -39,20 +40,21 @@ std::string RelativeTo(const fs::path& yaml, const fs::path& file) {
 }  // namespace
 
 bool CameraInfo::Check() const {
-  HDRSLAM_CHECK(width > 0 && height > 0, "camera: width and height must be > 0 (got {}x{})", width, height);
-  HDRSLAM_CHECK(width <= kMaxImageSide && height <= kMaxImageSide &&
-                    static_cast<long long>(width) * height <= kMaxImagePixels,
-                "camera: image size {}x{} is beyond {} pixels a side or {} pixels (64 Mpx) in all", width, height,
-                kMaxImageSide, kMaxImagePixels);
-  HDRSLAM_CHECK(std::isfinite(fx) && fx > 0.0, "camera: fx must be finite and > 0 (got {})", fx);
-  HDRSLAM_CHECK(std::isfinite(fy) && fy > 0.0, "camera: fy must be finite and > 0 (got {})", fy);
-  HDRSLAM_CHECK(std::isfinite(cx), "camera: cx must be finite (got {})", cx);
-  HDRSLAM_CHECK(std::isfinite(cy), "camera: cy must be finite (got {})", cy);
-  HDRSLAM_CHECK(std::isfinite(depth_scale) && depth_scale > 0.0, "camera: depth_scale must be finite and > 0 (got {})",
-                depth_scale);
+  HDRSLAM_CHECK_OPTION_GT(CameraInfo, width, 0);
+  HDRSLAM_CHECK_OPTION_GT(CameraInfo, height, 0);
+  HDRSLAM_CHECK(
+      width <= kMaxImageSide && height <= kMaxImageSide && static_cast<long long>(width) * height <= kMaxImagePixels,
+      "CameraInfo.width = {}, height = {}: the image is beyond {} pixels a side or {} pixels (64 Mpx) in all", width,
+      height, kMaxImageSide, kMaxImagePixels);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(CameraInfo, fx, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(CameraInfo, fy, 0);
+  HDRSLAM_CHECK_OPTION_FINITE(CameraInfo, cx);
+  HDRSLAM_CHECK_OPTION_FINITE(CameraInfo, cy);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(CameraInfo, depth_scale, 0);
   if (distortion) {
     for (int i = 0; i < 5; ++i)
-      HDRSLAM_CHECK(std::isfinite((*distortion)[i]), "camera: distortion {} must be finite", kDistortionKeys[i]);
+      HDRSLAM_CHECK(std::isfinite((*distortion)[i]), "CameraInfo.distortion.{} = {} must be finite", kDistortionKeys[i],
+                    (*distortion)[i]);
   }
   return true;
 }

@@ -15,6 +15,7 @@
 
 #include "hdrslam/io/oiio_error.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
 
@@ -37,17 +38,15 @@ std::int64_t MaxImageBytes(const KlgOptions& o) { return 2 * RawImageBytes(o) + 
 }  // namespace
 
 bool KlgOptions::Check() const {
-  HDRSLAM_CHECK(width > 0 && width <= 16384, "KlgOptions.width must be in [1, 16384], got {}", width);
-  HDRSLAM_CHECK(height > 0 && height <= 16384, "KlgOptions.height must be in [1, 16384], got {}", height);
+  HDRSLAM_CHECK_OPTION_IN(KlgOptions, width, 1, 16384);
+  HDRSLAM_CHECK_OPTION_IN(KlgOptions, height, 1, 16384);
   return true;
 }
 
 bool KlgWriterOptions::Check() const {
   format.Check();
-  HDRSLAM_CHECK(zlib_level >= 1 && zlib_level <= 9, "KlgWriterOptions.zlib_level must be in [1, 9], got {}",
-                zlib_level);
-  HDRSLAM_CHECK(jpeg_quality >= 1 && jpeg_quality <= 100,
-                "KlgWriterOptions.jpeg_quality must be in [1, 100], got {}", jpeg_quality);
+  HDRSLAM_CHECK_OPTION_IN(KlgWriterOptions, zlib_level, 1, 9);
+  HDRSLAM_CHECK_OPTION_IN(KlgWriterOptions, jpeg_quality, 1, 100);
   return true;
 }
 

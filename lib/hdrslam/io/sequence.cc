@@ -10,6 +10,7 @@
 
 #include "hdrslam/io/text_table.h"
 #include "hdrslam/util/atomic_file.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
 
@@ -205,9 +206,8 @@ std::vector<ExposureRecord> MatchExposures(const fs::path& rgb_file, const std::
 bool SequenceReadOptions::Check() const {
   if (camera_preset)
     HDRSLAM_CHECK(*camera_preset == "fr1" || *camera_preset == "fr2" || *camera_preset == "fr3",
-                  "camera_preset must be fr1, fr2 or fr3 (got '{}')", *camera_preset);
-  HDRSLAM_CHECK(std::isfinite(max_association_s) && max_association_s > 0.0,
-                "max_association_s must be finite and > 0 (got {})", max_association_s);
+                  "SequenceReadOptions.camera_preset = '{}' must be fr1, fr2 or fr3", *camera_preset);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(SequenceReadOptions, max_association_s, 0);
   return true;
 }
 
