@@ -12,6 +12,7 @@
 
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/radiometry/crf_costs.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/plot.h"
@@ -452,25 +453,23 @@ ceres::Solver::Options CrfCalibrationOptions::DefaultSolverOptions() {
 }
 
 bool CrfCalibrationOptions::Check() const {
-  HDRSLAM_CHECK(valid_min >= -1 && valid_min <= 254, "crf: valid_min must be -1 (auto) or 0..254 (got {})",
-                valid_min);
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, valid_min, -1, 254, "-1 = auto");
   HDRSLAM_CHECK(valid_max == -1 || (valid_max >= 1 && valid_max <= 255),
-                "crf: valid_max must be -1 (auto) or 1..255 (got {})", valid_max);
+                "CrfCalibrationOptions.valid_max = {} must be -1 (auto) or lie in [1, 255]", valid_max);
   HDRSLAM_CHECK(valid_min < 0 || valid_max < 0 || valid_max - valid_min >= 8,
-                "crf: valid range [{}, {}] must span at least 8 levels", valid_min, valid_max);
-  HDRSLAM_CHECK(monotonicity_tolerance >= -1 && monotonicity_tolerance <= 255,
-                "crf: monotonicity_tolerance must be -1 (off) or 0..255 levels (got {})", monotonicity_tolerance);
-  HDRSLAM_CHECK(saturation_dilation_px >= 0 && saturation_dilation_px <= 50,
-                "crf: saturation_dilation_px must be in [0, 50] (got {})", saturation_dilation_px);
-  HDRSLAM_CHECK(samples_per_level >= 1, "crf: samples_per_level must be >= 1 (got {})", samples_per_level);
-  HDRSLAM_CHECK(max_pixels >= 10, "crf: max_pixels must be >= 10 (got {})", max_pixels);
-  HDRSLAM_CHECK(min_samples_per_level >= 0, "crf: min_samples_per_level must be >= 0");
-  HDRSLAM_CHECK(smoothness >= 0 && std::isfinite(smoothness), "crf: smoothness must be >= 0 (got {})", smoothness);
-  HDRSLAM_CHECK(irradiance_groups >= 0, "crf: irradiance_groups must be >= 0 (got {})", irradiance_groups);
-  HDRSLAM_CHECK(max_residual_rms > 0, "crf: max_residual_rms must be > 0 (got {})", max_residual_rms);
-  HDRSLAM_CHECK(robust_loss_scale > 0, "crf: robust_loss_scale must be > 0 (got {})", robust_loss_scale);
+                "CrfCalibrationOptions.valid_max = {} must be >= valid_min = {} + 8 (a range of at least 8 levels)",
+                valid_max, valid_min);
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, monotonicity_tolerance, -1, 255, "-1 = off");
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, saturation_dilation_px, 0, 50);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, samples_per_level, 1);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, max_pixels, 10);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, min_samples_per_level, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(CrfCalibrationOptions, smoothness, 0);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, irradiance_groups, 0);
+  HDRSLAM_CHECK_OPTION_GT(CrfCalibrationOptions, max_residual_rms, 0);
+  HDRSLAM_CHECK_OPTION_GT(CrfCalibrationOptions, robust_loss_scale, 0);
   std::string why;
-  HDRSLAM_CHECK(solver.IsValid(&why), "crf: invalid Ceres solver options: {}", why);
+  HDRSLAM_CHECK(solver.IsValid(&why), "CrfCalibrationOptions.solver: invalid Ceres solver options: {}", why);
   return true;
 }
 

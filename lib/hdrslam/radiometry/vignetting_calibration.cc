@@ -15,6 +15,7 @@
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/vignetting.h"
 #include "hdrslam/radiometry/vignetting_calibration_internal.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
 
@@ -186,27 +187,22 @@ ceres::Solver::Options FlatFieldCalibrationOptions::DefaultSolverOptions() {
 }
 
 bool RadialModelOptions::Check() const {
-  HDRSLAM_CHECK(sample_step_px >= 1, "RadialModelOptions.sample_step_px = {} must be >= 1", sample_step_px);
+  HDRSLAM_CHECK_OPTION_GE(RadialModelOptions, sample_step_px, 1);
   return true;
 }
 
 bool FlatFieldCalibrationOptions::Check() const {
-  HDRSLAM_CHECK(cell_size_px >= 1 && cell_size_px <= 256, "FlatFieldCalibrationOptions.cell_size_px = {} must lie in [1, 256]",
-                cell_size_px);
-  HDRSLAM_CHECK(min_valid_fraction > 0.0 && min_valid_fraction <= 1.0,
-                "FlatFieldCalibrationOptions.min_valid_fraction = {} must lie in (0, 1]", min_valid_fraction);
-  HDRSLAM_CHECK(min_frames_per_cell >= 1, "FlatFieldCalibrationOptions.min_frames_per_cell = {} must be >= 1",
-                min_frames_per_cell);
-  HDRSLAM_CHECK(cell_trim_fraction >= 0.0 && cell_trim_fraction < 0.5,
-                "FlatFieldCalibrationOptions.cell_trim_fraction = {} must lie in [0, 0.5)", cell_trim_fraction);
-  HDRSLAM_CHECK(noise_sigma > 0.0, "FlatFieldCalibrationOptions.noise_sigma = {} must be > 0", noise_sigma);
-  HDRSLAM_CHECK(loss_scale > 0.0, "FlatFieldCalibrationOptions.loss_scale = {} must be > 0", loss_scale);
-  HDRSLAM_CHECK(gauge_weight > 0.0, "FlatFieldCalibrationOptions.gauge_weight = {} must be > 0", gauge_weight);
-  HDRSLAM_CHECK(irls_iterations >= 0, "FlatFieldCalibrationOptions.irls_iterations = {} must be >= 0", irls_iterations);
-  HDRSLAM_CHECK(irls_scale > 0.0, "FlatFieldCalibrationOptions.irls_scale = {} must be > 0", irls_scale);
-  HDRSLAM_CHECK(normalize_sigma_px >= 0.0, "FlatFieldCalibrationOptions.normalize_sigma_px = {} must be >= 0",
-                normalize_sigma_px);
-  HDRSLAM_CHECK(min_frames >= 2, "FlatFieldCalibrationOptions.min_frames = {} must be >= 2", min_frames);
+  HDRSLAM_CHECK_OPTION_IN(FlatFieldCalibrationOptions, cell_size_px, 1, 256);
+  HDRSLAM_CHECK_OPTION_IN_OPEN_CLOSED(FlatFieldCalibrationOptions, min_valid_fraction, 0, 1);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldCalibrationOptions, min_frames_per_cell, 1);
+  HDRSLAM_CHECK_OPTION_IN_CLOSED_OPEN(FlatFieldCalibrationOptions, cell_trim_fraction, 0, 0.5);
+  HDRSLAM_CHECK_OPTION_GT(FlatFieldCalibrationOptions, noise_sigma, 0);
+  HDRSLAM_CHECK_OPTION_GT(FlatFieldCalibrationOptions, loss_scale, 0);
+  HDRSLAM_CHECK_OPTION_GT(FlatFieldCalibrationOptions, gauge_weight, 0);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldCalibrationOptions, irls_iterations, 0);
+  HDRSLAM_CHECK_OPTION_GT(FlatFieldCalibrationOptions, irls_scale, 0);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldCalibrationOptions, normalize_sigma_px, 0);
+  HDRSLAM_CHECK_OPTION_GE(FlatFieldCalibrationOptions, min_frames, 2);
   radial.Check();
   std::string why;
   HDRSLAM_CHECK(solver.IsValid(&why), "FlatFieldCalibrationOptions.solver: {}", why);
@@ -214,24 +210,19 @@ bool FlatFieldCalibrationOptions::Check() const {
 }
 
 bool SceneCalibrationOptions::Check() const {
-  HDRSLAM_CHECK(grid_spacing_px >= 2, "SceneCalibrationOptions.grid_spacing_px = {} must be >= 2", grid_spacing_px);
-  HDRSLAM_CHECK(sample_step_px >= 1, "SceneCalibrationOptions.sample_step_px = {} must be >= 1", sample_step_px);
-  HDRSLAM_CHECK(keyframe_stride >= 1, "SceneCalibrationOptions.keyframe_stride = {} must be >= 1", keyframe_stride);
-  HDRSLAM_CHECK(max_points >= 1, "SceneCalibrationOptions.max_points = {} must be >= 1", max_points);
-  HDRSLAM_CHECK(min_observations >= 2, "SceneCalibrationOptions.min_observations = {} must be >= 2", min_observations);
-  HDRSLAM_CHECK(max_observations_per_point >= min_observations,
-                "SceneCalibrationOptions.max_observations_per_point = {} must be >= min_observations ({})",
-                max_observations_per_point, min_observations);
-  HDRSLAM_CHECK(min_position_spread_px >= 0.0, "SceneCalibrationOptions.min_position_spread_px = {} must be >= 0",
-                min_position_spread_px);
-  HDRSLAM_CHECK(max_relative_gradient > 0.0, "SceneCalibrationOptions.max_relative_gradient = {} must be > 0",
-                max_relative_gradient);
-  HDRSLAM_CHECK(depth_tolerance > 0.0 && depth_tolerance < 1.0,
-                "SceneCalibrationOptions.depth_tolerance = {} must lie in (0, 1)", depth_tolerance);
-  HDRSLAM_CHECK(border_px >= 1, "SceneCalibrationOptions.border_px = {} must be >= 1", border_px);
-  HDRSLAM_CHECK(noise_sigma > 0.0, "SceneCalibrationOptions.noise_sigma = {} must be > 0", noise_sigma);
-  HDRSLAM_CHECK(loss_scale > 0.0, "SceneCalibrationOptions.loss_scale = {} must be > 0", loss_scale);
-  HDRSLAM_CHECK(curvature_sigma > 0.0, "SceneCalibrationOptions.curvature_sigma = {} must be > 0", curvature_sigma);
+  HDRSLAM_CHECK_OPTION_GE(SceneCalibrationOptions, grid_spacing_px, 2);
+  HDRSLAM_CHECK_OPTION_GE(SceneCalibrationOptions, sample_step_px, 1);
+  HDRSLAM_CHECK_OPTION_GE(SceneCalibrationOptions, keyframe_stride, 1);
+  HDRSLAM_CHECK_OPTION_GE(SceneCalibrationOptions, max_points, 1);
+  HDRSLAM_CHECK_OPTION_GE(SceneCalibrationOptions, min_observations, 2);
+  HDRSLAM_CHECK_OPTION_GE(SceneCalibrationOptions, max_observations_per_point, min_observations);
+  HDRSLAM_CHECK_OPTION_GE(SceneCalibrationOptions, min_position_spread_px, 0);
+  HDRSLAM_CHECK_OPTION_GT(SceneCalibrationOptions, max_relative_gradient, 0);
+  HDRSLAM_CHECK_OPTION_IN_OPEN(SceneCalibrationOptions, depth_tolerance, 0, 1);
+  HDRSLAM_CHECK_OPTION_GE(SceneCalibrationOptions, border_px, 1);
+  HDRSLAM_CHECK_OPTION_GT(SceneCalibrationOptions, noise_sigma, 0);
+  HDRSLAM_CHECK_OPTION_GT(SceneCalibrationOptions, loss_scale, 0);
+  HDRSLAM_CHECK_OPTION_GT(SceneCalibrationOptions, curvature_sigma, 0);
   radial.Check();
   std::string why;
   HDRSLAM_CHECK(solver.IsValid(&why), "SceneCalibrationOptions.solver: {}", why);
