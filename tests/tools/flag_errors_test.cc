@@ -43,7 +43,8 @@ TEST(FlagErrors, AreUsageErrorsNamingTheFlagBeforeAnyWork) {
       {"reconstruct", "{d}/seq -o ''", "--output: an empty value is not allowed"},
       // More of each tool: the number checks, the options' Check() through its flag (as typed: -o, not --output).
       {"reconstruct", rec + "--max-rotation inf", "--max-rotation: 'inf' is not a finite number"},
-      {"reconstruct", rec + "--min-depth 5 --max-depth 1", "--min-depth 5, --max-depth 1: need 0 < min_depth_m < max_depth_m (got 5, 1)"},
+      {"reconstruct", rec + "--min-depth 5 --max-depth 1",
+       "--min-depth 5, --max-depth 1: max_depth_m = 1 must be > min_depth_m = 5"},
       {"reconstruct", rec + "--control-min-exposure 50 --control-max-exposure 10",
        "--control-min-exposure 50, --control-max-exposure 10"},
       {"reconstruct", "'' -o {d}/out", "SEQDIR: an empty value is not allowed"},
@@ -58,10 +59,10 @@ TEST(FlagErrors, AreUsageErrorsNamingTheFlagBeforeAnyWork) {
       {"calibrate-vignetting", "flat-field {d}/list.txt -o {d}/v.exr --loss-scale inf", "--loss-scale: 'inf'"},
       {"calibrate-vignetting", "scene {d}/seq -o {d}/v.exr --curvature-sigma nan", "--curvature-sigma: 'nan'"},
       {"capture", cap + "--controller fixed --exposure nan", "--exposure: 'nan' is not a finite number"},
-      {"capture", cap + "--controller auto --auto-max-exposure 0", "--auto-max-exposure 0: must be > 0 (got 0)"},
+      {"capture", cap + "--controller auto --auto-max-exposure 0", "--auto-max-exposure 0: must be > 0"},
       {"capture", cap + "--controller map --control-step 0.9", "--control-step 0.9: must be > 1"},
       {"capture", "simulate crf-stack -o {d}/out --min-exposure 20 --max-exposure 10",
-       "--min-exposure 20, --max-exposure 10: need 0 < min_exposure_ms <= max_exposure_ms"},
+       "--min-exposure 20, --max-exposure 10: max_exposure_ms = 10 must be >= min_exposure_ms = 20"},
       {"capture", "--source synthetic:office -o ''", "--output: an empty value is not allowed"},
   };
   TempDir work;

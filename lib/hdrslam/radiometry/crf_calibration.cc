@@ -13,6 +13,7 @@
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/radiometry/crf_costs.h"
 #include "hdrslam/radiometry/crf_internal.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/plot.h"
@@ -308,8 +309,8 @@ std::array<double, kLevels> ToTable(const std::vector<double>& g, int lo, int hi
 
 // The three channels' fits on one sample.
 std::array<ChannelFit, 3> FitChannels(const std::vector<cv::Mat>& images, const std::vector<cv::Mat>& masks,
-                                      const std::vector<double>& log_exposures, const std::vector<int>& pixels,
-                                      int lo, int hi, const CrfCalibrationOptions& options) {
+                                      const std::vector<double>& log_exposures, const std::vector<int>& pixels, int lo,
+                                      int hi, const CrfCalibrationOptions& options) {
   std::array<ChannelFit, 3> fits;
   Progress progress("fitting response (3 channels)", 3);
   const auto fit = [&](std::size_t c) {
@@ -319,8 +320,10 @@ std::array<ChannelFit, 3> FitChannels(const std::vector<cv::Mat>& images, const 
   };
   // One thread per channel unless told to use fewer: three equal tasks on two cores finish sooner
   // interleaved than as two rounds.
-  if (options.num_threads > 0 && options.num_threads < 3) ParallelFor(0, 3, fit, options.num_threads);
-  else ParallelTasks(3, fit);
+  if (options.num_threads > 0 && options.num_threads < 3)
+    ParallelFor(0, 3, fit, options.num_threads);
+  else
+    ParallelTasks(3, fit);
   progress.Done();
   return fits;
 }
@@ -329,9 +332,7 @@ std::array<std::vector<double>, 3> Curves(const std::array<ChannelFit, 3>& fits)
   return {fits[0].g, fits[1].g, fits[2].g};
 }
 
-bool Usable(const std::array<ChannelFit, 3>& fits) {
-  return fits[0].usable && fits[1].usable && fits[2].usable;
-}
+bool Usable(const std::array<ChannelFit, 3>& fits) { return fits[0].usable && fits[1].usable && fits[2].usable; }
 
 }  // namespace
 
@@ -345,31 +346,26 @@ ceres::Solver::Options CrfCalibrationOptions::DefaultSolverOptions() {
 }
 
 bool CrfCalibrationOptions::Check() const {
-  HDRSLAM_CHECK(valid_min >= -1 && valid_min <= 254, "crf: valid_min must be -1 (auto) or 0..254 (got {})",
-                valid_min);
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, valid_min, -1, 254, "-1 = auto");
   HDRSLAM_CHECK(valid_max == -1 || (valid_max >= 1 && valid_max <= 255),
-                "crf: valid_max must be -1 (auto) or 1..255 (got {})", valid_max);
+                "CrfCalibrationOptions.valid_max = {} must be -1 (auto) or lie in [1, 255]", valid_max);
   HDRSLAM_CHECK(valid_min < 0 || valid_max < 0 || valid_max - valid_min >= 8,
-                "crf: valid range [{}, {}] must span at least 8 levels", valid_min, valid_max);
-  HDRSLAM_CHECK(monotonicity_tolerance >= -1 && monotonicity_tolerance <= 255,
-                "crf: monotonicity_tolerance must be -1 (off) or 0..255 levels (got {})", monotonicity_tolerance);
-  HDRSLAM_CHECK(saturation_dilation_px >= 0 && saturation_dilation_px <= 50,
-                "crf: saturation_dilation_px must be in [0, 50] (got {})", saturation_dilation_px);
-  HDRSLAM_CHECK(samples_per_level >= 1, "crf: samples_per_level must be >= 1 (got {})", samples_per_level);
-  HDRSLAM_CHECK(max_pixels >= 10, "crf: max_pixels must be >= 10 (got {})", max_pixels);
-  HDRSLAM_CHECK(min_samples_per_level >= 0, "crf: min_samples_per_level must be >= 0");
-  HDRSLAM_CHECK(smoothness >= 0 && std::isfinite(smoothness), "crf: smoothness must be >= 0 (got {})", smoothness);
-  HDRSLAM_CHECK(irradiance_groups >= 0, "crf: irradiance_groups must be >= 0 (got {})", irradiance_groups);
-  HDRSLAM_CHECK(max_residual_rms > 0, "crf: max_residual_rms must be > 0 (got {})", max_residual_rms);
-  HDRSLAM_CHECK(inlier_sigmas > 0 && std::isfinite(inlier_sigmas), "crf: inlier_sigmas must be > 0 (got {})",
-                inlier_sigmas);
-  HDRSLAM_CHECK(min_inlier_fraction >= 0 && min_inlier_fraction <= 1,
-                "crf: min_inlier_fraction must be in [0, 1] (got {})", min_inlier_fraction);
-  HDRSLAM_CHECK(constant_tolerance >= -1 && constant_tolerance <= 255,
-                "crf: constant_tolerance must be -1 (off) or 0..255 levels (got {})", constant_tolerance);
-  HDRSLAM_CHECK(robust_loss_scale > 0, "crf: robust_loss_scale must be > 0 (got {})", robust_loss_scale);
+                "CrfCalibrationOptions.valid_max = {} must be >= valid_min = {} + 8 (a range of at least 8 levels)",
+                valid_max, valid_min);
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, monotonicity_tolerance, -1, 255, "-1 = off");
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, saturation_dilation_px, 0, 50);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, samples_per_level, 1);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, max_pixels, 10);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, min_samples_per_level, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GE(CrfCalibrationOptions, smoothness, 0);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, irradiance_groups, 0);
+  HDRSLAM_CHECK_OPTION_GT(CrfCalibrationOptions, max_residual_rms, 0);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(CrfCalibrationOptions, inlier_sigmas, 0);
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, min_inlier_fraction, 0, 1);
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, constant_tolerance, -1, 255, "-1 = off");
+  HDRSLAM_CHECK_OPTION_GT(CrfCalibrationOptions, robust_loss_scale, 0);
   std::string why;
-  HDRSLAM_CHECK(solver.IsValid(&why), "crf: invalid Ceres solver options: {}", why);
+  HDRSLAM_CHECK(solver.IsValid(&why), "CrfCalibrationOptions.solver: invalid Ceres solver options: {}", why);
   return true;
 }
 
@@ -476,8 +472,8 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
       "is the scene static, the camera fixed, and did only the exposure time change between images?";
   if (!problem.empty()) {
     result.ok = false;
-    result.message = fmt::format("the images do not fit the model (the fitted response is invalid: {}): {}", problem,
-                                 kAdvice);
+    result.message =
+        fmt::format("the images do not fit the model (the fitted response is invalid: {}): {}", problem, kAdvice);
   }
   for (int c = 0; c < 3 && result.ok; ++c) {
     if (!fits[c].usable) {
@@ -489,8 +485,8 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
       result.message = fmt::format(
           "channel {}: the images do not fit the model (only {:.1f}% of the observations are inliers, minimum "
           "{:.1f}%; inlier residual RMS {:.3f} log units): {}",
-          ChannelName(c), 100.0 * result.inlier_fraction[c], 100.0 * options.min_inlier_fraction,
-          result.inlier_rms[c], kAdvice);
+          ChannelName(c), 100.0 * result.inlier_fraction[c], 100.0 * options.min_inlier_fraction, result.inlier_rms[c],
+          kAdvice);
     } else if (result.inlier_rms[c] > options.max_residual_rms) {
       result.ok = false;
       result.message = fmt::format(
@@ -507,14 +503,15 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
 }
 
 std::string CrfCalibrationResult::BriefReport(bool with_seconds) const {
-  return fmt::format("CRF fit: {} images, {} sampled + {} grouped pixels, levels [{}, {}], inliers R {:.1f}% G "
-                     "{:.1f}% B {:.1f}%, inlier residual RMS (log) R {:.4f} G {:.4f} B {:.4f} (all observations R "
-                     "{:.4f} G {:.4f} B {:.4f}), {:.1f}% of the pixels constant and excluded{}{}",
-                     num_images, num_pixels, num_grouped_pixels, response.valid_min(), response.valid_max(),
-                     100.0 * inlier_fraction[0], 100.0 * inlier_fraction[1], 100.0 * inlier_fraction[2],
-                     inlier_rms[0], inlier_rms[1], inlier_rms[2], residual_rms[0], residual_rms[1], residual_rms[2],
-                     100.0 * constant_fraction, refitted ? ", refitted without the outliers" : "",
-                     with_seconds ? fmt::format(", {:.2f} s", seconds) : std::string());
+  return fmt::format(
+      "CRF fit: {} images, {} sampled + {} grouped pixels, levels [{}, {}], inliers R {:.1f}% G "
+      "{:.1f}% B {:.1f}%, inlier residual RMS (log) R {:.4f} G {:.4f} B {:.4f} (all observations R "
+      "{:.4f} G {:.4f} B {:.4f}), {:.1f}% of the pixels constant and excluded{}{}",
+      num_images, num_pixels, num_grouped_pixels, response.valid_min(), response.valid_max(),
+      100.0 * inlier_fraction[0], 100.0 * inlier_fraction[1], 100.0 * inlier_fraction[2], inlier_rms[0], inlier_rms[1],
+      inlier_rms[2], residual_rms[0], residual_rms[1], residual_rms[2], 100.0 * constant_fraction,
+      refitted ? ", refitted without the outliers" : "",
+      with_seconds ? fmt::format(", {:.2f} s", seconds) : std::string());
 }
 
 namespace {

@@ -8,6 +8,7 @@
 
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/sequence.h"
+#include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/progress.h"
@@ -68,28 +69,25 @@ void AddFillAndOutliers(SimulatedStack& stack, const StackSimulationOptions& opt
 }  // namespace
 
 bool StackSimulationOptions::Check() const {
-  HDRSLAM_CHECK(width >= 8 && height >= 8, "stack simulation: width and height must be >= 8 (got {}x{})", width,
-                height);
-  HDRSLAM_CHECK(num_exposures >= 1, "stack simulation: num_exposures must be >= 1 (got {})", num_exposures);
-  HDRSLAM_CHECK(min_exposure_ms > 0 && max_exposure_ms >= min_exposure_ms,
-                "stack simulation: need 0 < min_exposure_ms <= max_exposure_ms (got {}, {})", min_exposure_ms,
-                max_exposure_ms);
-  HDRSLAM_CHECK(min_irradiance > 0 && max_irradiance > min_irradiance,
-                "stack simulation: need 0 < min_irradiance < max_irradiance (got {}, {})", min_irradiance,
-                max_irradiance);
-  HDRSLAM_CHECK(mid_grey_electrons > 0 && read_noise_electrons >= 0,
-                "stack simulation: mid_grey_electrons must be > 0 and read_noise_electrons >= 0");
-  HDRSLAM_CHECK(fill_border_px >= 0 && fill_jitter_px >= 0 && 2 * (fill_border_px + fill_jitter_px) < std::min(width, height),
-                "stack simulation: fill_border_px and fill_jitter_px must be >= 0 and leave an interior (got {}, {})",
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, width, 8);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, height, 8);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, num_exposures, 1);
+  HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, min_exposure_ms, 0);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, max_exposure_ms, min_exposure_ms);
+  HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, min_irradiance, 0);
+  HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, max_irradiance, min_irradiance);
+  HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, mid_grey_electrons, 0);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, read_noise_electrons, 0);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, fill_border_px, 0);
+  HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, fill_jitter_px, 0);
+  HDRSLAM_CHECK(2 * (fill_border_px + fill_jitter_px) < std::min(width, height),
+                "StackSimulationOptions.fill_border_px = {} with fill_jitter_px = {} must leave an interior",
                 fill_border_px, fill_jitter_px);
   for (const int level : fill_rgb)
-    HDRSLAM_CHECK(level >= 0 && level <= 255, "stack simulation: fill_rgb levels must be in 0..255 (got {})", level);
-  HDRSLAM_CHECK(outlier_fraction >= 0 && outlier_fraction <= 1,
-                "stack simulation: outlier_fraction must be in [0, 1] (got {})", outlier_fraction);
-  HDRSLAM_CHECK(moving_patch_fraction >= 0 && moving_patch_fraction <= 0.5,
-                "stack simulation: moving_patch_fraction must be in [0, 0.5] (got {})", moving_patch_fraction);
-  HDRSLAM_CHECK(moving_patch_gain > 0 && std::isfinite(moving_patch_gain),
-                "stack simulation: moving_patch_gain must be > 0 (got {})", moving_patch_gain);
+    HDRSLAM_CHECK(level >= 0 && level <= 255, "StackSimulationOptions.fill_rgb: {} must lie in [0, 255]", level);
+  HDRSLAM_CHECK_OPTION_IN(StackSimulationOptions, outlier_fraction, 0, 1);
+  HDRSLAM_CHECK_OPTION_IN(StackSimulationOptions, moving_patch_fraction, 0, 0.5);
+  HDRSLAM_CHECK_OPTION_FINITE_GT(StackSimulationOptions, moving_patch_gain, 0);
   return true;
 }
 
@@ -153,11 +151,10 @@ SimulatedStack SimulateExposureStack(const CameraResponseModel& response, const 
           const double z = normal(row_rng);
           const auto render = [&](double gain) {
             const double electrons = gain * t * e[x][c] / mid_exposure[c] * options.mid_grey_electrons;
-            const double sigma = std::sqrt(std::max(electrons, 0.0) + options.read_noise_electrons *
-                                                                          options.read_noise_electrons);
+            const double sigma =
+                std::sqrt(std::max(electrons, 0.0) + options.read_noise_electrons * options.read_noise_electrons);
             const double noisy = std::max(0.0, electrons + sigma * z);
-            const double y_value =
-                response.channels[c].Forward(noisy / options.mid_grey_electrons * mid_exposure[c]);
+            const double y_value = response.channels[c].Forward(noisy / options.mid_grey_electrons * mid_exposure[c]);
             return static_cast<std::uint8_t>(std::clamp(std::lround(y_value * 255.0), 0L, 255L));
           };
           unmoved[c] = render(1.0);
