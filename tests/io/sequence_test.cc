@@ -20,6 +20,7 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using testing::ListFiles;
 using testing::ErrorOf;
+using testing::WarningsOf;
 using testing::Loc;
 using testing::TempDir;
 using testing::WriteText;
@@ -290,19 +291,6 @@ TEST(Sequence, RejectsExposuresAndGainsOutsideThePhysicalRange) {
   const fs::path brackets = fs::absolute(bracketed / "brackets.txt").lexically_normal();
   WriteText(brackets, "100.0 5 shots/a.png\n100.0 8e4 shots/b.png\n");
   EXPECT_THAT(ErrorOf([&] { ReadBracketed(bracketed.path()); }), HasSubstr(Loc(brackets, 2)));
-}
-
-// The default logger's warnings while `f` runs.
-template <typename F>
-std::string WarningsOf(F&& f) {
-  std::ostringstream stream;
-  const auto previous = spdlog::default_logger();
-  auto logger = std::make_shared<spdlog::logger>("capture", std::make_shared<spdlog::sinks::ostream_sink_mt>(stream));
-  logger->set_level(spdlog::level::warn);
-  spdlog::set_default_logger(logger);
-  f();
-  spdlog::set_default_logger(previous);
-  return stream.str();
 }
 
 // Issue 19: 8000 ms among 8 ms frames is most likely a typo: a warning naming the line, not an error, and only

@@ -27,6 +27,7 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using testing::ListFiles;
 using testing::ErrorOf;
+using testing::WarningsOf;
 using testing::Loc;
 using testing::TempDir;
 using testing::WriteText;
@@ -422,19 +423,6 @@ TEST(VignettingFile, RejectsBadExrFiles) {
   EXPECT_EQ(cv::norm(ReadVignetting(dir / "foreign.exr", cv::Size(16, 12)).factors(), foreign, cv::NORM_INF), 0.0);
 
   EXPECT_THAT(ErrorOf([&] { ReadVignetting(dir / "none.exr"); }), HasSubstr("none.exr"));
-}
-
-// The warnings f() logs (spdlog's default logger, level warn and up).
-template <typename F>
-std::string WarningsOf(F&& f) {
-  std::ostringstream stream;
-  const auto previous = spdlog::default_logger();
-  auto logger = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::ostream_sink_mt>(stream));
-  logger->set_level(spdlog::level::warn);
-  spdlog::set_default_logger(logger);
-  f();
-  spdlog::set_default_logger(previous);
-  return stream.str();
 }
 
 // Issue 21, item 6: maps from other tools rarely peak at exactly 1. Channel maxima within [0.99, 1.01] are

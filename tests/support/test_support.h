@@ -2,11 +2,15 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 
 #include "hdrslam/io/camera.h"
 #include "hdrslam/sim/scene.h"
@@ -55,6 +59,19 @@ std::string ErrorOf(F&& f) {
   }
   ADD_FAILURE() << "expected hdrslam::Error";
   return {};
+}
+
+// The warnings f() logs (spdlog's default logger, level warn and up); the previous logger is restored after.
+template <typename F>
+std::string WarningsOf(F&& f) {
+  std::ostringstream stream;
+  const auto previous = spdlog::default_logger();
+  auto logger = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::ostream_sink_mt>(stream));
+  logger->set_level(spdlog::level::warn);
+  spdlog::set_default_logger(logger);
+  f();
+  spdlog::set_default_logger(previous);
+  return stream.str();
 }
 
 // The default 640x480 camera (f = 525 px) scaled to `width` x `height` (smaller images keep tests fast); pixel
