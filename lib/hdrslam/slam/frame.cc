@@ -51,44 +51,59 @@ void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options
   for (int dy = -r; dy <= r; ++dy)
     for (int dx = -r; dx <= r; ++dx) spatial[(dy + r) * (2 * r + 1) + dx + r] = std::exp(-(dx * dx + dy * dy) * inv_2sp);
   const int interior_x0 = std::min(r, depth.cols), interior_x1 = std::max(interior_x0, depth.cols - r);
-  ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
-    const int y = static_cast<int>(row);
+  // Pixels whose window leaves the image: tap by tap.
+  auto border_pixel = [&](int y, int x) {
     float* out = filtered->ptr<float>(y);
-    const float* centre_row = depth.ptr<float>(y);
-    // Pixels whose window leaves the image: tap by tap.
-    auto border_pixel = [&](int x) {
-      const float d0 = centre_row[x];
-      if (d0 <= 0.0f) {
-        out[x] = 0.0f;
-        return;
-      }
-      float sum = 0.0f, weight_sum = 0.0f;
-      for (int yy = std::max(0, y - r); yy <= std::min(depth.rows - 1, y + r); ++yy) {
-        const float* in = depth.ptr<float>(yy);
-        for (int xx = std::max(0, x - r); xx <= std::min(depth.cols - 1, x + r); ++xx) {
-          const float d = in[xx];
-          if (d <= 0.0f) continue;
-          const float w = spatial[(yy - y + r) * (2 * r + 1) + xx - x + r] * internal::ExpNegative((d - d0) * (d - d0) * inv_2sd);
-          sum += w * d;
-          weight_sum += w;
-        }
-      }
-      out[x] = sum / weight_sum;
-    };
-    if (y < r || y >= depth.rows - r) {
-      for (int x = 0; x < depth.cols; ++x) border_pixel(x);
+    const float d0 = depth.ptr<float>(y)[x];
+    if (d0 <= 0.0f) {
+      out[x] = 0.0f;
       return;
     }
-    thread_local std::vector<const float*> rows;
-    thread_local std::vector<float> sums, weight_sums;
-    rows.resize(2 * r + 1);
-    sums.resize(depth.cols);
-    weight_sums.resize(depth.cols);
-    for (int k = 0; k <= 2 * r; ++k) rows[k] = depth.ptr<float>(y - r + k);
-    internal::BilateralRowInterior(rows.data(), r, spatial.data(), inv_2sd, interior_x0, interior_x1, sums.data(),
-                         weight_sums.data(), out);
-    for (int x = 0; x < interior_x0; ++x) border_pixel(x);
-    for (int x = interior_x1; x < depth.cols; ++x) border_pixel(x);
+    float sum = 0.0f, weight_sum = 0.0f;
+    for (int yy = std::max(0, y - r); yy <= std::min(depth.rows - 1, y + r); ++yy) {
+      const float* in = depth.ptr<float>(yy);
+      for (int xx = std::max(0, x - r); xx <= std::min(depth.cols - 1, x + r); ++xx) {
+        const float d = in[xx];
+        if (d <= 0.0f) continue;
+        const float w = spatial[(yy - y + r) * (2 * r + 1) + xx - x + r] * internal::ExpNegative((d - d0) * (d - d0) * inv_2sd);
+        sum += w * d;
+        weight_sum += w;
+      }
+    }
+    out[x] = sum / weight_sum;
+  };
+  // The interior rows in bands, a few per thread, each band one call of the kernel (which computes every pair's
+  // range weight once); the border columns of those rows and the border rows tap by tap.
+  const int interior_y0 = std::min(r, depth.rows), interior_y1 = std::max(interior_y0, depth.rows - r);
+  const bool has_interior = interior_x1 > interior_x0 && interior_y1 > interior_y0;
+  const int interior_rows = has_interior ? interior_y1 - interior_y0 : 0;
+  const int bands = std::max(1, std::min(interior_rows / 16, 2 * ConcurrentThreadCount(options.num_threads)));
+  ParallelFor(0, static_cast<std::size_t>(bands), [&](std::size_t band) {
+    const int first = interior_y0 + static_cast<int>(interior_rows * band / bands);
+    const int last = interior_y0 + static_cast<int>(interior_rows * (band + 1) / bands);
+    if (has_interior) {
+      thread_local std::vector<float> scratch;
+      scratch.resize(internal::BilateralRowsScratchFloats(r, depth.cols));
+      internal::BilateralRowsInterior(depth.ptr<float>(0), depth.step1(), depth.cols, r, spatial.data(), inv_2sd,
+                                      first, last, scratch.data(), filtered->ptr<float>(0), filtered->step1());
+      for (int y = first; y < last; ++y) {
+        for (int x = 0; x < interior_x0; ++x) border_pixel(y, x);
+        for (int x = interior_x1; x < depth.cols; ++x) border_pixel(y, x);
+      }
+    }
+    // The first band also takes the rows above the interior, the last those below (all rows without one).
+    auto border_row = [&](int y) {
+      for (int x = 0; x < depth.cols; ++x) border_pixel(y, x);
+    };
+    if (!has_interior) {
+      if (band == 0)
+        for (int y = 0; y < depth.rows; ++y) border_row(y);
+      return;
+    }
+    if (band == 0)
+      for (int y = 0; y < interior_y0; ++y) border_row(y);
+    if (band + 1 == static_cast<std::size_t>(bands))
+      for (int y = interior_y1; y < depth.rows; ++y) border_row(y);
   }, options.num_threads);
 }
 

@@ -6,9 +6,9 @@
 //    <Name>, the portable instance <Name>Baseline (or <Name>Scalar), and the x86 instances (<Name>Avx2, ...)
 //    inside `#if HDRSLAM_X86_KERNELS`.
 //  - <name>_kernel.cc holds the body once, as a HDRSLAM_ALWAYS_INLINE function, the instances that call it (the
-//    x86 ones inside `#if HDRSLAM_X86_KERNELS`, marked HDRSLAM_TARGET_AVX2 or HDRSLAM_TARGET_AVX2_FMA), and the
-//    entry, which tests KernelIsaAvailable widest first, also inside `#if HDRSLAM_X86_KERNELS`, and otherwise
-//    runs the baseline instance.
+//    x86 ones inside `#if HDRSLAM_X86_KERNELS`, marked HDRSLAM_TARGET_AVX2, HDRSLAM_TARGET_AVX2_FMA or
+//    HDRSLAM_TARGET_AVX512), and the entry, which tests KernelIsaAvailable widest first, also inside
+//    `#if HDRSLAM_X86_KERNELS`, and otherwise runs the baseline instance.
 //  - lib/CMakeLists.txt lists the .cc in hdrslam_kernel_sources() (cmake/HdrslamKernels.cmake) with the flags it
 //    needs (SAME_BITS, SELECTS, VECTORISE); that also puts it in hdrslam_kernels_portable, the object library
 //    that compiles every kernel with HDRSLAM_X86_KERNELS off, so that the fallback is known to compile.
@@ -26,10 +26,15 @@
 // An instance compiled for AVX2 and FMA; tune=haswell makes GCC 12 emit hardware gathers, which its generic
 // tuning emulates with scalar loads. Its results differ from the baseline instance's in the last bits.
 #define HDRSLAM_TARGET_AVX2_FMA __attribute__((target("avx2,fma,tune=haswell")))
+// An instance compiled for AVX-512 (F, VL, BW, DQ: Intel since Skylake-SP, AMD since Zen 4) with 512-bit vectors (GCC's tuning for
+// those CPUs prefers 256). Its file's -ffp-contract=off (SAME_BITS) keeps it free of FMA, so it rounds like the
+// baseline instance.
+#define HDRSLAM_TARGET_AVX512 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,prefer-vector-width=512")))
 #else
 #define HDRSLAM_X86_KERNELS 0
 #define HDRSLAM_TARGET_AVX2
 #define HDRSLAM_TARGET_AVX2_FMA
+#define HDRSLAM_TARGET_AVX512
 #endif
 
 // A kernel's body, inlined into each instance so that it is compiled for each instance's target (GCC does not
@@ -62,8 +67,19 @@ inline bool CpuHasAvx2Fma() {
 #endif
 }
 
+// Whether the CPU (and the OS, which must save the 512-bit registers) has AVX-512 F, VL, BW and DQ (checked once).
+inline bool CpuHasAvx512() {
+#if defined(__x86_64__) || defined(__i386__)
+  static const bool have = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                           __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq");
+  return have;
+#else
+  return false;
+#endif
+}
+
 // The instruction sets a kernel has instances for.
-enum class KernelIsa { kBaseline, kAvx2, kAvx2Fma };
+enum class KernelIsa { kBaseline, kAvx2, kAvx2Fma, kAvx512 };
 
 // The dispatch test: whether this build has the instances for `isa` and the CPU runs them. Always true for
 // kBaseline; false for the others where HDRSLAM_X86_KERNELS is 0.
@@ -72,6 +88,7 @@ inline bool KernelIsaAvailable(KernelIsa isa) {
     case KernelIsa::kBaseline: return true;
     case KernelIsa::kAvx2: return HDRSLAM_X86_KERNELS && CpuHasAvx2();
     case KernelIsa::kAvx2Fma: return HDRSLAM_X86_KERNELS && CpuHasAvx2Fma();
+    case KernelIsa::kAvx512: return HDRSLAM_X86_KERNELS && CpuHasAvx512();
   }
   return false;
 }

@@ -1,8 +1,9 @@
 // Internal to slam/: the interior row of preprocessing's bilateral depth filter (frame.cc), compiled for the
-// baseline target and for AVX2 and chosen at run time.
+// baseline target, for AVX2 and for AVX-512 and chosen at run time.
 #pragma once
 
 #include <bit>
+#include <cstddef>
 #include <cstdint>
 
 #include "hdrslam/util/cpu_features.h"
@@ -30,9 +31,8 @@ inline float ExpNegative(float x) {
 // weights, inv_2sd = 1 / (2 sigma_depth^2). sum and weight_sum are scratch of the row's width; out[x] is the
 // weighted mean of the taps' depths (weights spatial x exp(-(d - centre)^2 inv_2sd), missing depths 0), or 0
 // where the centre has no depth. sum, weight_sum and out must not overlap each other or the input rows
-// (restrict-qualified). The two instances give the same bits (no FMA in either);
-// BilateralRowInterior runs the AVX2 instance where the build has it and the CPU has AVX2
-// (KernelIsaAvailable(KernelIsa::kAvx2), util/cpu_features.h), else the baseline one.
+// (restrict-qualified). The instances give the same bits (no FMA in any); BilateralRowInterior runs the widest
+// one the build has and the CPU runs (KernelIsaAvailable, util/cpu_features.h): AVX-512, AVX2, else baseline.
 void BilateralRowInterior(const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1,
                           float* sum, float* weight_sum, float* out);
 void BilateralRowInteriorBaseline(const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1,
@@ -40,6 +40,29 @@ void BilateralRowInteriorBaseline(const float* const* rows, int r, const float* 
 #if HDRSLAM_X86_KERNELS
 void BilateralRowInteriorAvx2(const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1,
                               float* sum, float* weight_sum, float* out);
+void BilateralRowInteriorAvx512(const float* const* rows, int r, const float* spatial, float inv_2sd, int x0, int x1,
+                                float* sum, float* weight_sum, float* out);
+#endif
+
+// Interior rows [y_begin, y_end) of the filter at once (r <= y_begin <= y_end <= height - r, width >= 2r + 1):
+// row y of `depth` (stride floats apart) filtered into row y of `out` (out_stride floats apart), columns
+// [r, width - r), bit for bit what BilateralRowInterior gives row by row, with each pair of pixels' range weight
+// computed once instead of twice (it is symmetric): 2r(r + 1) exponentials per pixel instead of (2r + 1)^2 - 1.
+// scratch holds BilateralRowsScratchFloats(r, width) floats; out must not overlap depth or scratch. Instances
+// and dispatch as BilateralRowInterior's.
+std::size_t BilateralRowsScratchFloats(int r, int width);
+void BilateralRowsInterior(const float* depth, std::size_t stride, int width, int r, const float* spatial,
+                           float inv_2sd, int y_begin, int y_end, float* scratch, float* out, std::size_t out_stride);
+void BilateralRowsInteriorBaseline(const float* depth, std::size_t stride, int width, int r, const float* spatial,
+                                   float inv_2sd, int y_begin, int y_end, float* scratch, float* out,
+                                   std::size_t out_stride);
+#if HDRSLAM_X86_KERNELS
+void BilateralRowsInteriorAvx2(const float* depth, std::size_t stride, int width, int r, const float* spatial,
+                               float inv_2sd, int y_begin, int y_end, float* scratch, float* out,
+                               std::size_t out_stride);
+void BilateralRowsInteriorAvx512(const float* depth, std::size_t stride, int width, int r, const float* spatial,
+                                 float inv_2sd, int y_begin, int y_end, float* scratch, float* out,
+                                 std::size_t out_stride);
 #endif
 
 }  // namespace hdrslam::internal
