@@ -30,14 +30,15 @@ inline float Luminance(const cv::Vec3f& rgb) { return 0.2126f * rgb[0] + 0.7152f
 void ConvertDepth(const cv::Mat& raw, double depth_scale, const PreprocessOptions& options, cv::Mat* depth_m) {
   depth_m->create(raw.size(), CV_32F);
   const float scale = static_cast<float>(1.0 / depth_scale);
-  for (int y = 0; y < raw.rows; ++y) {
+  ParallelFor(0, static_cast<std::size_t>(raw.rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
     const std::uint16_t* in = raw.ptr<std::uint16_t>(y);
     float* out = depth_m->ptr<float>(y);
     for (int x = 0; x < raw.cols; ++x) {
       const float d = static_cast<float>(in[x]) * scale;
       out[x] = (d >= options.min_depth_m && d <= options.max_depth_m) ? d : 0.0f;
     }
-  }
+  }, options.num_threads);
 }
 
 // Edge-preserving smoothing of depth for vertex and normal maps; pixels without depth neither contribute nor
@@ -180,9 +181,10 @@ void ComputeVertexNormal(const Intrinsics& k, float max_jump, int baseline, int 
 
 // Half-resolution depth: the mean of the 2x2 block's depths that agree with its first valid depth (relative
 // max_jump), so that depth edges are not blurred into phantom surfaces.
-void DownsampleDepth(const cv::Mat& depth, float max_jump, cv::Mat* half) {
+void DownsampleDepth(const cv::Mat& depth, float max_jump, int threads, cv::Mat* half) {
   half->create(depth.rows / 2, depth.cols / 2, CV_32F);
-  for (int y = 0; y < half->rows; ++y) {
+  ParallelFor(0, static_cast<std::size_t>(half->rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
     const float* r0 = depth.ptr<float>(2 * y);
     const float* r1 = depth.ptr<float>(2 * y + 1);
     float* out = half->ptr<float>(y);
@@ -199,13 +201,14 @@ void DownsampleDepth(const cv::Mat& depth, float max_jump, cv::Mat* half) {
       }
       out[x] = count > 0 ? sum / count : 0.0f;
     }
-  }
+  }, threads);
 }
 
 // Half-resolution log intensity: the mean of the block's valid (non-NaN) values, NaN if none.
-void DownsampleIntensity(const cv::Mat& intensity, cv::Mat* half) {
+void DownsampleIntensity(const cv::Mat& intensity, int threads, cv::Mat* half) {
   half->create(intensity.rows / 2, intensity.cols / 2, CV_32F);
-  for (int y = 0; y < half->rows; ++y) {
+  ParallelFor(0, static_cast<std::size_t>(half->rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
     const float* r0 = intensity.ptr<float>(2 * y);
     const float* r1 = intensity.ptr<float>(2 * y + 1);
     float* out = half->ptr<float>(y);
@@ -220,7 +223,7 @@ void DownsampleIntensity(const cv::Mat& intensity, cv::Mat* half) {
         }
       out[x] = count > 0 ? sum / count : kNaN;
     }
-  }
+  }, threads);
 }
 
 // Per channel and level: the inverse variance of U(I) (Kirk and Andersen 2006): sensor noise
@@ -391,8 +394,8 @@ Frame Preprocessor::Process(const RgbdInput& input) const {
     FrameLevel& fine = frame.levels[l - 1];
     FrameLevel& coarse = frame.levels[l];
     coarse.intrinsics = fine.intrinsics.Downsampled();
-    DownsampleDepth(fine.depth, options_.max_depth_jump, &coarse.depth);
-    DownsampleIntensity(fine.intensity, &coarse.intensity);
+    DownsampleDepth(fine.depth, options_.max_depth_jump, options_.num_threads, &coarse.depth);
+    DownsampleIntensity(fine.intensity, options_.num_threads, &coarse.intensity);
     ComputeVertexNormal(coarse.intrinsics, options_.max_depth_jump, 1, options_.num_threads, &coarse);
   }
   return frame;
