@@ -7,7 +7,9 @@
 // ratio, whether every run gave the same trajectory, then Open3D's RGB-D odometry + TSDF integration on the same
 // frames through scripts/compare-open3d in the same run, and the figures against the bars.
 // Skips with a message (exit 0) when the folder is absent.
-// Usage: realdata_bench [SEQDIR] [--runs R] [--threads A,B,...] [--build DIR] [--no-open3d]
+// --preprocess-only: preprocessing alone (Preprocessor::Process, the first stage), every frame R times at each
+// thread count, the fastest and the median per frame, averaged over the frames: a quick A/B of that stage.
+// Usage: realdata_bench [SEQDIR] [--runs R] [--threads A,B,...] [--build DIR] [--no-open3d] [--preprocess-only]
 //   (defaults: 3 runs, threads 1,2 plus the machine's default where it differs; DIR, the build tree whose tools/
 //   compare-open3d runs, defaults to the one holding this program)
 #include <sys/resource.h>
@@ -55,6 +57,7 @@ struct Run {
   int rejected = 0;
   double ate_rmse_m = 0.0;
   std::vector<StampedPose> trajectory;
+  std::vector<StageTimings> frame_ms;  // per frame (total: ProcessFrame's wall time as the bench measures it)
 };
 
 Run RunOnce(const std::vector<StreamFrame>& frames, const CameraInfo& camera, const StreamCalibration& calibration,
@@ -73,7 +76,10 @@ Run RunOnce(const std::vector<StreamFrame>& frames, const CameraInfo& camera, co
     const std::clock_t cpu_start = std::clock();  // CPU time of the process, all threads
     const FrameReport report = slam.ProcessFrame(frame.input);
     cpu += std::clock() - cpu_start;
-    seconds += timer.ElapsedSeconds();
+    const double frame_seconds = timer.ElapsedSeconds();
+    seconds += frame_seconds;
+    run.frame_ms.push_back(report.timings);
+    run.frame_ms.back().total = 1e3 * frame_seconds;
     sum.preprocess += report.timings.preprocess;
     sum.track += report.timings.track;
     sum.fuse += report.timings.fuse;
@@ -92,6 +98,53 @@ Run RunOnce(const std::vector<StreamFrame>& frames, const CameraInfo& camera, co
   run.surfels = slam.map().size();
   run.ate_rmse_m = EvaluateTrajectory(run.trajectory, truth).ate_m.rmse;
   return run;
+}
+
+// Per frame and stage the fastest of the runs, then the mean over the frames: what other work on a shared machine
+// adds to a run's time is left out (it only ever adds), so two builds compare on a busy machine.
+StageTimings BestOfRuns(const std::vector<Run>& runs) {
+  StageTimings mean;
+  const std::size_t frames = runs.front().frame_ms.size();
+  for (double StageTimings::*field : {&StageTimings::preprocess, &StageTimings::track, &StageTimings::fuse,
+                                      &StageTimings::predict, &StageTimings::total}) {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < frames; ++i) {
+      double best = runs.front().frame_ms[i].*field;
+      for (const Run& run : runs) best = std::min(best, run.frame_ms[i].*field);
+      sum += best;
+    }
+    mean.*field = sum / static_cast<double>(frames);
+  }
+  return mean;
+}
+
+// --preprocess-only: ms per frame of Preprocessor::Process, fastest and median of `runs` per frame, averaged.
+void PreprocessOnly(const std::vector<StreamFrame>& frames, const CameraInfo& camera,
+                    const StreamCalibration& calibration, const std::vector<int>& counts, int runs) {
+  const Preprocessor preprocessor(camera, calibration.crf, calibration.vignetting, SlamOptions{}.preprocess);
+  std::printf("%-8s %12s %12s   (Preprocessor::Process, %d runs per frame)\n", "threads", "fastest ms", "median ms",
+              runs);
+  for (int threads : counts) {
+    SetDefaultThreadCount(threads);
+    double fastest = 0.0, median = 0.0;
+    // The previous result is released only once the next one exists, as in the pipeline, where the frame's
+    // buffers come and go among the map's and prediction's: otherwise glibc returns the whole frame's memory to
+    // the system after each call and the timings are mostly the page faults of mapping it again.
+    Frame kept;
+    for (const StreamFrame& frame : frames) {
+      std::vector<double> ms;
+      for (int r = 0; r < runs; ++r) {
+        const Timer timer;
+        kept = preprocessor.Process(frame.input);
+        ms.push_back(1e3 * timer.ElapsedSeconds());
+      }
+      fastest += *std::min_element(ms.begin(), ms.end());
+      median += Median(ms);
+    }
+    const double n = static_cast<double>(frames.size());
+    std::printf("%-8d %12.2f %12.2f\n", threads, fastest / n, median / n);
+  }
+  SetDefaultThreadCount(0);
 }
 
 bool SameTrajectory(const std::vector<StampedPose>& a, const std::vector<StampedPose>& b) {
@@ -183,7 +236,7 @@ int main(int argc, char** argv) {
   fs::path sequence = "../shared/realdata/7scenes-redkitchen-f150-199";
   fs::path build = OwnBuildTree();
   int runs = 3;
-  bool open3d = true;
+  bool open3d = true, preprocess_only = false;
   std::vector<int> counts = {1, 2};
   for (int i = 1; i < argc; ++i) {
     const char* value = i + 1 < argc ? argv[i + 1] : "";
@@ -200,6 +253,8 @@ int main(int argc, char** argv) {
       build = value, ++i;
     } else if (!std::strcmp(argv[i], "--no-open3d")) {
       open3d = false;
+    } else if (!std::strcmp(argv[i], "--preprocess-only")) {
+      preprocess_only = true;
     } else if (argv[i][0] == '-') {
       Usage("unknown option");
     } else {
@@ -243,6 +298,10 @@ int main(int argc, char** argv) {
               calibration.crf_source.c_str(), frames.front().input.exposure_ms ? "recorded" : "estimated", runs,
               machine_threads);
 
+  if (preprocess_only) {
+    PreprocessOnly(frames, camera, calibration, counts, runs);
+    return 0;
+  }
   std::map<int, std::vector<Run>> by_threads;
   for (int r = 0; r < runs; ++r)
     for (int threads : counts) by_threads[threads].push_back(RunOnce(frames, camera, calibration, truth, threads));
@@ -264,6 +323,12 @@ int main(int argc, char** argv) {
                 MedianOf(list, [](const Run& r) { return static_cast<double>(r.surfels); }),
                 MedianOf(list, [](const Run& r) { return static_cast<double>(r.rejected); }),
                 1e3 * MedianOf(list, [](const Run& r) { return r.ate_rmse_m; }));
+  }
+  std::printf("best of the runs, per frame (the same frames' fastest run; less sensitive to other work):\n");
+  for (const auto& [threads, list] : by_threads) {
+    const StageTimings best = BestOfRuns(list);
+    std::printf("%-8d %9.2f %8s %8.2f %8.2f %8.2f %8.2f %8.2f\n", threads, 1e3 / best.total, "", best.preprocess,
+                best.track, best.fuse, best.predict, best.total);
   }
   struct rusage usage {};
   getrusage(RUSAGE_SELF, &usage);
