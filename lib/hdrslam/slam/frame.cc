@@ -30,14 +30,15 @@ inline float Luminance(const cv::Vec3f& rgb) { return 0.2126f * rgb[0] + 0.7152f
 void ConvertDepth(const cv::Mat& raw, double depth_scale, const PreprocessOptions& options, cv::Mat* depth_m) {
   depth_m->create(raw.size(), CV_32F);
   const float scale = static_cast<float>(1.0 / depth_scale);
-  for (int y = 0; y < raw.rows; ++y) {
+  ParallelFor(0, static_cast<std::size_t>(raw.rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
     const std::uint16_t* in = raw.ptr<std::uint16_t>(y);
     float* out = depth_m->ptr<float>(y);
     for (int x = 0; x < raw.cols; ++x) {
       const float d = static_cast<float>(in[x]) * scale;
       out[x] = (d >= options.min_depth_m && d <= options.max_depth_m) ? d : 0.0f;
     }
-  }
+  }, options.num_threads);
 }
 
 // Edge-preserving smoothing of depth for vertex and normal maps; pixels without depth neither contribute nor
@@ -51,44 +52,59 @@ void BilateralFilterDepth(const cv::Mat& depth, const PreprocessOptions& options
   for (int dy = -r; dy <= r; ++dy)
     for (int dx = -r; dx <= r; ++dx) spatial[(dy + r) * (2 * r + 1) + dx + r] = std::exp(-(dx * dx + dy * dy) * inv_2sp);
   const int interior_x0 = std::min(r, depth.cols), interior_x1 = std::max(interior_x0, depth.cols - r);
-  ParallelFor(0, static_cast<std::size_t>(depth.rows), [&](std::size_t row) {
-    const int y = static_cast<int>(row);
+  // Pixels whose window leaves the image: tap by tap.
+  auto border_pixel = [&](int y, int x) {
     float* out = filtered->ptr<float>(y);
-    const float* centre_row = depth.ptr<float>(y);
-    // Pixels whose window leaves the image: tap by tap.
-    auto border_pixel = [&](int x) {
-      const float d0 = centre_row[x];
-      if (d0 <= 0.0f) {
-        out[x] = 0.0f;
-        return;
-      }
-      float sum = 0.0f, weight_sum = 0.0f;
-      for (int yy = std::max(0, y - r); yy <= std::min(depth.rows - 1, y + r); ++yy) {
-        const float* in = depth.ptr<float>(yy);
-        for (int xx = std::max(0, x - r); xx <= std::min(depth.cols - 1, x + r); ++xx) {
-          const float d = in[xx];
-          if (d <= 0.0f) continue;
-          const float w = spatial[(yy - y + r) * (2 * r + 1) + xx - x + r] * internal::ExpNegative((d - d0) * (d - d0) * inv_2sd);
-          sum += w * d;
-          weight_sum += w;
-        }
-      }
-      out[x] = sum / weight_sum;
-    };
-    if (y < r || y >= depth.rows - r) {
-      for (int x = 0; x < depth.cols; ++x) border_pixel(x);
+    const float d0 = depth.ptr<float>(y)[x];
+    if (d0 <= 0.0f) {
+      out[x] = 0.0f;
       return;
     }
-    thread_local std::vector<const float*> rows;
-    thread_local std::vector<float> sums, weight_sums;
-    rows.resize(2 * r + 1);
-    sums.resize(depth.cols);
-    weight_sums.resize(depth.cols);
-    for (int k = 0; k <= 2 * r; ++k) rows[k] = depth.ptr<float>(y - r + k);
-    internal::BilateralRowInterior(rows.data(), r, spatial.data(), inv_2sd, interior_x0, interior_x1, sums.data(),
-                         weight_sums.data(), out);
-    for (int x = 0; x < interior_x0; ++x) border_pixel(x);
-    for (int x = interior_x1; x < depth.cols; ++x) border_pixel(x);
+    float sum = 0.0f, weight_sum = 0.0f;
+    for (int yy = std::max(0, y - r); yy <= std::min(depth.rows - 1, y + r); ++yy) {
+      const float* in = depth.ptr<float>(yy);
+      for (int xx = std::max(0, x - r); xx <= std::min(depth.cols - 1, x + r); ++xx) {
+        const float d = in[xx];
+        if (d <= 0.0f) continue;
+        const float w = spatial[(yy - y + r) * (2 * r + 1) + xx - x + r] * internal::ExpNegative((d - d0) * (d - d0) * inv_2sd);
+        sum += w * d;
+        weight_sum += w;
+      }
+    }
+    out[x] = sum / weight_sum;
+  };
+  // The interior rows in bands, a few per thread, each band one call of the kernel (which computes every pair's
+  // range weight once); the border columns of those rows and the border rows tap by tap.
+  const int interior_y0 = std::min(r, depth.rows), interior_y1 = std::max(interior_y0, depth.rows - r);
+  const bool has_interior = interior_x1 > interior_x0 && interior_y1 > interior_y0;
+  const int interior_rows = has_interior ? interior_y1 - interior_y0 : 0;
+  const int bands = std::max(1, std::min(interior_rows / 16, 2 * ConcurrentThreadCount(options.num_threads)));
+  ParallelFor(0, static_cast<std::size_t>(bands), [&](std::size_t band) {
+    const int first = interior_y0 + static_cast<int>(interior_rows * band / bands);
+    const int last = interior_y0 + static_cast<int>(interior_rows * (band + 1) / bands);
+    if (has_interior) {
+      thread_local std::vector<float> scratch;
+      scratch.resize(internal::BilateralRowsScratchFloats(r, depth.cols));
+      internal::BilateralRowsInterior(depth.ptr<float>(0), depth.step1(), depth.cols, r, spatial.data(), inv_2sd,
+                                      first, last, scratch.data(), filtered->ptr<float>(0), filtered->step1());
+      for (int y = first; y < last; ++y) {
+        for (int x = 0; x < interior_x0; ++x) border_pixel(y, x);
+        for (int x = interior_x1; x < depth.cols; ++x) border_pixel(y, x);
+      }
+    }
+    // The first band also takes the rows above the interior, the last those below (all rows without one).
+    auto border_row = [&](int y) {
+      for (int x = 0; x < depth.cols; ++x) border_pixel(y, x);
+    };
+    if (!has_interior) {
+      if (band == 0)
+        for (int y = 0; y < depth.rows; ++y) border_row(y);
+      return;
+    }
+    if (band == 0)
+      for (int y = 0; y < interior_y0; ++y) border_row(y);
+    if (band + 1 == static_cast<std::size_t>(bands))
+      for (int y = interior_y1; y < depth.rows; ++y) border_row(y);
   }, options.num_threads);
 }
 
@@ -165,9 +181,10 @@ void ComputeVertexNormal(const Intrinsics& k, float max_jump, int baseline, int 
 
 // Half-resolution depth: the mean of the 2x2 block's depths that agree with its first valid depth (relative
 // max_jump), so that depth edges are not blurred into phantom surfaces.
-void DownsampleDepth(const cv::Mat& depth, float max_jump, cv::Mat* half) {
+void DownsampleDepth(const cv::Mat& depth, float max_jump, int threads, cv::Mat* half) {
   half->create(depth.rows / 2, depth.cols / 2, CV_32F);
-  for (int y = 0; y < half->rows; ++y) {
+  ParallelFor(0, static_cast<std::size_t>(half->rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
     const float* r0 = depth.ptr<float>(2 * y);
     const float* r1 = depth.ptr<float>(2 * y + 1);
     float* out = half->ptr<float>(y);
@@ -184,13 +201,14 @@ void DownsampleDepth(const cv::Mat& depth, float max_jump, cv::Mat* half) {
       }
       out[x] = count > 0 ? sum / count : 0.0f;
     }
-  }
+  }, threads);
 }
 
 // Half-resolution log intensity: the mean of the block's valid (non-NaN) values, NaN if none.
-void DownsampleIntensity(const cv::Mat& intensity, cv::Mat* half) {
+void DownsampleIntensity(const cv::Mat& intensity, int threads, cv::Mat* half) {
   half->create(intensity.rows / 2, intensity.cols / 2, CV_32F);
-  for (int y = 0; y < half->rows; ++y) {
+  ParallelFor(0, static_cast<std::size_t>(half->rows), [&](std::size_t row) {
+    const int y = static_cast<int>(row);
     const float* r0 = intensity.ptr<float>(2 * y);
     const float* r1 = intensity.ptr<float>(2 * y + 1);
     float* out = half->ptr<float>(y);
@@ -205,7 +223,7 @@ void DownsampleIntensity(const cv::Mat& intensity, cv::Mat* half) {
         }
       out[x] = count > 0 ? sum / count : kNaN;
     }
-  }
+  }, threads);
 }
 
 // Per channel and level: the inverse variance of U(I) (Kirk and Andersen 2006): sensor noise
@@ -376,8 +394,8 @@ Frame Preprocessor::Process(const RgbdInput& input) const {
     FrameLevel& fine = frame.levels[l - 1];
     FrameLevel& coarse = frame.levels[l];
     coarse.intrinsics = fine.intrinsics.Downsampled();
-    DownsampleDepth(fine.depth, options_.max_depth_jump, &coarse.depth);
-    DownsampleIntensity(fine.intensity, &coarse.intensity);
+    DownsampleDepth(fine.depth, options_.max_depth_jump, options_.num_threads, &coarse.depth);
+    DownsampleIntensity(fine.intensity, options_.num_threads, &coarse.intensity);
     ComputeVertexNormal(coarse.intrinsics, options_.max_depth_jump, 1, options_.num_threads, &coarse);
   }
   return frame;
