@@ -5,7 +5,10 @@
 // time of the process per call (all threads), which a busy machine inflates far less than wall time.
 // Then it repeats the last frame's FuseFrame (on copies of the map before it) and PredictView R times and prints
 // the minimum and median, the minimum being the figure for a machine nobody else is using.
-// It also times Preprocessor::Process (sRGB response, no vignetting, 16-bit depth) on each rendered view.
+// It also times Preprocessor::Process (sRGB response, no vignetting, 16-bit depth) on each rendered view, and,
+// side by side in the same loop, the last frame's fusion with its index map from the whole map and from the
+// candidates the previous frame's prediction kept (issue 22, item 2), and the prediction with and without keeping
+// them.
 // Usage: fusion_bench [--frames N] [--threads T] [--width W] [--repeat R]
 #include <algorithm>
 #include <cmath>
@@ -21,6 +24,7 @@
 #include "hdrslam/slam/frame.h"
 #include "hdrslam/slam/fusion.h"
 #include "hdrslam/slam/prediction.h"
+#include "hdrslam/slam/surfel_projection.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/timer.h"
 
@@ -79,6 +83,8 @@ int main(int argc, char** argv) {
   fusion_options.num_threads = threads;
   PredictionOptions prediction_options;
   prediction_options.num_threads = threads;
+  Fuser fuser(fusion_options);  // the stages as the pipeline holds them (buffers kept from frame to frame)
+  ViewPredictor predictor(prediction_options);
   PreprocessOptions preprocess_options;
   preprocess_options.num_threads = threads;
   const Preprocessor preprocessor(camera, InverseResponse::Srgb(), VignettingMap(), preprocess_options);
@@ -89,12 +95,13 @@ int main(int argc, char** argv) {
   RenderedView view;
   SurfelMap map_before_last;
   Frame last_frame;
-  Eigen::Isometry3d last_pose = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d last_pose = Eigen::Isometry3d::Identity(), previous_pose = last_pose;
   for (int f = 0; f < frames; ++f) {
     const double a = 0.6 * f / std::max(1, frames - 1);  // about 35 degrees of pan over the run
     const Eigen::Vector3d position = hint.start + Eigen::Vector3d(0.3 * a, 0.1 * a, 0.02 * std::sin(5 * a));
     const Eigen::Vector3d target = hint.look_at + Eigen::Vector3d(1.5 * std::sin(a), 0.0, 0.1 * a);
     const Eigen::Isometry3d pose = LookAt(position, target, hint.up);
+    if (f == frames - 1) previous_pose = last_pose;  // the pose of frame f - 1 (set below at every frame)
     renderer.Render(scene, pose, &view);
     {
       const RgbdInput input = InputFromView(view, camera, 10.0, f);
@@ -110,11 +117,12 @@ int main(int argc, char** argv) {
     }
     Timer timer;
     double cpu = CpuMs();
-    const FusionStats stats = FuseFrame(frame, pose, f, fusion_options, &map);
+    const FusionStats stats = fuser.Fuse(frame, pose, f, &map);
     const double fuse = 1e3 * timer.ElapsedSeconds(), fuse_cpu = CpuMs() - cpu;
+    if (f < frames - 1) last_pose = pose;
     timer.Restart();
     cpu = CpuMs();
-    PredictView(map, pose, frame.intrinsics(), f + 1, prediction_options, &prediction);
+    predictor.Predict(map, pose, frame.intrinsics(), f + 1, &prediction);
     const double predict = 1e3 * timer.ElapsedSeconds(), predict_cpu = CpuMs() - cpu;
     if (f > 0) {
       fuse_ms.push_back(fuse);
@@ -131,10 +139,10 @@ int main(int argc, char** argv) {
     copy.Reserve(2 * map_before_last.size());  // as a map grown frame by frame: room to add without reallocating
     copy = map_before_last;
     Timer timer;
-    FuseFrame(last_frame, last_pose, frames - 1, fusion_options, &copy);
+    fuser.Fuse(last_frame, last_pose, frames - 1, &copy);
     fuse_repeat.push_back(1e3 * timer.ElapsedSeconds());
     timer.Restart();
-    PredictView(copy, last_pose, last_frame.intrinsics(), frames, prediction_options, &prediction);
+    predictor.Predict(copy, last_pose, last_frame.intrinsics(), frames, &prediction);
     predict_repeat.push_back(1e3 * timer.ElapsedSeconds());
   }
   if (repeat > 0)
@@ -143,6 +151,36 @@ int main(int argc, char** argv) {
                 repeat, *std::min_element(fuse_repeat.begin(), fuse_repeat.end()), Median(fuse_repeat),
                 *std::min_element(predict_repeat.begin(), predict_repeat.end()), Median(predict_repeat),
                 prediction.surfels_in_view);
+  if (repeat > 0 && frames > 1) {
+    // The candidates the previous frame's prediction kept, as DenseSlam keeps them.
+    ViewPredictor kept_before(prediction_options, /*keep_index_candidates=*/true);
+    ModelPrediction previous;
+    kept_before.Predict(map_before_last, previous_pose, last_frame.intrinsics(), frames - 1, &previous);
+    const internal::IndexCandidates& candidates = *kept_before.index_candidates();
+    const bool covered = internal::CandidatesCover(candidates, map_before_last, last_pose, last_frame.intrinsics());
+    ViewPredictor keeping(prediction_options, /*keep_index_candidates=*/true);
+    std::vector<double> whole_ms, candidate_ms, plain_ms, keeping_ms;
+    for (int r = 0; r < repeat; ++r) {
+      for (const bool use : {false, true}) {
+        SurfelMap copy;
+        copy.Reserve(2 * map_before_last.size());
+        copy = map_before_last;
+        Timer timer;
+        fuser.Fuse(last_frame, last_pose, frames - 1, &copy, use ? &candidates : nullptr);
+        (use ? candidate_ms : whole_ms).push_back(1e3 * timer.ElapsedSeconds());
+      }
+      Timer timer;
+      predictor.Predict(map, last_pose, last_frame.intrinsics(), frames, &prediction);
+      plain_ms.push_back(1e3 * timer.ElapsedSeconds());
+      timer.Restart();
+      keeping.Predict(map, last_pose, last_frame.intrinsics(), frames, &prediction);
+      keeping_ms.push_back(1e3 * timer.ElapsedSeconds());
+    }
+    std::printf("one projection per frame (%zu of %zu surfels are candidates%s), medians of %d: fuse %.2f ms from "
+                "the whole map, %.2f ms from the candidates; predict %.2f ms, %.2f ms keeping the candidates\n",
+                candidates.surfel.size(), map_before_last.size(), covered ? "" : ", NOT covering the view", repeat,
+                Median(whole_ms), Median(candidate_ms), Median(plain_ms), Median(keeping_ms));
+  }
   std::printf("Preprocessor::Process median %.2f ms, min %.2f ms\n", Median(preprocess_ms),
               preprocess_ms.empty() ? 0.0 : *std::min_element(preprocess_ms.begin(), preprocess_ms.end()));
   std::printf("%dx%d, %d threads: FuseFrame median %.2f ms (CPU %.2f ms), PredictView median %.2f ms (CPU %.2f ms); "

@@ -134,13 +134,15 @@ void RepeatLastFrame(const DenseSlam& slam, const SurfelMap& before, const RgbdI
   const Frame frame = preprocessor.Process(input);
   std::vector<double> fuse_ms, predict_ms;
   ModelPrediction prediction;
+  Fuser fuser(options.fusion);
+  ViewPredictor predictor(options.prediction);
   for (int r = 0; r < g_repeat_last; ++r) {
     SurfelMap map = before;
     Timer timer;
-    FuseFrame(frame, slam.world_from_camera(), frame.index, options.fusion, &map);
+    fuser.Fuse(frame, slam.world_from_camera(), frame.index, &map);
     fuse_ms.push_back(timer.ElapsedSeconds() * 1e3);
     timer.Restart();
-    PredictView(slam.map(), slam.world_from_camera(), slam.intrinsics(), frame.index, options.prediction, &prediction);
+    predictor.Predict(slam.map(), slam.world_from_camera(), slam.intrinsics(), frame.index, &prediction);
     predict_ms.push_back(timer.ElapsedSeconds() * 1e3);
   }
   std::printf("last frame (%zu surfels, %d in view) repeated %d times: FuseFrame min %.2f ms, median %.2f ms; "

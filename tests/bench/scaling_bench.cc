@@ -76,13 +76,15 @@ void MapGrowth(const bench::BenchConfig& config, int frames, int repeat) {
     const SurfelMap grown = Grown(slam.map(), target);
     double fuse_ms = 1e30, predict_ms = 1e30;
     ModelPrediction prediction;
+    Fuser fuser(used.fusion);
+    ViewPredictor predictor(used.prediction);
     for (int r = 0; r < repeat; ++r) {
       SurfelMap map = grown;
       Timer timer;
-      FuseFrame(frame, tracked.world_from_camera, frame.index, used.fusion, &map);
+      fuser.Fuse(frame, tracked.world_from_camera, frame.index, &map);
       fuse_ms = std::min(fuse_ms, timer.ElapsedSeconds() * 1e3);
       timer.Restart();
-      PredictView(map, tracked.world_from_camera, slam.intrinsics(), frame.index, used.prediction, &prediction);
+      predictor.Predict(map, tracked.world_from_camera, slam.intrinsics(), frame.index, &prediction);
       predict_ms = std::min(predict_ms, timer.ElapsedSeconds() * 1e3);
     }
     if (first_total == 0.0) first_total = fuse_ms + predict_ms;

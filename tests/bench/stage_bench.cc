@@ -80,20 +80,21 @@ void BM_Preprocess(benchmark::State& bm) {
 
 void BM_Track(benchmark::State& bm) {
   const StageState& s = State(static_cast<int>(bm.range(0)));
+  Tracker tracker(s.slam->options().tracking);
   for (auto _ : bm)
-    benchmark::DoNotOptimize(
-        TrackFrame(s.frame, s.slam->prediction(), s.slam->world_from_camera(), s.slam->options().tracking));
+    benchmark::DoNotOptimize(tracker.Track(s.frame, s.slam->prediction(), s.slam->world_from_camera()));
   bm.counters["iterations_gn"] = s.tracked.iterations;
 }
 
 void BM_Fuse(benchmark::State& bm) {
   const StageState& s = State(static_cast<int>(bm.range(0)));
   SurfelMap map;
+  Fuser fuser(s.slam->options().fusion);
   for (auto _ : bm) {
     bm.PauseTiming();
     map = s.slam->map();
     bm.ResumeTiming();
-    benchmark::DoNotOptimize(FuseFrame(s.frame, s.tracked.world_from_camera, s.frame.index, s.slam->options().fusion, &map));
+    benchmark::DoNotOptimize(fuser.Fuse(s.frame, s.tracked.world_from_camera, s.frame.index, &map));
   }
   Counters(bm, s);
 }
@@ -101,9 +102,9 @@ void BM_Fuse(benchmark::State& bm) {
 void BM_Predict(benchmark::State& bm) {
   const StageState& s = State(static_cast<int>(bm.range(0)));
   ModelPrediction prediction;
+  ViewPredictor predictor(s.slam->options().prediction);
   for (auto _ : bm) {
-    PredictView(s.after, s.tracked.world_from_camera, s.slam->intrinsics(), s.frame.index, s.slam->options().prediction,
-                &prediction);
+    predictor.Predict(s.after, s.tracked.world_from_camera, s.slam->intrinsics(), s.frame.index, &prediction);
     benchmark::ClobberMemory();
   }
   Counters(bm, s);

@@ -87,6 +87,7 @@ int main(int argc, char** argv) {
   const std::vector<int> thread_counts = threads > 0 ? std::vector<int>{threads} : std::vector<int>{1, 2};
   const std::array<int, kPyramidLevels> schedules[] = {{10, 5, 4}, {2, 4, 6}};
   std::printf("TrackFrame, office, %dx%d, median of %d runs\n", camera.width, camera.height, runs);
+  const auto workspace = MakeTrackingWorkspace();  // kept from call to call, as a Tracker keeps it
   for (const auto& schedule : schedules)
     for (const bool photometric : {true, false})
       for (const int t : thread_counts) {
@@ -94,11 +95,11 @@ int main(int argc, char** argv) {
         options.iterations = schedule;
         options.use_photometric = photometric;
         options.num_threads = t;
-        TrackingResult result = TrackFrame(frame, prediction, world_from_a, options);  // warm-up
+        TrackingResult result = TrackFrame(frame, prediction, world_from_a, options, workspace.get());  // warm-up
         std::vector<double> ms;
         for (int r = 0; r < runs; ++r) {
           Timer timer;
-          result = TrackFrame(frame, prediction, world_from_a, options);
+          result = TrackFrame(frame, prediction, world_from_a, options, workspace.get());
           ms.push_back(1e3 * timer.ElapsedSeconds());
         }
         const Eigen::Isometry3d error = world_from_b.inverse() * result.world_from_camera;

@@ -14,6 +14,8 @@
 #include "hdrslam/sim/camera_path.h"
 #include "hdrslam/sim/render.h"
 #include "hdrslam/sim/scene.h"
+#include "hdrslam/slam/prediction.h"
+#include "hdrslam/slam/surfel_projection.h"
 #include "slam/surfel_test_frames.h"
 #include "support/test_support.h"
 
@@ -230,6 +232,50 @@ TEST(FuseFrame, IsIdenticalWhateverTheThreadCount) {
     EXPECT_EQ(std::memcmp(one.map.colour.data(), many.map.colour.data(), n * sizeof(HdrColour)), 0);
     for (std::size_t f = 0; f < one.stats.size(); ++f) EXPECT_EQ(one.stats[f].merged, many.stats[f].merged);
   }
+}
+
+// Issue 22, item 2: a Fuser whose index map comes from the candidates a ViewPredictor kept at the previous
+// frame's pose (as DenseSlam runs them) makes the same map, bit for bit, as FuseFrame over the whole map.
+TEST(Fuser, IndexCandidatesOfThePreviousPredictionGiveTheSameMap) {
+  const Scene scene(BuiltinScene("office"), testing::CoarseSceneOptions());
+  const CameraInfo camera = SmallCamera(160, 120);
+  const int frames = 5;
+  const OfficeRun whole = FuseOffice(scene, camera, frames, 0);
+  const std::vector<Eigen::Isometry3d> poses = OfficePoses(scene.description(), frames);
+  const ViewRenderer renderer(camera);
+  Fuser fuser{FusionOptions{}};
+  ViewPredictor predictor(PredictionOptions{}, /*keep_index_candidates=*/true);
+  SurfelMap map;
+  ModelPrediction prediction;
+  int covered = 0;
+  for (int f = 0; f < frames; ++f) {
+    const Frame frame = FrameFromView(renderer.Render(scene, poses[f]), camera, {0.001, 0.01, 7u + f}, 10.0, f);
+    const internal::IndexCandidates* candidates = predictor.index_candidates();
+    covered += candidates != nullptr && internal::CandidatesCover(*candidates, map, poses[f], frame.intrinsics());
+    const FusionStats stats = fuser.Fuse(frame, poses[f], f, &map, candidates);
+    EXPECT_EQ(stats.merged, whole.stats[f].merged);
+    EXPECT_EQ(stats.added, whole.stats[f].added);
+    predictor.Predict(map, poses[f], frame.intrinsics(), f, &prediction);
+  }
+  EXPECT_EQ(covered, frames - 1);  // every frame after the first used them
+  ASSERT_EQ(map.size(), whole.map.size());
+  const std::size_t n = map.size();
+  for (const auto& [ours, theirs] : {std::pair{&map.x, &whole.map.x}, {&map.y, &whole.map.y}, {&map.z, &whole.map.z},
+                                     {&map.nx, &whole.map.nx}, {&map.radius, &whole.map.radius},
+                                     {&map.weight, &whole.map.weight}})
+    EXPECT_EQ(std::memcmp(ours->data(), theirs->data(), n * sizeof(float)), 0);
+  EXPECT_EQ(std::memcmp(map.colour.data(), whole.map.colour.data(), n * sizeof(HdrColour)), 0);
+  EXPECT_TRUE(map.last_seen == whole.map.last_seen);
+}
+
+// The stages check their options once, at construction, naming the field.
+TEST(Fuser, ConstructionChecksTheOptions) {
+  FusionOptions fusion;
+  fusion.confidence_sigma = 0;
+  EXPECT_NE(testing::ErrorOf([&] { Fuser{fusion}; }).find("confidence_sigma"), std::string::npos);
+  PredictionOptions prediction;
+  prediction.recent_frames = -1;
+  EXPECT_NE(testing::ErrorOf([&] { ViewPredictor{prediction}; }).find("recent_frames"), std::string::npos);
 }
 
 // A fronto-parallel plane, fused from the identity pose; `edit` changes the left half's colour per frame.

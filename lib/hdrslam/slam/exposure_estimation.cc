@@ -32,9 +32,11 @@ std::string ExposureEstimate::BriefReport() const {
   return fmt::format("estimated exposure {:.4g} ms from {} pixels (spread {:.3f} stops)", exposure_ms, pixels, spread);
 }
 
-ExposureEstimate EstimateExposure(const Frame& frame, const Eigen::Isometry3d& world_from_camera,
-                                  const ModelPrediction& prediction, const ExposureEstimationOptions& options) {
-  options.Check();
+namespace {
+
+// EstimateExposure with `options` checked.
+ExposureEstimate Estimate(const Frame& frame, const Eigen::Isometry3d& world_from_camera,
+                          const ModelPrediction& prediction, const ExposureEstimationOptions& options) {
   ExposureEstimate estimate;
   const PredictedLevel& predicted = prediction.levels[0];
   if (predicted.vertex.empty() || prediction.radiance.empty()) return estimate;
@@ -76,6 +78,30 @@ ExposureEstimate EstimateExposure(const Frame& frame, const Eigen::Isometry3d& w
   estimate.spread = static_cast<float>(WeightedMedian(std::move(deviations)));
   estimate.exposure_ms = std::exp2(static_cast<double>(median));
   estimate.ok = estimate.exposure_ms >= options.min_exposure_ms && estimate.exposure_ms <= options.max_exposure_ms;
+  return estimate;
+}
+
+}  // namespace
+
+ExposureEstimate EstimateExposure(const Frame& frame, const Eigen::Isometry3d& world_from_camera,
+                                  const ModelPrediction& prediction, const ExposureEstimationOptions& options) {
+  options.Check();
+  return Estimate(frame, world_from_camera, prediction, options);
+}
+
+ExposureEstimator::ExposureEstimator(const ExposureEstimationOptions& options) : options_(options) { options_.Check(); }
+
+ExposureEstimate ExposureEstimator::EstimateAndApply(const Eigen::Isometry3d& world_from_camera,
+                                                     const ModelPrediction& prediction, bool first_frame,
+                                                     Frame* frame) {
+  if (first_frame) return {true, 1.0, 0, 0.0};  // the unit of the map's exposure scale
+  const ExposureEstimate estimate = Estimate(*frame, world_from_camera, prediction, options_);
+  if (estimate.ok) {
+    ApplyExposure(estimate.exposure_ms, frame);
+    last_exposure_ms_ = estimate.exposure_ms;
+  } else {
+    ApplyExposure(last_exposure_ms_, frame);  // the previous frame's, so the map keeps growing
+  }
   return estimate;
 }
 

@@ -33,6 +33,22 @@ struct ExposureEstimate {
 ExposureEstimate EstimateExposure(const Frame& frame, const Eigen::Isometry3d& world_from_camera,
                                   const ModelPrediction& prediction, const ExposureEstimationOptions& options);
 
+// The pipeline's exposure step (Fig. 3, between tracking and fusion) for frames recorded without exposures:
+// holds its checked options and the fallback exposure.
+class ExposureEstimator {
+ public:
+  explicit ExposureEstimator(const ExposureEstimationOptions& options);  // throws hdrslam::Error naming a bad field
+  // Estimates the exposure of the unit-exposure `frame` tracked at `world_from_camera` (EstimateExposure) and
+  // rescales the frame to it (ApplyExposure); a frame whose estimate fails takes the latest good estimate (1 ms
+  // before any), so the map keeps growing. The first frame of the map defines the unit: 1 ms, frame unchanged.
+  ExposureEstimate EstimateAndApply(const Eigen::Isometry3d& world_from_camera, const ModelPrediction& prediction,
+                                    bool first_frame, Frame* frame);
+
+ private:
+  ExposureEstimationOptions options_;
+  double last_exposure_ms_ = 1.0;
+};
+
 // Rescales a unit-exposure frame to `exposure_ms`: radiance / t, confidence * t^2, log intensities - log2 t.
 void ApplyExposure(double exposure_ms, Frame* frame);
 

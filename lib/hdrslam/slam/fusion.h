@@ -4,6 +4,7 @@
 // four-case colour rule (hdr_colour.h) weighted by radiometric confidence x geometric weight.
 #pragma once
 
+#include <memory>
 #include <string>
 
 #include <Eigen/Geometry>
@@ -60,7 +61,35 @@ struct FusionStats {
   std::string BriefReport() const;
 };
 
-// Fuses `frame` seen from `world_from_camera` as frame number `frame_index`.
+namespace internal {
+struct IndexCandidates;  // surfel_projection.h
+}  // namespace internal
+
+// The fusion stage of Fig. 3 (section 4.4, eq. 4): holds its checked options and the buffers of its steps
+// (index map, associate, free-space violations, merge, add, remove), so a frame allocates nothing once warm.
+class Fuser {
+ public:
+  explicit Fuser(const FusionOptions& options);  // throws hdrslam::Error naming a bad field
+  ~Fuser();
+  Fuser(Fuser&&) noexcept;
+  Fuser& operator=(Fuser&&) noexcept;
+
+  // Fuses `frame` seen from `world_from_camera` as frame number `frame_index` (as FuseFrame). `candidates`, where
+  // given, are a ViewPredictor's of this same map, unchanged since: the index map then projects only them when
+  // they cover this view (IndexCandidates, surfel_projection.h), with the same result.
+  FusionStats Fuse(const Frame& frame, const Eigen::Isometry3d& world_from_camera, int frame_index, SurfelMap* map,
+                   const internal::IndexCandidates* candidates = nullptr);
+  const FusionOptions& options() const { return options_; }
+
+  struct Workspace;  // the steps' buffers (fusion.cc)
+
+ private:
+  FusionOptions options_;
+  std::unique_ptr<Workspace> workspace_;
+};
+
+// Fuses `frame` seen from `world_from_camera` as frame number `frame_index` (a Fuser made for the call: checks
+// the options, allocates its buffers).
 FusionStats FuseFrame(const Frame& frame, const Eigen::Isometry3d& world_from_camera, int frame_index,
                       const FusionOptions& options, SurfelMap* map);
 

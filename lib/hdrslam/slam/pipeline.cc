@@ -51,7 +51,11 @@ DenseSlam::DenseSlam(const CameraInfo& camera, const InverseResponse& crf, const
                      const SlamOptions& options)
     : options_(WithColourMode(options)),
       preprocessor_(camera, crf, vignetting, options_.preprocess),
-      controller_(options_.initial_exposure_ms, options_.exposure_control) {
+      controller_(options_.initial_exposure_ms, options_.exposure_control),
+      tracker_(options_.tracking),
+      exposure_estimator_(options_.exposure_estimation),
+      fuser_(options_.fusion),
+      predictor_(options_.prediction) {
   options_.Check();
 }
 
@@ -70,54 +74,21 @@ FrameReport DenseSlam::ProcessFrame(const RgbdInput& input) {
   Frame frame = preprocessor_.Process(input);
   report.timings.preprocess = ElapsedMs(&stage);
 
-  // Tracking (section 4.3) against the prediction at the last accepted pose; the first frame with geometry
-  // defines the world (and, without recorded exposures, the unit of exposure).
-  const bool first = frames_fused_ == 0;
-  if (first) {
-    report.tracking.ok = true;
-    report.tracking.world_from_camera = world_from_camera_;
-  } else {
-    TrackingOptions tracking = options_.tracking;
-    tracking.use_photometric = tracking.use_photometric && frame.exposure_known;  // no radiance scale yet
-    report.tracking = TrackFrame(frame, prediction_, world_from_camera_, tracking);
-  }
-  // Without recorded exposures, the exposure is estimated against the model (HDRFusion); the LDR baseline does
-  // not rectify, so it has no use for one.
-  if (!frame.exposure_known && options_.preprocess.rectify && report.tracking.ok) {
-    report.exposure_estimated = true;
-    if (!first) {
-      report.exposure_estimate =
-          EstimateExposure(frame, report.tracking.world_from_camera, prediction_, options_.exposure_estimation);
-      if (report.exposure_estimate.ok) {
-        ApplyExposure(report.exposure_estimate.exposure_ms, &frame);
-        last_estimated_exposure_ms_ = report.exposure_estimate.exposure_ms;
-      } else {
-        ApplyExposure(last_estimated_exposure_ms_, &frame);  // the previous frame's, so the map keeps growing
-      }
-    } else {
-      report.exposure_estimate = {true, 1.0, 0, 0.0};  // the unit of the map's exposure scale
-    }
-  }
-  report.exposure_ms = frame.exposure_ms;
-  report.gain = frame.gain;
+  // Tracking (section 4.3) against the prediction at the last accepted pose; then, for a frame recorded without
+  // its exposure, the exposure (HDRFusion), timed with tracking.
+  report.tracking = Track(frame);
+  EstimateExposure(report.tracking, &frame, &report);
   report.timings.track = ElapsedMs(&stage);
 
-  // Fusion (section 4.4): a frame whose pose was rejected is never fused.
-  if (report.tracking.ok) {
-    report.fusion = FuseFrame(frame, report.tracking.world_from_camera, frame.index, options_.fusion, &map_);
-    report.fused = true;
-    world_from_camera_ = report.tracking.world_from_camera;
-    last_fused_frame_ = frame.index;
-    if (!map_.empty()) ++frames_fused_;
-  }
+  // Fusion (section 4.4, eq. 4): a frame whose pose was rejected is never fused.
+  if (report.tracking.ok) Fuse(frame, &report);
   report.surfels = map_.size();
   report.timings.fuse = ElapsedMs(&stage);
 
   // View prediction (section 4.5) at the latest accepted pose: the next frame's tracking target and S of eq. (5).
   // Recency counts from the last fused frame, so a stretch of rejected frames does not empty the prediction that
   // relocalisation needs.
-  PredictView(map_, world_from_camera_, preprocessor_.intrinsics(), last_fused_frame_, options_.prediction,
-              &prediction_);
+  predictor_.Predict(map_, world_from_camera_, preprocessor_.intrinsics(), last_fused_frame_, &prediction_);
   report.timings.predict = ElapsedMs(&stage);
 
   // Exposure control (section 5, eq. 6), decided at the exposure this frame was actually taken with.
@@ -126,6 +97,35 @@ FrameReport DenseSlam::ProcessFrame(const RgbdInput& input) {
   report.timings.total = total.ElapsedSeconds() * 1e3;
   ++frames_processed_;
   return report;
+}
+
+// The first frame with geometry defines the world (and, without recorded exposures, the unit of exposure).
+TrackingResult DenseSlam::Track(const Frame& frame) {
+  if (frames_fused_ > 0) return tracker_.Track(frame, prediction_, world_from_camera_);
+  TrackingResult first;
+  first.ok = true;
+  first.world_from_camera = world_from_camera_;
+  return first;
+}
+
+// Without recorded exposures, the exposure is estimated against the model once the frame is placed; the LDR
+// baseline does not rectify, so it has no use for one.
+void DenseSlam::EstimateExposure(const TrackingResult& tracking, Frame* frame, FrameReport* report) {
+  if (!frame->exposure_known && options_.preprocess.rectify && tracking.ok) {
+    report->exposure_estimated = true;
+    report->exposure_estimate =
+        exposure_estimator_.EstimateAndApply(tracking.world_from_camera, prediction_, frames_fused_ == 0, frame);
+  }
+  report->exposure_ms = frame->exposure_ms;
+  report->gain = frame->gain;
+}
+
+void DenseSlam::Fuse(const Frame& frame, FrameReport* report) {
+  report->fusion = fuser_.Fuse(frame, report->tracking.world_from_camera, frame.index, &map_);
+  report->fused = true;
+  world_from_camera_ = report->tracking.world_from_camera;
+  last_fused_frame_ = frame.index;
+  if (!map_.empty()) ++frames_fused_;
 }
 
 }  // namespace hdrslam

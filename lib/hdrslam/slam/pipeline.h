@@ -18,6 +18,7 @@
 #include "hdrslam/slam/fusion.h"
 #include "hdrslam/slam/prediction.h"
 #include "hdrslam/slam/surfel_map.h"
+#include "hdrslam/slam/tracker.h"
 #include "hdrslam/slam/tracking.h"
 
 namespace hdrslam {
@@ -54,6 +55,9 @@ struct FrameReport {
   std::string BriefReport() const;
 };
 
+// The pipeline holds its stages (preprocessor, tracker, exposure estimator, fuser, predictor, controller), each
+// with its options checked once and its own buffers, and the state between frames: the map, the prediction and
+// the latest accepted pose.
 class DenseSlam {
  public:
   // Throws hdrslam::Error for invalid options or a CRF/vignetting map that does not fit the camera.
@@ -80,13 +84,20 @@ class DenseSlam {
   int frames_processed() const { return frames_processed_; }
 
  private:
+  TrackingResult Track(const Frame& frame);
+  void EstimateExposure(const TrackingResult& tracking, Frame* frame, FrameReport* report);
+  void Fuse(const Frame& frame, FrameReport* report);
+
   SlamOptions options_;
   Preprocessor preprocessor_;
   SurfelMap map_;
   ModelPrediction prediction_;
   MapExposureController controller_;
+  Tracker tracker_;
+  ExposureEstimator exposure_estimator_;
+  Fuser fuser_;
+  ViewPredictor predictor_;
   Eigen::Isometry3d world_from_camera_ = Eigen::Isometry3d::Identity();
-  double last_estimated_exposure_ms_ = 1.0;  // fallback for a frame whose exposure cannot be estimated
   int frames_processed_ = 0;
   int frames_fused_ = 0;
   int last_fused_frame_ = 0;  // frame index of the latest fused frame

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
@@ -47,8 +48,40 @@ struct PredictionOptions {
   bool Check() const;
 };
 
+namespace internal {
+struct IndexCandidates;  // surfel_projection.h
+}  // namespace internal
+
+// The view prediction stage of Fig. 3 (section 4.5, eq. 5): holds its checked options and the buffers of its
+// steps (cull, splat, fill, saturation), so a frame allocates nothing once warm. Predict gives PredictView's
+// result. With keep_index_candidates, each Predict also notes the surfels near the view for the next frame's
+// fusion index map (IndexCandidates, surfel_projection.h), in the same pass over the map.
+class ViewPredictor {
+ public:
+  explicit ViewPredictor(const PredictionOptions& options, bool keep_index_candidates = false);  // throws
+  ~ViewPredictor();
+  ViewPredictor(ViewPredictor&&) noexcept;
+  ViewPredictor& operator=(ViewPredictor&&) noexcept;
+
+  // As PredictView.
+  void Predict(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics,
+               int current_frame, ModelPrediction* prediction);
+  // The candidates of the latest Predict (nullptr without keep_index_candidates or before the first Predict);
+  // they describe the map as it was then.
+  const internal::IndexCandidates* index_candidates() const;
+  const PredictionOptions& options() const { return options_; }
+
+  struct Workspace;  // the steps' buffers (prediction.cc)
+
+ private:
+  PredictionOptions options_;
+  bool keep_index_candidates_ = false;
+  std::unique_ptr<Workspace> workspace_;
+};
+
 // Splats the map at `world_from_camera` (z-buffered discs; the nearest disc wins a pixel) and fills `prediction`,
-// reusing its buffers. `current_frame` is the index of the frame being processed (for the recency rule).
+// reusing its buffers (a ViewPredictor made for the call: checks the options, allocates its buffers).
+// `current_frame` is the index of the frame being processed (for the recency rule).
 // Each surfel is a disc of its radius in its plane: a pixel takes the depth where its ray meets that plane, so a
 // fused plane is predicted as a plane, not as steps. Surfels whose normal faces away from the camera are not
 // drawn (the back of a surface seen from behind). surfels_in_view counts the drawn surfels: passing the

@@ -9,11 +9,12 @@ namespace hdrslam::internal {
 
 namespace {
 
-// The part of both renderers before the z-buffer: every surfel with 0 < z <= max_depth_m projected to its cell,
-// the entries sorted stably by cell row, and the bands of whole pixel rows. Returns the fine intrinsics.
+// The part of both renderers before the z-buffer: every surfel (or candidate) with 0 < z <= max_depth_m projected
+// to its cell, the entries sorted stably by cell row, and the bands of whole pixel rows. Returns the fine
+// intrinsics.
 Intrinsics ProjectAndSort(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                           const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                          IndexMapScratch* scratch) {
+                          IndexMapScratch* scratch, const IndexCandidates* candidates) {
   HDRSLAM_CHECK(supersample >= 1 && supersample <= 16, "index map: supersample must be in [1, 16], got {}",
                 supersample);
   HDRSLAM_CHECK(intrinsics.width > 0 && intrinsics.height > 0, "index map: intrinsics have no size");
@@ -25,7 +26,7 @@ Intrinsics ProjectAndSort(const SurfelMap& map, const Eigen::Isometry3d& world_f
   const Eigen::Vector3f t = camera_from_world.translation();
   const int width = fine.width, height = fine.height;
 
-  CollectEntries(map.size(), num_threads, &scratch->list, [&](std::size_t i, IndexEntry* e, std::uint32_t* rows) {
+  auto project = [&](std::size_t i, IndexEntry* e, std::uint32_t* rows) {
     const float z = r(2, 0) * map.x[i] + r(2, 1) * map.y[i] + r(2, 2) * map.z[i] + t.z();
     if (!(z > 0.0f && z <= max_depth_m)) return false;
     const float x = r(0, 0) * map.x[i] + r(0, 1) * map.y[i] + r(0, 2) * map.z[i] + t.x();
@@ -46,7 +47,15 @@ Intrinsics ProjectAndSort(const SurfelMap& map, const Eigen::Isometry3d& world_f
     e->col = uc;
     *rows = PackRows(vc, vc);
     return true;
-  });
+  };
+  // Only the candidates where they cover the view (in surfel order, so the entries come out as from the whole map).
+  if (candidates != nullptr) {
+    const std::uint32_t* surfel = candidates->surfel.data();
+    CollectEntries(candidates->surfel.size(), num_threads, &scratch->list,
+                   [&](std::size_t j, IndexEntry* e, std::uint32_t* rows) { return project(surfel[j], e, rows); });
+  } else {
+    CollectEntries(map.size(), num_threads, &scratch->list, project);
+  }
 
   // Stable counting sort of the entries by cell row: count per chunk and row, lay the rows out row-major,
   // chunk-minor (so surfel order within a row), scatter.
@@ -108,9 +117,9 @@ void ZBufferRow(const IndexMapScratch& scratch, int v, std::int32_t* row) {
 
 void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                         const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                        IndexMapScratch* scratch, cv::Mat* cells) {
+                        IndexMapScratch* scratch, cv::Mat* cells, const IndexCandidates* candidates) {
   const Intrinsics fine =
-      ProjectAndSort(map, world_from_camera, intrinsics, supersample, max_depth_m, num_threads, scratch);
+      ProjectAndSort(map, world_from_camera, intrinsics, supersample, max_depth_m, num_threads, scratch, candidates);
   cells->create(fine.height, fine.width, CV_32S);
   ForEachIndexBand(*scratch, num_threads, [&](int first_row, int end_row) {
     for (int v = first_row; v < end_row; ++v) {
@@ -123,23 +132,26 @@ void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_fro
 
 void RenderIndexBlocks(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                        const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                       IndexMapScratch* scratch, IndexBlocks* blocks) {
+                       IndexMapScratch* scratch, IndexBlocks* blocks, const IndexCandidates* candidates) {
   HDRSLAM_CHECK(supersample <= 8, "index blocks: supersample {} > 8 does not fit a 64-bit cell mask", supersample);
   const Intrinsics fine =
-      ProjectAndSort(map, world_from_camera, intrinsics, supersample, max_depth_m, num_threads, scratch);
+      ProjectAndSort(map, world_from_camera, intrinsics, supersample, max_depth_m, num_threads, scratch, candidates);
   const int width = intrinsics.width, ss = supersample;
   blocks->width = width;
   blocks->height = intrinsics.height;
   if (blocks->entries.size() < scratch->row_offset.back()) blocks->entries.resize(scratch->row_offset.back());
   blocks->begin.resize(static_cast<std::size_t>(width + 1) * intrinsics.height);
   const std::vector<IndexEntry>& sorted = scratch->sorted;
-  ForEachIndexBand(*scratch, num_threads, [&](int first_row, int end_row) {
-    // The supersample cell rows of one pixel row, z-buffered into a buffer that stays in cache (-1 where empty,
-    // reset after each pixel row by the entries that wrote it), and the occupied cells of each pixel's block.
-    thread_local std::vector<std::int32_t> buffer;
-    thread_local std::vector<std::uint64_t> occupied;
-    const std::size_t buffer_size = static_cast<std::size_t>(ss) * fine.width;
+  // The supersample cell rows of one pixel row, z-buffered into a band's buffer that stays in cache (-1 where
+  // empty, reset after each pixel row by the entries that wrote it), and the occupied cells of each pixel's block.
+  const std::size_t buffer_size = static_cast<std::size_t>(ss) * fine.width;
+  scratch->band_buffer.resize(scratch->bands);
+  scratch->band_occupied.resize(scratch->bands);
+  for (auto& buffer : scratch->band_buffer)
     if (buffer.size() != buffer_size) buffer.assign(buffer_size, -1);
+  ForEachBandOf(scratch->bands, scratch->band_first_row, num_threads, [&](int band, int first_row, int end_row) {
+    std::vector<std::int32_t>& buffer = scratch->band_buffer[band];
+    std::vector<std::uint64_t>& occupied = scratch->band_occupied[band];
     occupied.assign(width, 0);
     for (int v = first_row / ss; v < end_row / ss; ++v) {
       for (int dv = 0; dv < ss; ++dv) {
@@ -172,6 +184,32 @@ void RenderIndexBlocks(const SurfelMap& map, const Eigen::Isometry3d& world_from
       }
     }
   });
+}
+
+bool CandidatesCover(const IndexCandidates& candidates, const SurfelMap& map,
+                     const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics) {
+  const Intrinsics& k = candidates.intrinsics;
+  if (!candidates.valid || candidates.map_size != map.size() || k.width != intrinsics.width ||
+      k.height != intrinsics.height || k.fx != intrinsics.fx || k.fy != intrinsics.fy || k.cx != intrinsics.cx ||
+      k.cy != intrinsics.cy)
+    return false;
+  // The new camera from the culling camera: rotated by theta, its centre moved by |translation|.
+  const Eigen::Isometry3d motion = world_from_camera.inverse() * candidates.world_from_camera;
+  const double theta = Eigen::AngleAxisd(motion.linear()).angle();
+  return 2.0 * std::sin(0.5 * theta) <= kCandidateRotationMargin &&
+         motion.translation().norm() <= kCandidateTranslationMargin_m;
+}
+
+ViewFrustum::ViewFrustum(const Intrinsics& k) {
+  auto unit = [](float a, float b, float out[2]) {
+    const float norm = std::sqrt(a * a + b * b);
+    out[0] = a / norm;
+    out[1] = b / norm;
+  };
+  unit(k.fx, k.cx + 0.5f, left);                 // fx x + (cx + 0.5) z >= 0  <=>  u >= -0.5
+  unit(-k.fx, k.width - 0.5f - k.cx, right);     // u <= width - 0.5
+  unit(k.fy, k.cy + 0.5f, top);
+  unit(-k.fy, k.height - 0.5f - k.cy, bottom);
 }
 
 void ForEachIndexBand(const IndexMapScratch& scratch, int num_threads,

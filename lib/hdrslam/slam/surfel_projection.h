@@ -5,6 +5,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -55,12 +56,18 @@ inline std::uint32_t PackRows(int first, int last) {
 inline int FirstRow(std::uint32_t rows) { return static_cast<int>(rows & 0xffffu); }
 inline int LastRow(std::uint32_t rows) { return static_cast<int>(rows >> 16); }
 
-// body(first, last, entries, rows) for the surfels [first, last) of each of the parallel chunks: it writes the
-// entries it keeps from entries[0] and rows[0] on, in surfel order, and returns their number.
+// The number of CollectChunks' chunks on `num_threads` threads.
+inline std::size_t CollectChunkCount(int num_threads) {
+  const int threads = ConcurrentThreadCount(num_threads);
+  return threads == 1 ? 1 : 4 * static_cast<std::size_t>(threads);
+}
+
+// body(chunk, first, last, entries, rows) for the surfels [first, last) of each of the parallel chunks: it writes
+// the entries it keeps from entries[0] and rows[0] on, in surfel order, and returns their number.
 template <typename Entry, typename ChunkBody>
 void CollectChunks(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, ChunkBody&& body) {
   const int threads = ConcurrentThreadCount(num_threads);  // the threads that run at once, not a --threads above
-  const std::size_t chunks = threads == 1 ? 1 : 4 * static_cast<std::size_t>(threads);
+  const std::size_t chunks = CollectChunkCount(num_threads);
   if (out->entries.size() < n) {
     out->entries.resize(n);
     out->rows.resize(n);
@@ -72,7 +79,7 @@ void CollectChunks(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, C
       [&](std::size_t c) {
         const std::size_t first = n * c / chunks, last = n * (c + 1) / chunks;
         out->begin[c] = first;
-        out->count[c] = body(first, last, out->entries.data() + first, out->rows.data() + first);
+        out->count[c] = body(c, first, last, out->entries.data() + first, out->rows.data() + first);
       },
       threads);
 }
@@ -81,7 +88,8 @@ void CollectChunks(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, C
 // No allocation once `out` has grown to the map's size.
 template <typename Entry, typename Project>
 void CollectEntries(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, Project&& project) {
-  CollectChunks(n, num_threads, out, [&](std::size_t first, std::size_t last, Entry* entries, std::uint32_t* rows) {
+  CollectChunks(n, num_threads, out, [&](std::size_t, std::size_t first, std::size_t last, Entry* entries,
+                                         std::uint32_t* rows) {
     std::size_t k = 0;
     for (std::size_t i = first; i < last; ++i)
       if (project(i, &entries[k], &rows[k])) ++k;
@@ -196,14 +204,60 @@ struct IndexMapScratch {
   std::vector<std::uint32_t> cursor;      // chunks x cell rows, scratch
   int bands = 0;                          // row bands of the z-buffer (BandCount), whole pixel rows each
   std::vector<int> band_first_row;        // bands + 1 cell rows
+  // Per band of RenderIndexBlocks: its supersample cell rows' z-buffer (-1 where empty between rows) and the
+  // occupied cells of each pixel's block.
+  std::vector<std::vector<std::int32_t>> band_buffer;
+  std::vector<std::vector<std::uint64_t>> band_occupied;
+};
+
+// The surfels of a map that can reach a camera's index map at any pose near `world_from_camera` (item 2 of issue
+// 22: one pass over the map per frame). The prediction's cull pass, which transforms every surfel into the camera
+// anyway, keeps each surfel whose point lies inside the view frustum widened by kCandidateRotationMargin x |p| +
+// kCandidateTranslationMargin_m (and a rounding slack); fusion's index map at the next frame's pose then projects
+// only these instead of the whole map. That is exact, not an approximation: with camera k+1 rotated by theta and
+// moved by d from camera k, a side plane (unit normal n through the centre) gives n . p' >= n . p -
+// 2 sin(theta / 2) |p| - d, so every point that projects into the image at k+1 passed the widened test at k.
+// A larger motion, another camera or another map size fall back to the whole map (CandidatesCover).
+constexpr float kCandidateRotationMargin = 0.0872f;      // 2 sin(2.5 deg): rotations up to 5 degrees per frame
+constexpr float kCandidateTranslationMargin_m = 0.10f;   // camera centre moved by up to 10 cm per frame
+struct IndexCandidates {
+  bool valid = false;
+  Eigen::Isometry3d world_from_camera = Eigen::Isometry3d::Identity();  // the camera they were culled at
+  Intrinsics intrinsics{};
+  std::size_t map_size = 0;          // the map's size then (the caller promises the map has not changed since)
+  std::vector<std::uint32_t> surfel;  // increasing surfel indices
+};
+
+// Whether `candidates` hold every surfel of `map` that can reach the index map at `world_from_camera` with
+// `intrinsics`: valid, culled from a map of the same size with the same intrinsics, and the relative motion
+// within the margins.
+bool CandidatesCover(const IndexCandidates& candidates, const SurfelMap& map,
+                     const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics);
+
+// The side planes of a camera's view frustum through the outer edges of the border pixels (u = -0.5 and width -
+// 0.5, v alike; the index map's cells cover the same, Intrinsics::Scaled keeps those edges), as unit normals
+// (n_x or n_y, n_z) pointing inwards: a camera-frame point (x, y, z) lies inside a plane when n . p >= 0. The
+// prediction culls against them; InsideCandidateMargin is the widened frustum of IndexCandidates.
+struct ViewFrustum {
+  float left[2], right[2], top[2], bottom[2];
+  explicit ViewFrustum(const Intrinsics& k);
+  bool InsideCandidateMargin(float x, float y, float z) const {
+    // |p| <= |x| + |y| + |z|: a cheaper bound that only widens the test.
+    const float l1 = std::abs(x) + std::abs(y) + std::abs(z);
+    const float reach = (kCandidateRotationMargin + 1e-4f) * l1 + kCandidateTranslationMargin_m + 1e-4f;
+    return z >= -reach && left[0] * x + left[1] * z >= -reach && right[0] * x + right[1] * z >= -reach &&
+           top[0] * y + top[1] * z >= -reach && bottom[0] * y + bottom[1] * z >= -reach;
+  }
 };
 
 // Projects every surfel with 0 < z <= max_depth_m as one point into the `supersample` x finer image; the nearest
 // surfel wins a cell (ties: the lower surfel index). `cells` (CV_32S) receives ids into scratch->sorted, -1
 // where empty.
+// `candidates`, where given, must cover the view (CandidatesCover): only those surfels are projected, with the
+// same result.
 void RenderIndexEntries(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                         const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                        IndexMapScratch* scratch, cv::Mat* cells);
+                        IndexMapScratch* scratch, cv::Mat* cells, const IndexCandidates* candidates = nullptr);
 
 // A cell's winning surfel as fusion's association reads it (32 bytes).
 struct BlockEntry {
@@ -227,7 +281,7 @@ struct IndexBlocks {
 // RenderIndexEntries' index map (supersample <= 8) as IndexBlocks; scratch->sorted and row_offset as there.
 void RenderIndexBlocks(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
                        const Intrinsics& intrinsics, int supersample, float max_depth_m, int num_threads,
-                       IndexMapScratch* scratch, IndexBlocks* blocks);
+                       IndexMapScratch* scratch, IndexBlocks* blocks, const IndexCandidates* candidates = nullptr);
 
 // body(first_row, end_row) for contiguous bands of scratch's cell rows that together cover them all, in
 // parallel (each row in exactly one band).

@@ -50,7 +50,7 @@ struct FrameArrays {
   cv::Mat intensity;
 };
 
-// Scratch buffers reused from call to call on the same thread (no allocation per frame once warm).
+// Scratch buffers reused from call to call by their holder (TrackingWorkspace; no allocation per frame once warm).
 struct Workspace {
   std::array<cv::Mat, kPyramidLevels> photometric;  // CV_32FC3: smoothed predicted I, dI/du, dI/dv
   std::array<FrameArrays, kPyramidLevels> frame;
@@ -58,11 +58,6 @@ struct Workspace {
   std::vector<NormalEquations> rows;
   std::vector<RowTerms> terms;  // one per block of rows
 };
-
-Workspace& ThreadWorkspace() {
-  thread_local Workspace workspace;
-  return workspace;
-}
 
 // The [1 2 1] / 4 binomial filter in x and y. Both images are smoothed alike before they are compared: the
 // photometric term linearises the intensity, so detail finer than a pixel (aliased texture, in a simulator's
@@ -295,9 +290,20 @@ std::string TrackingResult::BriefReport() const {
                      photometric_inliers, photometric_rmse, iterations);
 }
 
+struct TrackingWorkspace : Workspace {};
+
+std::shared_ptr<TrackingWorkspace> MakeTrackingWorkspace() { return std::make_shared<TrackingWorkspace>(); }
+
 TrackingResult TrackFrame(const Frame& frame, const ModelPrediction& prediction,
                           const Eigen::Isometry3d& initial_guess, const TrackingOptions& options) {
   options.Check();
+  TrackingWorkspace workspace;
+  return TrackFrame(frame, prediction, initial_guess, options, &workspace);
+}
+
+TrackingResult TrackFrame(const Frame& frame, const ModelPrediction& prediction,
+                          const Eigen::Isometry3d& initial_guess, const TrackingOptions& options,
+                          TrackingWorkspace* workspace_of_caller) {
   TrackingResult result;
   result.world_from_camera = initial_guess;
   for (int level = 0; level < kPyramidLevels; ++level) {
@@ -313,7 +319,7 @@ TrackingResult TrackFrame(const Frame& frame, const ModelPrediction& prediction,
     CheckLevelMaps("prediction", level, p.intrinsics, p.vertex, p.normal, p.intensity);
   }
 
-  Workspace& workspace = ThreadWorkspace();
+  Workspace& workspace = *workspace_of_caller;
   for (int level = 0; level < kPyramidLevels; ++level) {
     SplitFrameLevel(frame.levels[level], options.num_threads, &workspace.frame[level]);
     if (!options.use_photometric) continue;

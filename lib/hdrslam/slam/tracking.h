@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <string>
 
 #include <Eigen/Geometry>
@@ -64,5 +65,13 @@ struct TrackingResult {
 // does not constrain (eigenvalue of A < 1e-7 of the largest) keep the initial guess and fail the result.
 TrackingResult TrackFrame(const Frame& frame, const ModelPrediction& prediction,
                           const Eigen::Isometry3d& initial_guess, const TrackingOptions& options);
+
+// TrackFrame's scratch buffers (tracking.cc), reused from call to call by their holder (Tracker, tracker.h).
+struct TrackingWorkspace;
+std::shared_ptr<TrackingWorkspace> MakeTrackingWorkspace();
+// TrackFrame in `workspace` (no allocation once warm), with `options` already checked.
+TrackingResult TrackFrame(const Frame& frame, const ModelPrediction& prediction,
+                          const Eigen::Isometry3d& initial_guess, const TrackingOptions& options,
+                          TrackingWorkspace* workspace);
 
 }  // namespace hdrslam
