@@ -55,7 +55,7 @@ DenseSlam::DenseSlam(const CameraInfo& camera, const InverseResponse& crf, const
       tracker_(options_.tracking),
       exposure_estimator_(options_.exposure_estimation),
       fuser_(options_.fusion),
-      predictor_(options_.prediction) {
+      predictor_(options_.prediction, /*keep_index_candidates=*/true) {
   options_.Check();
 }
 
@@ -120,8 +120,11 @@ void DenseSlam::EstimateExposure(const TrackingResult& tracking, Frame* frame, F
   report->gain = frame->gain;
 }
 
+// The index map comes from the candidates the predictor kept at the previous frame (the map has not changed
+// since), so the map is projected once per frame.
 void DenseSlam::Fuse(const Frame& frame, FrameReport* report) {
-  report->fusion = fuser_.Fuse(frame, report->tracking.world_from_camera, frame.index, &map_);
+  report->fusion = fuser_.Fuse(frame, report->tracking.world_from_camera, frame.index, &map_,
+                               predictor_.index_candidates());
   report->fused = true;
   world_from_camera_ = report->tracking.world_from_camera;
   last_fused_frame_ = frame.index;

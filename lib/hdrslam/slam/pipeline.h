@@ -96,7 +96,7 @@ class DenseSlam {
   Tracker tracker_;
   ExposureEstimator exposure_estimator_;
   Fuser fuser_;
-  ViewPredictor predictor_;
+  ViewPredictor predictor_;  // keeps the index candidates of fuser_'s next frame
   Eigen::Isometry3d world_from_camera_ = Eigen::Isometry3d::Identity();
   int frames_processed_ = 0;
   int frames_fused_ = 0;
