@@ -14,8 +14,9 @@ hdrslam_kernel_sources(FILES slam/splat_row_kernel_test.cc slam/splat_conics_ker
   slam/unit_normals_kernel_test.cc slam/bilateral_row_kernel_test.cc SAME_BITS)
 
 # The export and image IO tests read the EXR outputs back through OpenImageIO itself (channel names, per-channel
-# types).
-foreach(target export_model_export_test export_hdr_merge_test tools_export_test io_image_io_test)
+# types); the stack input tests write EXIF-tagged images with it (support/exif_images.h).
+foreach(target export_model_export_test export_hdr_merge_test tools_export_test io_image_io_test io_stack_input_test
+               radiometry_crf_inputs_test tools_crf_inputs_test)
   if(TARGET ${target})
     target_link_libraries(${target} PRIVATE OpenImageIO::OpenImageIO)
   endif()

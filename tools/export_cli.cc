@@ -62,16 +62,24 @@ void AddExportOptions(CLI::App& app, ExportCli& cli) {
   cli.merge = app.add_subcommand(
       "merge", "HDR merge of a static exposure stack (eq. 3) with fusion's radiometric weights into one EXR: "
                "R G B (linear radiance, map scale), confidence (sum of weights), saturation (eq. 5 where never valid)");
-  cli.merge->add_option("LIST", cli.merge_list, "Exposure stack: list file ('path exposure_ms' lines) or sequence directory")
-      ->required();
-  cli.merge->add_option("--crf", cli.merge_crf, "Inverse response (CRF) file of hdrslam-calibrate-crf")->required()
+  HdrMergeFiles& merge = cli.merge_files;
+  cli.merge->add_option("INPUT", merge.input.paths,
+                        "Exposure stack: a list file ('path exposure_ms' lines), '-' (the list on stdin), a recorded "
+                        "stack directory, a directory of images, or >= 3 images (exposure from EXIF)")->required();
+  cli.merge->add_option("--exposure-unit", cli.merge_unit, "Unit of a list's exposure column: ms, or s (also 1/250)")
+      ->capture_default_str()->check(CLI::IsMember({"ms", "s"}));
+  cli.merge->add_flag("--align", merge.align,
+                      "Register a hand-held bracket first (OpenCV AlignMTB): the EXR is in the median exposure's "
+                      "frame, pixels a shift left uncovered have no observation from that image");
+  cli.merge->add_option("--crf", merge.crf, "Inverse response (CRF) file of hdrslam-calibrate-crf")->required()
       ->check(CLI::ExistingFile);
-  cli.merge->add_option("--vignetting", cli.merge_vignetting, "Vignetting map (EXR) [default: none]")->check(CLI::ExistingFile);
-  cli.merge->add_option("-o,--output", cli.merge_output, "Output EXR (refused if it exists, unless --overwrite)")->required();
-  cli.merge->add_flag("--overwrite", cli.options.overwrite, "Replace an existing output");
+  cli.merge->add_option("--vignetting", merge.vignetting, "Vignetting map (EXR) [default: none]")->check(CLI::ExistingFile);
+  cli.merge->add_option("-o,--output", merge.output, "Output EXR (refused if it exists, unless --overwrite)")->required();
+  cli.merge->add_flag("--overwrite", merge.overwrite, "Replace an existing output");
 }
 
 void FinishExportOptions(ExportCli& cli) {
+  cli.merge_files.input.unit = FromName(cli.merge_unit, kExposureUnitNames, "exposure unit");
   ExportOptions& options = cli.options;
   if (cli.ply || cli.exr || cli.preview)
     options.write_ply = cli.ply, options.write_exr = cli.exr, options.write_previews = cli.preview;

@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "hdrslam/export/hdr_merge.h"
 #include "hdrslam/export/model_export.h"
 
 namespace hdrslam {
@@ -21,7 +22,8 @@ struct ExportCli {
   std::vector<double> pose, up;
 
   CLI::App* merge = nullptr;  // the merge subcommand
-  std::filesystem::path merge_list, merge_crf, merge_vignetting, merge_output;
+  HdrMergeFiles merge_files;
+  std::string merge_unit = "ms";
 };
 
 // The model export's flags on `app`, and the merge subcommand.

@@ -1,4 +1,6 @@
 // hdrslam-calibrate-crf: camera response (CRF) calibration from an exposure stack of a static scene.
+#include <iostream>
+
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/eval/calibration_metrics.h"
@@ -7,11 +9,24 @@
 
 namespace {
 
+void AddInputFlags(CLI::App& app, hdrslam::CrfCalibrationFiles& files, std::string& unit) {
+  app.add_option("INPUT", files.input.paths,
+                 "Exposure stack: a list file ('path exposure_ms' lines), '-' (a list on stdin, paths relative to "
+                 "the working directory), a recorded stack directory (rgb.txt + exposure.txt), a directory of "
+                 "images, or >= 3 images (exposure from EXIF: ExposureTime, FNumber, ISO)")->required();
+  app.add_option("--exposure-unit", unit,
+                 "Unit of a list's exposure column: ms, or s (seconds, also as a shutter fraction like 1/250)")
+      ->capture_default_str()->check(CLI::IsMember({"ms", "s"}));
+  app.add_flag("--align", files.align,
+               "Register a hand-held bracket first (OpenCV AlignMTB, integer shifts to the median exposure; logged "
+               "and in --report); the fit uses the area all images cover");
+}
+
 void AddCalibrationFlags(CLI::App& app, hdrslam::CrfCalibrationFiles& files, hdrslam::CrfCalibrationOptions& options,
                          std::vector<int>& valid_range) {
-  app.add_option("INPUT", files.input, "Exposure stack: list file or sequence directory")->required();
   app.add_option("-o,--output", files.output,
-                 "Output CRF file (text, docs/formats.md); refused if it exists, unless --overwrite")->required();
+                 "Output CRF file (text, docs/formats.md), '-' = stdout (logs stay on stderr); refused if it exists, "
+                 "unless --overwrite")->required();
   app.add_flag("--overwrite", files.overwrite,
                "Replace existing output files (-o, --plot, --report, --outliers); an input (the list file, an image, --compare) "
                "is never replaced");
@@ -67,13 +82,16 @@ int main(int argc, char** argv) {
   CLI::App app{
       "Calibrate the inverse camera response U(I) = f^-1(I) per channel from >= 3 differently exposed 8-bit images "
       "of a static scene (Debevec-Malik model fitted with Ceres, robust loss, smoothness prior, monotone result).\n"
-      "INPUT is a list file ('path exposure_ms' lines) or a sequence directory (rgb.txt + exposure.txt) recorded by "
-      "a static camera. Output: the CRF text file of docs/formats.md."};
+      "INPUT is a list file ('path exposure_ms' lines), '-' (the list on stdin), a sequence directory (rgb.txt + "
+      "exposure.txt) recorded by a static camera, a directory of images or three or more images with EXIF exposure "
+      "tags (docs/formats.md \"Exposure stack input\"). Output: the CRF text file of docs/formats.md."};
   ToolContext context;
   AddCommonOptions(app, context);
   CrfCalibrationFiles files;
   CrfCalibrationOptions options;
   std::vector<int> valid_range;
+  std::string unit = "ms";
+  AddInputFlags(app, files, unit);
   AddCalibrationFlags(app, files, options, valid_range);
 
   auto check_options = [&] {
@@ -82,14 +100,17 @@ int main(int argc, char** argv) {
         throw CLI::ValidationError("--valid-range", "needs LO < HI and at least 8 levels");
       options.valid_min = valid_range[0], options.valid_max = valid_range[1];
     }
+    files.input.unit = FromName(unit, kExposureUnitNames, "exposure unit");
     options.Check();
   };
   return RunTool(app, context, argc, argv, check_options, [&] {
-    const CrfCalibrationRun run = CalibrateCrfFiles(files, options);
+    const CrfCalibrationRun run = CalibrateCrfFiles(files, options, std::cin, std::cout);
     const CrfCalibrationResult& result = run.result;
     if (!result.ok) {
-      spdlog::error("{}: {}", files.input.string(), result.message);
-      spdlog::error("{}: {}; {}", files.input.string(), result.BriefReport(), result.OutlierReport());
+      const auto& paths = files.input.paths;  // as given, or "<stdin>", or "FIRST (+N images)"
+      const std::string input = paths.size() == 1 && paths[0] != "-" ? paths[0].string() : StackInputName(files.input);
+      spdlog::error("{}: {}", input, result.message);
+      spdlog::error("{}: {}; {}", input, result.BriefReport(), result.OutlierReport());
       return 1;
     }
     spdlog::info("{}", result.BriefReport());
@@ -99,7 +120,7 @@ int main(int argc, char** argv) {
       spdlog::info("difference to {} over levels 5..250 after a per-channel scale fit: {}", files.compare.string(),
                    difference.BriefReport());
     }
-    spdlog::info("wrote {}", files.output.string());
+    spdlog::info("wrote {}", files.output == "-" ? std::string("the CRF to stdout") : files.output.string());
     return 0;
   });
 }

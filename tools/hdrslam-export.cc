@@ -1,5 +1,7 @@
 // hdrslam-export: a surfel model (model.ply of hdrslam-reconstruct) -> a tonemapped PLY for other tools, EXR
 // renders with HDR radiance, depth, normals, confidence and saturation, and PNG previews (docs/export.md).
+#include <iostream>
+
 #include <spdlog/spdlog.h>
 
 #include "export_cli.h"
@@ -24,9 +26,8 @@ int main(int argc, char** argv) {
   ExportOptions& options = cli.options;
   return RunTool(app, context, argc, argv, [&] { FinishExportOptions(cli); }, [&] {
     if (cli.merge->parsed()) {
-      const HdrMergeResult result = MergeExposureStackToExr(cli.merge_list, cli.merge_crf, cli.merge_vignetting,
-                                                            cli.merge_output, options.overwrite);
-      spdlog::info("{}; wrote {}", result.BriefReport(), cli.merge_output.string());
+      const HdrMergeResult result = MergeExposureStackToExr(cli.merge_files, std::cin);
+      spdlog::info("{}; wrote {}", result.BriefReport(), cli.merge_files.output.string());
       return 0;
     }
     if (cli.model.empty()) throw CLI::RequiredError("MODEL");

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 #include <OpenImageIO/imageio.h>
 
@@ -45,6 +46,8 @@ TEST(HdrMerge, AgreesWithTheTrueIrradiance) {
   const InverseResponse crf = model.ToInverseResponse();
   const HdrMergeResult merge = MergeExposureStack(stack.images, stack.exposures_ms, crf, VignettingMap());
   EXPECT_EQ(merge.images, 24);
+  // The robust pass leaves out the tails of the noise only (measured 0.85% of the observations at 6 sigmas).
+  EXPECT_LT(merge.outlier_fraction, 0.02);
   // The stack spans 0.002..5 irradiance x 0.25..320 ms: every pixel is well exposed in some image.
   EXPECT_EQ(merge.valid_fraction, 1.0);
   // U is normalised to 1 at level 254, so L = E x t / Inverse(254 / 255) / t: the map scale per channel.
@@ -85,6 +88,84 @@ TEST(HdrMerge, NeverValidPixelsGetTheSaturationOfEq5) {
   EXPECT_EQ(merge.radiance.at<cv::Vec3f>(10, 10), cv::Vec3f(0, 0, 0));
 }
 
+// Relative error of the merged radiance against the truth, per pixel where `where` is set and the merge valid,
+// the largest of the three channels.
+std::vector<double> RadianceErrors(const HdrMergeResult& merge, const SimulatedStack& stack,
+                                   const CameraResponseModel& model, const cv::Mat& where) {
+  std::vector<double> errors;
+  for (int y = 0; y < merge.radiance.rows; ++y)
+    for (int x = 0; x < merge.radiance.cols; ++x) {
+      if (!where.at<std::uint8_t>(y, x) || !merge.valid.at<std::uint8_t>(y, x)) continue;
+      double worst = 0.0;
+      for (int c = 0; c < 3; ++c) {
+        const double truth = stack.irradiance.at<cv::Vec3f>(y, x)[c] / model.channels[c].Inverse(254.0 / 255.0);
+        worst = std::max(worst, std::abs(merge.radiance.at<cv::Vec3f>(y, x)[c] / truth - 1.0));
+      }
+      errors.push_back(worst);
+    }
+  return errors;
+}
+
+bool AllFinite(const cv::Mat& image) { return cv::checkRange(image, true, nullptr, -1e30, 1e30); }
+
+// Issue 21, item 7: a registered real stack's fill and a moving object. Blue fill (0, 0, 255) along the borders,
+// wider in some images, and a patch covering 5% of the image that moves between exposures.
+TEST(HdrMerge, IgnoresFillAndAMovingPatchAndWritesOnlyFiniteValues) {
+  const CameraResponseModel model = BuiltinResponseModel("s-curve");
+  StackSimulationOptions options = SmallStack();
+  options.fill_border_px = 5;
+  options.fill_jitter_px = 3;
+  options.moving_patch_fraction = 0.05;
+  for (const std::array<int, 3> fill : {std::array<int, 3>{0, 0, 255}, std::array<int, 3>{128, 128, 128}}) {
+    SCOPED_TRACE(fmt::format("fill {} {} {}", fill[0], fill[1], fill[2]));
+    options.fill_rgb = fill;
+    const SimulatedStack stack = SimulateExposureStack(model, options);
+    const InverseResponse crf = model.ToInverseResponse();
+    const HdrMergeResult merge = MergeExposureStack(stack.images, stack.exposures_ms, crf, VignettingMap());
+    HdrMergeOptions plain;
+    plain.outlier_sigmas = 0.0;
+    plain.constant_tolerance = -1;
+    const HdrMergeResult unguarded = MergeExposureStack(stack.images, stack.exposures_ms, crf, VignettingMap(), plain);
+    for (const cv::Mat& channel : {merge.radiance, merge.confidence, merge.saturation})
+      EXPECT_TRUE(AllFinite(channel));
+    // The static pixels: the clean stack's bounds (AgreesWithTheTrueIrradiance: ~1% from 2.2% shot noise over ~10
+    // images; the tails are the darkest and brightest pixels).
+    // (The patch, at a new place in each of the 24 images, visibly changes most pixels in some image: static are the
+    // pixels out of the widest fill strip that it never visibly changed, about a fifth of the image.)
+    const int border = options.fill_border_px + options.fill_jitter_px;
+    cv::Mat static_pixels = cv::Mat::zeros(stack.moved.size(), CV_8UC1);
+    static_pixels(cv::Rect(border, border, options.width - 2 * border, options.height - 2 * border)).setTo(255);
+    static_pixels &= stack.moved == 0;
+    const std::vector<double> errors = RadianceErrors(merge, stack, model, static_pixels);
+    ASSERT_GT(errors.size(), static_cast<std::size_t>(0.15 * options.width * options.height));
+    // The bound is the noise's: the same pixels of the same stack without fill and patch (the generators are
+    // separate, so their observations are identical), merged the same way.
+    const SimulatedStack clean = SimulateExposureStack(model, SmallStack());
+    const std::vector<double> clean_errors =
+        RadianceErrors(MergeExposureStack(clean.images, clean.exposures_ms, crf, VignettingMap()), clean, model,
+                       static_pixels);
+    EXPECT_LT(NearestRank(errors, 50.0), 1.05 * NearestRank(clean_errors, 50.0));
+    EXPECT_LT(NearestRank(errors, 99.0), 1.1 * NearestRank(clean_errors, 99.0));
+    // Where the patch passed, the robust pass keeps the scene (patch observations are 4x darker): within the
+    // static pixels' p99 for 90% of them, where the plain mean is pulled off.
+    const std::vector<double> moved = RadianceErrors(merge, stack, model, stack.moved);
+    const std::vector<double> moved_plain = RadianceErrors(unguarded, stack, model, stack.moved);
+    ASSERT_GT(moved.size(), 50u);
+    EXPECT_LT(NearestRank(moved, 90.0), 0.05);
+    EXPECT_GT(NearestRank(moved_plain, 90.0), 2.0 * NearestRank(moved, 90.0));
+    // Fill: nothing of it is a radiance. The 5-pixel strips are fill in every image: constant across the stack
+    // (grey fill is valid and would be a radiance otherwise), no valid value, and finite 0s.
+    const cv::Rect inner(options.fill_border_px, options.fill_border_px, options.width - 2 * options.fill_border_px,
+                         options.height - 2 * options.fill_border_px);
+    const double strips = 1.0 - static_cast<double>(inner.area()) / (options.width * options.height);
+    EXPECT_NEAR(merge.constant_fraction, strips, 0.01);
+    EXPECT_EQ(merge.valid.at<std::uint8_t>(1, 1), 0);
+    EXPECT_EQ(merge.radiance.at<cv::Vec3f>(1, 1), cv::Vec3f(0, 0, 0));
+    // Measured (blue, grey fill): static p50 1.49%, p99 3.87%, 3.81% beside the clean stack's 1.51%, 3.96%; where
+    // the patch passed p90 2.9%, 3.6% against the plain mean's 62%, 99%.
+  }
+}
+
 TEST(HdrMergeTool, WritesTheExrAndRefusesToOverwrite) {
   testing::TempDir dir;
   const CameraResponseModel model = BuiltinResponseModel("s-curve");
@@ -99,7 +180,7 @@ TEST(HdrMergeTool, WritesTheExrAndRefusesToOverwrite) {
   ASSERT_TRUE(input);
   const OIIO::ImageSpec& spec = input->spec();
   std::vector<std::string> names(spec.channelnames.begin(), spec.channelnames.end());
-  EXPECT_THAT(names, ::testing::UnorderedElementsAre("R", "G", "B", "confidence", "saturation"));
+  EXPECT_THAT(names, ::testing::UnorderedElementsAre("R", "G", "B", "confidence", "saturation", "valid"));
   std::vector<float> pixels(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
   ASSERT_TRUE(input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, pixels.data()));
   const int g = static_cast<int>(std::find(names.begin(), names.end(), "G") - names.begin());
@@ -115,6 +196,16 @@ TEST(HdrMergeTool, WritesTheExrAndRefusesToOverwrite) {
 }
 
 
+HdrMergeResult ToExr(const fs::path& list, const fs::path& crf, const fs::path& output, bool overwrite) {
+  HdrMergeFiles files;
+  files.input.paths = {list};
+  files.crf = crf;
+  files.output = output;
+  files.overwrite = overwrite;
+  std::istringstream no_stdin;
+  return MergeExposureStackToExr(files, no_stdin);
+}
+
 TEST(HdrMerge, ToExrChecksTheOutputBeforeReadingPixels) {
   testing::TempDir dir;
   const CameraResponseModel model = BuiltinResponseModel("s-curve");
@@ -126,16 +217,16 @@ TEST(HdrMerge, ToExrChecksTheOutputBeforeReadingPixels) {
   const std::string image_bytes = testing::ReadText(image);
   // One of the stack's images as the output: refused, with or without overwrite, and left as it was.
   for (const bool overwrite : {false, true}) {
-    EXPECT_THAT(testing::ErrorOf([&] { MergeExposureStackToExr(list, crf, {}, image, overwrite); }),
+    EXPECT_THAT(testing::ErrorOf([&] { ToExr(list, crf, image, overwrite); }),
                 HasSubstr(image.string()));
     EXPECT_EQ(testing::ReadText(image), image_bytes);
   }
   const fs::path out = dir / "merged.exr";
-  const HdrMergeResult result = MergeExposureStackToExr(list, crf, {}, out, false);
+  const HdrMergeResult result = ToExr(list, crf, out, false);
   EXPECT_EQ(result.radiance.size(), cv::Size(SmallStack().width, SmallStack().height));
-  EXPECT_THAT(testing::ErrorOf([&] { MergeExposureStackToExr(list, crf, {}, out, false); }),
+  EXPECT_THAT(testing::ErrorOf([&] { ToExr(list, crf, out, false); }),
               HasSubstr("--overwrite"));
-  EXPECT_NO_THROW(MergeExposureStackToExr(list, crf, {}, out, true));
+  EXPECT_NO_THROW(ToExr(list, crf, out, true));
 }
 
 // Section 1 of the export issue: the merge of a static exposure stack agrees with the model's radiance of the same

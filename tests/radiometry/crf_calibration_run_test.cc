@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <random>
+#include <sstream>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -27,14 +28,22 @@ StackSimulationOptions SmallStack() {
   return options;
 }
 
+CrfCalibrationRun Calibrate(const CrfCalibrationFiles& files) {
+  std::istringstream no_stdin;
+  std::ostringstream no_stdout;
+  CrfCalibrationRun run = CalibrateCrfFiles(files, CrfCalibrationOptions(), no_stdin, no_stdout);
+  EXPECT_EQ(no_stdout.str(), "");  // stdout only for output "-"
+  return run;
+}
+
 TEST(CalibrateCrfFiles, WritesTheCrfAndEveryAskedForOutput) {
   const testing::TempDir dir;
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
   const fs::path list = WriteSimulatedStack(SimulateExposureStack(model, SmallStack()), dir / "stack");
   WriteInverseResponse(dir / "truth.txt", model.ToInverseResponse(), {"truth"});
-  CrfCalibrationFiles files{list,           dir / "crf.txt",  dir / "plot.png", dir / "report.json",
-                            dir / "out.png", dir / "truth.txt", false};
-  const CrfCalibrationRun run = CalibrateCrfFiles(files, CrfCalibrationOptions());
+  CrfCalibrationFiles files{StackInput{{list}}, dir / "crf.txt",  dir / "plot.png", dir / "report.json",
+                            dir / "out.png",      dir / "truth.txt", false, false, {}};
+  const CrfCalibrationRun run = Calibrate(files);
   ASSERT_TRUE(run.result.ok) << run.result.message;
   EXPECT_EQ(run.num_images, SmallStack().num_exposures);
   ASSERT_TRUE(run.reference);
@@ -48,17 +57,17 @@ TEST(CalibrateCrfFiles, WritesTheCrfAndEveryAskedForOutput) {
       EXPECT_NEAR(written.table()[c][level] / run.result.response.table()[c][level], 1.0, 1e-5);
 
   // A second run is refused without overwrite; an input (the list, one of its images) never is an output.
-  EXPECT_THAT(testing::ErrorOf([&] { CalibrateCrfFiles(files, CrfCalibrationOptions()); }), HasSubstr("--overwrite"));
+  EXPECT_THAT(testing::ErrorOf([&] { Calibrate(files); }), HasSubstr("--overwrite"));
   CrfCalibrationFiles onto_input = files;
   onto_input.overwrite = true;
   onto_input.plot = ReadExposureStack(list).images.front().path;
   const std::string image_bytes = testing::ReadText(onto_input.plot);
-  EXPECT_THAT(testing::ErrorOf([&] { CalibrateCrfFiles(onto_input, CrfCalibrationOptions()); }),
+  EXPECT_THAT(testing::ErrorOf([&] { Calibrate(onto_input); }),
               HasSubstr(onto_input.plot.string()));
   EXPECT_EQ(testing::ReadText(onto_input.plot), image_bytes);
   CrfCalibrationFiles wrong_extension = files;
   wrong_extension.report = dir / "report.txt";
-  EXPECT_THAT(testing::ErrorOf([&] { CalibrateCrfFiles(wrong_extension, CrfCalibrationOptions()); }),
+  EXPECT_THAT(testing::ErrorOf([&] { Calibrate(wrong_extension); }),
               HasSubstr("JSON"));
 }
 
@@ -68,9 +77,9 @@ TEST(CalibrateCrfFiles, ARejectedFitWritesNothing) {
   std::mt19937_64 rng(5);
   std::shuffle(stack.exposures_ms.begin(), stack.exposures_ms.end(), rng);  // labels no longer match the images
   const fs::path list = WriteSimulatedStack(stack, dir / "stack");
-  const CrfCalibrationFiles files{list, dir / "crf.txt", dir / "plot.png", dir / "report.json", dir / "out.png", {},
-                                  false};
-  const CrfCalibrationRun run = CalibrateCrfFiles(files, CrfCalibrationOptions());
+  const CrfCalibrationFiles files{StackInput{{list}}, dir / "crf.txt", dir / "plot.png", dir / "report.json",
+                                  dir / "out.png", {}, false, false, {}};
+  const CrfCalibrationRun run = Calibrate(files);
   EXPECT_FALSE(run.result.ok);
   for (const fs::path& file : {files.output, files.plot, files.report, files.outliers})
     EXPECT_FALSE(fs::exists(file)) << file;

@@ -5,12 +5,16 @@
 
 #include <array>
 #include <filesystem>
+#include <iosfwd>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
+#include "hdrslam/io/stack_input.h"
+#include "hdrslam/radiometry/exposure_stack.h"
 #include "hdrslam/radiometry/response.h"
 #include "hdrslam/radiometry/vignetting.h"
 #include "hdrslam/slam/frame.h"
@@ -19,27 +23,53 @@ namespace hdrslam {
 
 struct HdrMergeOptions {
   PreprocessOptions preprocess;  // its noise model (read_noise_levels, shot_noise_levels) sets the weights
+  // Pixels whose every channel stays within this many levels in every image although the exposure varies by more
+  // than 4x (fill of a registered stack, clipped borders) contribute no radiance: the CRF calibration's detector and
+  // default (CrfCalibrationOptions::constant_tolerance); -1 = keep them.
+  int constant_tolerance = 2;
+  // An observation whose radiance lies more than this many robust sigmas from the median of the pixel's
+  // observations (in any channel) is left out of eq. (3): a moving object, a misregistered edge. The residual is
+  // divided by its standard deviation under the weights (the observation's and the median's), and sigma is 1.4826
+  // MAD of those over the stack's pixels with >= 3 valid observations. 0 = keep every observation.
+  double outlier_sigmas = 6.0;
   bool Check() const;
 };
 
 struct HdrMergeResult {
-  cv::Mat radiance;    // CV_32FC3 linear, map scale; 0 where no image saw the pixel validly
+  cv::Mat radiance;    // CV_32FC3 linear, map scale; 0 where no image saw the pixel validly (never NaN or Inf)
   cv::Mat confidence;  // CV_32F sum of the weights (as a surfel's c1 after fusing the stack); 0 where invalid
   cv::Mat saturation;  // CV_32F eq. (5) for pixels never valid: +shortest exposure (over), -longest (under)
+  cv::Mat valid;       // CV_8UC1, 255 where `radiance` holds a merged value, 0 where it is the 0 of no observation
   int images = 0;
-  double valid_fraction = 0.0;  // pixels with a valid radiance
+  double valid_fraction = 0.0;     // pixels with a valid radiance
+  double constant_fraction = 0.0;  // pixels left out as constant across the stack
+  double outlier_fraction = 0.0;   // valid observations left out as outliers
+  double robust_sigma = 0.0;       // the outliers' scale (largest channel's): the noise model's sigma is 1
+  std::optional<StackAlignment> alignment;  // when the stack was registered first
   std::string BriefReport() const;
 };
 
 // `images` CV_8UC3 RGB of one size, `exposures_ms` > 0 one per image; `vignetting` empty or the image size.
+// `covered`, if not empty, one CV_8UC1 mask per image: 0 marks pixels the image has no observation of (the border a
+// registration shift brought in).
 HdrMergeResult MergeExposureStack(const std::vector<cv::Mat>& images, const std::vector<double>& exposures_ms,
                                   const InverseResponse& crf, const VignettingMap& vignetting,
-                                  const HdrMergeOptions& options = {});
+                                  const HdrMergeOptions& options = {}, const std::vector<cv::Mat>& covered = {});
 
-// The files of `hdrslam-export merge`: an exposure stack (list file or sequence directory), a CRF file and an
-// optional vignetting map (empty path: none). Errors name the file.
-HdrMergeResult MergeExposureStackFiles(const std::filesystem::path& stack, const std::filesystem::path& crf,
-                                       const std::filesystem::path& vignetting, const HdrMergeOptions& options = {});
+// The files of `hdrslam-export merge`: an exposure stack input (io/stack_input.h: a list file, a list on stdin,
+// a directory, or >= 3 images with EXIF exposure), a CRF file, an optional vignetting map (empty path: none) and
+// the output EXR.
+struct HdrMergeFiles {
+  StackInput input;
+  std::filesystem::path crf, vignetting, output;
+  bool overwrite = false;
+  bool align = false;  // register a hand-held bracket (AlignMTB): the EXR is in the median exposure's frame
+  StackAlignmentOptions alignment;
+};
+
+// The merge of `stack` (read by ReadStackInput) with the files' CRF, vignetting and alignment. Errors name the file.
+HdrMergeResult MergeExposureStackFiles(const ExposureStack& stack, const HdrMergeFiles& files,
+                                       const HdrMergeOptions& options = {});
 
 // Consistency of a static exposure stack without ground truth: radiance recovered by eq. (2) from neighbouring
 // exposures (sorted by time) must agree where both images are valid. A CRF of the wrong shape (or a moving
@@ -65,21 +95,20 @@ struct StackConsistencyResult {
 StackConsistencyResult ExposureStackConsistency(const std::vector<cv::Mat>& images,
                                                 const std::vector<double>& exposures_ms, const InverseResponse& crf,
                                                 const VignettingMap& vignetting, const HdrMergeOptions& options = {});
-// The same from the files of MergeExposureStackFiles.
+// The same from a list file or sequence directory, a CRF file and an optional vignetting map (empty: none).
 StackConsistencyResult ExposureStackConsistencyFiles(const std::filesystem::path& stack,
                                                      const std::filesystem::path& crf,
                                                      const std::filesystem::path& vignetting,
                                                      const HdrMergeOptions& options = {});
 
-// EXR with channels R, G, B (float), confidence, saturation (docs/formats.md "HDR merge"). Atomic.
+// EXR with channels R, G, B (float), confidence, saturation, valid (docs/formats.md "HDR merge"). Atomic.
 void WriteHdrMergeExr(const std::filesystem::path& path, const HdrMergeResult& merge);
 
-// hdrslam-export merge: MergeExposureStackFiles written to `output` by WriteHdrMergeExr, under the output rules
-// (README "Using the tools"): `output` is checked before any pixel is read. It must be a regular file or absent
-// (a device or FIFO is named as such), must not be an input (the list, its images, the CRF, the vignetting map),
-// and is refused if it exists unless `overwrite`.
-HdrMergeResult MergeExposureStackToExr(const std::filesystem::path& stack, const std::filesystem::path& crf,
-                                       const std::filesystem::path& vignetting, const std::filesystem::path& output,
-                                       bool overwrite);
+// hdrslam-export merge: MergeExposureStackFiles written to `files.output` by WriteHdrMergeExr, under the output
+// rules (README "Using the tools"): the output is checked before any pixel is read. It must be a regular file or
+// absent (a device or FIFO is named as such), must not be an input (the list, its images, the CRF, the vignetting
+// map), and is refused if it exists unless `files.overwrite`. A list on stdin ("-") is read from `in`.
+HdrMergeResult MergeExposureStackToExr(const HdrMergeFiles& files, std::istream& in,
+                                       const HdrMergeOptions& options = {});
 
 }  // namespace hdrslam

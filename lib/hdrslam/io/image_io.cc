@@ -325,6 +325,26 @@ ImageInfo ReadImageInfo(const fs::path& path) {
   return info;
 }
 
+ExposureMetadata ReadExposureMetadata(const fs::path& path) {
+  auto input = Open(path);
+  const OIIO::ImageSpec& spec = input->spec();
+  ExposureMetadata metadata;
+  metadata.info = {spec.width, spec.height, spec.nchannels, static_cast<int>(spec.format.size() * 8)};
+  const auto positive = [&](const char* name) -> std::optional<double> {
+    const OIIO::ParamValue* value = spec.find_attribute(name);
+    if (!value) return std::nullopt;
+    const double number = value->get_float(0.0f);
+    return std::isfinite(number) && number > 0.0 ? std::optional<double>(number) : std::nullopt;
+  };
+  metadata.exposure_time_s = positive("ExposureTime");
+  metadata.f_number = positive("FNumber");
+  // EXIF 2.3 renamed ISOSpeedRatings to PhotographicSensitivity (same tag, 0x8827); OpenImageIO 2.4 reads it so.
+  metadata.iso = positive("Exif:ISOSpeedRatings");
+  if (!metadata.iso) metadata.iso = positive("Exif:PhotographicSensitivity");
+  input->close();
+  return metadata;
+}
+
 cv::Mat ReadImage(const fs::path& path) { return Decode(path, *Open(path)); }
 
 cv::Mat ReadImageOfSize(const fs::path& path, cv::Size expected, cv::Size* found) {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -19,6 +20,16 @@ struct ImageInfo {
 
 // Header only (no pixels). Throws hdrslam::Error naming the file if it is missing or not an image.
 ImageInfo ReadImageInfo(const std::filesystem::path& path);
+
+// What an image's metadata says of its exposure (EXIF through OpenImageIO: ExposureTime, FNumber,
+// Exif:ISOSpeedRatings, alias Exif:PhotographicSensitivity), read with the header only; absent where the file has no such tag or a non-positive one.
+struct ExposureMetadata {
+  ImageInfo info;
+  std::optional<double> exposure_time_s;  // seconds
+  std::optional<double> f_number;         // N
+  std::optional<double> iso;              // ISO speed
+};
+ExposureMetadata ReadExposureMetadata(const std::filesystem::path& path);
 
 // Pixels in the file's own type: CV_8U, CV_16U or CV_32F with 1..4 channels.
 cv::Mat ReadImage(const std::filesystem::path& path);

@@ -201,6 +201,46 @@ std::vector<ExposureRecord> MatchExposures(const fs::path& rgb_file, const std::
   return records;
 }
 
+
+// A shutter time in seconds as cameras print it: a number or a fraction "1/250".
+double ShutterSeconds(const TextTable& table, const TextRow& row) {
+  const std::string& field = row.fields[1];
+  const auto slash = field.find('/');
+  if (slash == std::string::npos) return table.Double(row, 1, "exposure_s");
+  TextRow parts{row.line, {field.substr(0, slash), field.substr(slash + 1)}};
+  const double numerator = table.Double(parts, 0, "the shutter time's numerator");
+  const double denominator = table.Double(parts, 1, "the shutter time's denominator");
+  if (!(denominator > 0.0)) table.Fail(row, fmt::format("shutter time '{}' divides by {}", field, denominator));
+  return numerator / denominator;
+}
+
+// The `path exposure` lines of a list (docs/formats.md), paths relative to `directory`.
+ExposureStack ParseExposureList(const TextTable& table, const fs::path& directory, ExposureUnit unit) {
+  const bool seconds = unit == ExposureUnit::kSeconds;
+  ExposureStack stack;
+  for (const TextRow& row : table.rows) {
+    if (row.fields.size() != 2)
+      table.Fail(row, fmt::format("expected 'path {}', found {} field(s)", seconds ? "exposure_s" : "exposure_ms",
+                                  row.fields.size()));
+    StackImage image;
+    image.path = Resolve(directory, row.fields[0]);
+    if (seconds) {
+      image.exposure_ms = 1000.0 * ShutterSeconds(table, row);
+    } else {
+      if (row.fields[1].find('/') != std::string::npos)
+        table.Fail(row, fmt::format("expected a finite number for exposure_ms, found '{}' (a shutter time in "
+                                    "seconds? --exposure-unit s reads those)", Excerpt(row.fields[1])));
+      image.exposure_ms = table.Double(row, 1, "exposure_ms");
+    }
+    image.line = row.line;
+    CheckExposure(table, row, image.exposure_ms);
+    CheckListedImage(table, row, image.path);
+    stack.images.push_back(std::move(image));
+  }
+  if (stack.images.empty()) ThrowFileError(table.path, "no images");
+  return stack;
+}
+
 }  // namespace
 
 bool SequenceReadOptions::Check() const {
@@ -375,7 +415,7 @@ BracketedSequence ReadBracketed(const fs::path& directory, const SequenceReadOpt
   return sequence;
 }
 
-ExposureStack ReadExposureStack(const fs::path& list_or_directory) {
+ExposureStack ReadExposureStack(const fs::path& list_or_directory, ExposureUnit unit) {
   CheckInputFileOrDirectory(list_or_directory);
   std::error_code ec;
   ExposureStack stack;
@@ -402,20 +442,15 @@ ExposureStack ReadExposureStack(const fs::path& list_or_directory) {
 
   // A list file is written by hand or at once, never appended while recording: no torn-line rule, a short
   // last line is an error like any other.
-  TextTable table = ReadTextTable(stack.source);
-  const fs::path directory = stack.source.parent_path();
-  for (const TextRow& row : table.rows) {
-    if (row.fields.size() != 2)
-      table.Fail(row, fmt::format("expected 'path exposure_ms', found {} field(s)", row.fields.size()));
-    StackImage image;
-    image.path = Resolve(directory, row.fields[0]);
-    image.exposure_ms = table.Double(row, 1, "exposure_ms");
-    image.line = row.line;
-    CheckExposure(table, row, image.exposure_ms);
-    CheckListedImage(table, row, image.path);
-    stack.images.push_back(std::move(image));
-  }
-  if (stack.images.empty()) ThrowFileError(stack.source, "no images");
+  ExposureStack list = ParseExposureList(ReadTextTable(stack.source), stack.source.parent_path(), unit);
+  list.source = stack.source;
+  return list;
+}
+
+ExposureStack ReadExposureListText(const std::string& text, const fs::path& name, const fs::path& directory,
+                                   ExposureUnit unit) {
+  ExposureStack stack = ParseExposureList(ParseTextTable(text, name), fs::absolute(directory), unit);
+  stack.source = name;
   return stack;
 }
 

@@ -11,6 +11,7 @@
 
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/trajectory.h"
+#include "hdrslam/util/enum_names.h"
 
 namespace hdrslam {
 
@@ -93,8 +94,19 @@ struct ExposureStack {
   std::filesystem::path source;  // the list file or directory
   std::vector<StackImage> images;
 };
+// The unit of a list file's second column: milliseconds (the format's own), or seconds as a number or a shutter
+// fraction "1/250" (photographers' notes). exposure.txt of a directory is always milliseconds.
+enum class ExposureUnit { kMilliseconds, kSeconds };
+inline constexpr EnumName<ExposureUnit> kExposureUnitNames[] = {{ExposureUnit::kMilliseconds, "ms"},
+                                                                {ExposureUnit::kSeconds, "s"}};
 // Throws for missing files, non-positive exposure times and malformed lines; does not read pixels.
-ExposureStack ReadExposureStack(const std::filesystem::path& list_or_directory);
+ExposureStack ReadExposureStack(const std::filesystem::path& list_or_directory,
+                                ExposureUnit unit = ExposureUnit::kMilliseconds);
+// A list file's text read already (stdin, docs/formats.md): `name` stands for the file in messages and as the
+// stack's source, relative paths are taken from `directory` (the working directory for stdin).
+ExposureStack ReadExposureListText(const std::string& text, const std::filesystem::path& name,
+                                   const std::filesystem::path& directory,
+                                   ExposureUnit unit = ExposureUnit::kMilliseconds);
 // Writes a list file (paths written relative to the list's directory), atomically.
 void WriteExposureList(const std::filesystem::path& list_file, const std::vector<StackImage>& images);
 

@@ -19,7 +19,11 @@ TextTable ReadTextTable(const std::filesystem::path& path) {
   if (!in) ThrowFileError(path, "cannot open for reading");
   std::stringstream buffer;
   buffer << in.rdbuf();
-  std::string text = buffer.str();
+  return ParseTextTable(buffer.str(), path);
+}
+
+TextTable ParseTextTable(std::string text, const std::filesystem::path& name) {
+  const std::filesystem::path& path = name;
   StripByteOrderMark(text);  // a UTF-8 BOM (Windows editors) is not part of the first field
 
   TextTable table;

@@ -30,6 +30,8 @@ struct TextTable {
 
 // Reads `path`; throws hdrslam::Error naming the file when it is missing or unreadable.
 TextTable ReadTextTable(const std::filesystem::path& path);
+// The same from text already read (a list on stdin); `name` stands for the file in messages ("<stdin>").
+TextTable ParseTextTable(std::string text, const std::filesystem::path& name);
 
 // Drops the last row with a warning if the file was torn (unterminated last line with fewer than
 // `expected_fields` fields). Returns true if a row was dropped.

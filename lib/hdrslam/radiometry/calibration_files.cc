@@ -392,6 +392,10 @@ InverseResponse ReadInverseResponse(const fs::path& path) {
 
 void WriteInverseResponse(const fs::path& path, const InverseResponse& response,
                           const std::vector<std::string>& comments) {
+  WriteTextFileAtomic(path, FormatInverseResponse(response, comments));
+}
+
+std::string FormatInverseResponse(const InverseResponse& response, const std::vector<std::string>& comments) {
   const InverseResponse normalized = response.Normalized();
   std::string text;
   for (const std::string& comment : comments) {
@@ -408,7 +412,7 @@ void WriteInverseResponse(const fs::path& path, const InverseResponse& response,
       text += level + 1 < kLevels ? ' ' : '\n';
     }
   }
-  WriteTextFileAtomic(path, text);
+  return text;
 }
 
 VignettingMap ReadVignetting(const fs::path& path, std::optional<cv::Size> expected_size) {

@@ -21,6 +21,8 @@ InverseResponse ReadInverseResponse(const std::filesystem::path& path);
 // Writes our text format atomically; `comments` become '#' lines at the top (provenance).
 void WriteInverseResponse(const std::filesystem::path& path, const InverseResponse& response,
                           const std::vector<std::string>& comments = {});
+// The text WriteInverseResponse writes (for `-o -`: the CRF on stdout).
+std::string FormatInverseResponse(const InverseResponse& response, const std::vector<std::string>& comments = {});
 
 // Reads a vignetting map: OpenEXR (R, G, B float), radical's .vgn (nonparametric or polynomial), or
 // TUM monoVO's vignette.png (16- or 8-bit, one channel applied to all three). Imported maps are resampled to
