@@ -16,7 +16,7 @@ namespace hdrslam {
 namespace {
 using ::testing::HasSubstr;
 
-const char* const kBuiltinNames[] = {"s-curve", "gamma-knee", "compressive", "srgb"};
+const char* const kBuiltinNames[] = {"s-curve", "gamma-knee", "compressive", "srgb", "film"};
 
 std::string ErrorOf(const InverseResponse::Table& table, int lo, int hi) {
   try {
@@ -85,7 +85,7 @@ TEST(ResponseCurve, ForwardAndInverseAreStrictlyIncreasing) {
 }
 
 TEST(ResponseCurve, UnboundedCurvesHaveInfiniteInverseAtTheTop) {
-  for (const char* name : {"s-curve", "gamma-knee"}) {
+  for (const char* name : {"s-curve", "gamma-knee", "film"}) {
     const ResponseCurve curve = BuiltinResponseModel(name).channels[1];
     EXPECT_EQ(curve.Inverse(1.0), std::numeric_limits<double>::infinity()) << name;
   }
@@ -96,13 +96,13 @@ TEST(ResponseCurve, UnboundedCurvesHaveInfiniteInverseAtTheTop) {
 
 TEST(ResponseCurve, ShapeNamesRoundTripAndUnknownNamesAreListed) {
   for (auto shape : {ResponseShape::kSCurve, ResponseShape::kGammaKnee, ResponseShape::kCompressive,
-                     ResponseShape::kSrgb, ResponseShape::kLinear})
+                     ResponseShape::kSrgb, ResponseShape::kLinear, ResponseShape::kFilm})
     EXPECT_EQ(ResponseShapeFromString(ToString(shape)), shape);
   try {
-    ResponseShapeFromString("film");
+    ResponseShapeFromString("filmic");
     ADD_FAILURE() << "expected hdrslam::Error";
   } catch (const Error& e) {
-    EXPECT_THAT(e.what(), HasSubstr("'film'"));
+    EXPECT_THAT(e.what(), HasSubstr("'filmic'"));
     EXPECT_THAT(e.what(), HasSubstr("gamma-knee"));
   }
 }

@@ -11,7 +11,8 @@ namespace hdrslam {
 
 constexpr EnumName<ResponseShape> kResponseShapeNames[] = {
     {ResponseShape::kSCurve, "s-curve"}, {ResponseShape::kGammaKnee, "gamma-knee"},
-    {ResponseShape::kCompressive, "compressive"}, {ResponseShape::kSrgb, "srgb"}, {ResponseShape::kLinear, "linear"}};
+    {ResponseShape::kCompressive, "compressive"}, {ResponseShape::kSrgb, "srgb"}, {ResponseShape::kLinear, "linear"},
+    {ResponseShape::kFilm, "film"}};
 
 const char* ToString(ResponseShape shape) { return ToName(shape, kResponseShapeNames); }
 
@@ -37,6 +38,8 @@ double ResponseCurve::Forward(double x) const {
       return x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1.0 / 2.4) - 0.055;
     case ResponseShape::kLinear:
       return std::min(x, 1.0);
+    case ResponseShape::kFilm:
+      return x <= 0.0 ? 0.0 : std::pow(1.0 + std::pow(x, -b), -c);
   }
   return 0.0;
 }
@@ -70,6 +73,11 @@ double ResponseCurve::Inverse(double y) const {
     case ResponseShape::kLinear:
       x = y;
       break;
+    case ResponseShape::kFilm:
+      if (y <= 0.0) return 0.0;
+      if (y >= 1.0) return kInf;
+      x = std::pow(std::pow(y, -1.0 / c) - 1.0, -1.0 / b);
+      break;
   }
   return x * a;
 }
@@ -102,6 +110,7 @@ CameraResponseModel BuiltinResponseModel(const std::string& name) {
       case ResponseShape::kCompressive: curve.a = 1.0; curve.b = 60.0 * spread[ch]; curve.c = 8.0; break;
       case ResponseShape::kSrgb: curve.a = 4.0 * spread[ch]; break;
       case ResponseShape::kLinear: curve.a = 4.0 * spread[ch]; break;
+      case ResponseShape::kFilm: curve.a = 1.0; curve.b = 1.6 * spread[ch]; curve.c = 1.5; break;
     }
   }
   return model;

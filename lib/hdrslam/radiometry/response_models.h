@@ -16,6 +16,9 @@ enum class ResponseShape {
   kCompressive,  // strongly compressive (log-like): y = log(1 + b x / a) / log(1 + b * c)
   kSrgb,         // the sRGB transfer curve on x / a, clipped at 1
   kLinear,       // y = x / a, clipped at 1
+  // Film with toe and shoulder of their own steepness (a Richards curve): y = (1 + (x / a)^-b)^-c. The shoulder
+  // approaches 1 as 1 - c (x / a)^-b, the toe rises as (x / a)^(b c); c = 1 is kSCurve.
+  kFilm,
 };
 
 const char* ToString(ResponseShape shape);
@@ -25,7 +28,7 @@ struct ResponseCurve {
   ResponseShape shape = ResponseShape::kSrgb;
   double a = 1.0;  // exposure scale
   double b = 1.0;  // contrast / gamma / compression
-  double c = 1.0;  // knee slope ratio (kGammaKnee) or range (kCompressive)
+  double c = 1.0;  // knee slope ratio (kGammaKnee), range (kCompressive) or toe/shoulder asymmetry (kFilm)
   double knee = 0.8;  // knee position in y (kGammaKnee)
 
   double Forward(double x) const;  // x >= 0 -> y in [0, 1]
@@ -41,7 +44,8 @@ struct CameraResponseModel {
   InverseResponse ToInverseResponse(int valid_min = 1, int valid_max = 254) const;
 };
 
-// Built-in realistic models ("s-curve", "gamma-knee", "compressive", "srgb"), channels slightly different.
+// Built-in realistic models (every shape name: "s-curve", "gamma-knee", "compressive", "srgb", "linear",
+// "film"), channels slightly different.
 CameraResponseModel BuiltinResponseModel(const std::string& name);
 
 }  // namespace hdrslam

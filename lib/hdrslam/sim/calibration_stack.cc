@@ -74,6 +74,11 @@ bool StackSimulationOptions::Check() const {
   HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, num_exposures, 1);
   HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, min_exposure_ms, 0);
   HDRSLAM_CHECK_OPTION_GE(StackSimulationOptions, max_exposure_ms, min_exposure_ms);
+  for (std::size_t k = 0; k < exposures_ms.size(); ++k)
+    HDRSLAM_CHECK(std::isfinite(exposures_ms[k]) && exposures_ms[k] > 0 &&
+                      (k == 0 || exposures_ms[k] > exposures_ms[k - 1]),
+                  "StackSimulationOptions.exposures_ms[{}] = {} must be finite, > 0 and greater than the one before",
+                  k, exposures_ms[k]);
   HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, min_irradiance, 0);
   HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, max_irradiance, min_irradiance);
   HDRSLAM_CHECK_OPTION_GT(StackSimulationOptions, mid_grey_electrons, 0);
@@ -116,7 +121,7 @@ SimulatedStack SimulateExposureStack(const CameraResponseModel& response, const 
   std::array<double, 3> mid_exposure{};
   for (int c = 0; c < 3; ++c) mid_exposure[c] = response.channels[c].Inverse(128.0 / 255.0);
 
-  const int n = options.num_exposures;
+  const int n = options.exposures_ms.empty() ? options.num_exposures : static_cast<int>(options.exposures_ms.size());
   // The moving patch's square, one seeded position per image.
   std::mt19937_64 patch_rng(options.seed * 7919u + 17u);
   const int side = static_cast<int>(std::lround(std::sqrt(options.moving_patch_fraction * w * h)));
@@ -130,8 +135,9 @@ SimulatedStack SimulateExposureStack(const CameraResponseModel& response, const 
   stack.moved = cv::Mat::zeros(h, w, CV_8UC1);
   Progress progress("simulating exposure stack", n);
   for (int k = 0; k < n; ++k, progress.Step()) {
-    const double t = n == 1 ? options.min_exposure_ms
-                            : options.min_exposure_ms *
+    const double t = !options.exposures_ms.empty() ? options.exposures_ms[k]
+                     : n == 1                      ? options.min_exposure_ms
+                                                   : options.min_exposure_ms *
                                   std::pow(options.max_exposure_ms / options.min_exposure_ms, double(k) / (n - 1));
     stack.exposures_ms.push_back(t);
     cv::Mat image(h, w, CV_8UC3);

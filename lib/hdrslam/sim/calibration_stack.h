@@ -21,6 +21,9 @@ struct StackSimulationOptions {
   int num_exposures = 24;
   double min_exposure_ms = 0.25;  // shortest exposure; the others follow geometrically
   double max_exposure_ms = 320.0;
+  // Explicit exposure times (ms, > 0, increasing) instead of the geometric series: a photographer's bracket or
+  // a camera's shutter steps, which rarely form one. Non-empty: num_exposures and the range above are ignored.
+  std::vector<double> exposures_ms;
   // Scene irradiance per millisecond of exposure (x = t_ms * E feeds the response curve), log-uniform.
   double min_irradiance = 0.002;
   double max_irradiance = 5.0;
