@@ -46,6 +46,7 @@ struct ChannelFit {
   int grouped_pixels = 0;
   std::string report;
   bool usable = true;  // Ceres returned a usable solution in every pass
+  SparseLevelModel model;
 };
 
 // Pool-adjacent-violators: the weighted least-squares non-decreasing fit to values[lo..hi].
@@ -76,8 +77,8 @@ void MakeNonDecreasing(std::vector<double>& values, const std::vector<double>& w
 // robust: Huber loss on each residual; otherwise the problem is linear least squares (one Gauss-Newton step).
 ceres::Solver::Summary Solve(const std::vector<Observation>& observations, int num_samples,
                              const std::vector<double>& weight, const std::vector<double>& counts, int lo, int hi,
-                             int anchor, const CrfCalibrationOptions& options, bool robust, std::vector<double>& g,
-                             std::vector<double>& log_irradiance) {
+                             int anchor, const CrfCalibrationOptions& options, bool robust, double sparse_prior_ratio,
+                             std::vector<double>& g, std::vector<double>& log_irradiance) {
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
@@ -100,7 +101,14 @@ ceres::Solver::Summary Solve(const std::vector<Observation>& observations, int n
   // moves well-sampled ones.
   const double typical = std::max(1.0, Median(std::vector<double>(counts.begin() + lo, counts.begin() + hi + 1)));
   for (int level = lo + 1; level < hi; ++level) {
-    problem.AddResidualBlock(CrfSmoothnessCost::Create(std::sqrt(options.smoothness * typical) * weight[level]),
+    // Where the cross-validation chose it, a sparse level's prior is bounded by a multiple of the data around it,
+    // so that the few observations there can bend the curve (SparseLevelModel::prior_ratio).
+    double strength = typical;
+    if (sparse_prior_ratio > 0) {
+      const double local = (counts[level - 1] + counts[level] + counts[level + 1]) / 3.0;
+      strength = std::min(typical, sparse_prior_ratio * std::max(1.0, local));
+    }
+    problem.AddResidualBlock(CrfSmoothnessCost::Create(std::sqrt(options.smoothness * strength) * weight[level]),
                              nullptr, &g[level - 1], &g[level], &g[level + 1]);
   }
   for (int level = lo; level <= hi; ++level)
@@ -213,19 +221,64 @@ std::vector<Observation> GroupObservations(const ChannelData& data, const std::v
   return observations;
 }
 
-ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, const CrfCalibrationOptions& options) {
+// The observed level nearest the middle of [lo, hi]: g is held at 0 there, as U is known only up to scale.
+int AnchorLevel(const std::vector<double>& counts, int lo, int hi) {
+  int anchor = (lo + hi) / 2;
+  for (int d = 0; d <= hi - lo; ++d) {
+    if (anchor + d <= hi && counts[anchor + d] > 0) return anchor + d;
+    if (anchor - d >= lo && counts[anchor - d] > 0) return anchor - d;
+  }
+  return anchor;
+}
+
+}  // namespace
+
+std::vector<double> crf_internal::FitSampleCurve(const std::vector<PixelObservation>& sample_observations,
+                                                 int num_samples, int lo, int hi, const CrfCalibrationOptions& options,
+                                                 int max_iterations, double sparse_prior_ratio,
+                                                 ceres::Solver::Summary* summary) {
+  std::vector<Observation> observations;
+  observations.reserve(sample_observations.size());
+  std::vector<double> counts(kLevels, 0.0);
+  for (const PixelObservation& obs : sample_observations) {
+    observations.push_back({obs.sample, obs.log_exposure, 1.0, {{obs.level, 1.0}}});
+    counts[obs.level] += 1.0;
+  }
+  const int anchor = AnchorLevel(counts, lo, hi);
+  // Start: a linear response, irradiance from each pixel's observations.
+  std::vector<double> g(kLevels, 0.0);
+  for (int level = lo; level <= hi; ++level) g[level] = std::log((level + 0.5) / (anchor + 0.5));
+  std::vector<double> log_irradiance(num_samples, 0.0), seen(num_samples, 0.0);
+  for (const PixelObservation& obs : sample_observations) {
+    log_irradiance[obs.sample] += g[obs.level] - obs.log_exposure;
+    seen[obs.sample] += 1.0;
+  }
+  for (int i = 0; i < num_samples; ++i)
+    if (seen[i] > 0) log_irradiance[i] /= seen[i];
+  CrfCalibrationOptions capped = options;
+  if (max_iterations > 0) capped.solver.max_num_iterations = max_iterations;
+  const ceres::Solver::Summary result = Solve(observations, num_samples, HatWeights(lo, hi), counts, lo, hi, anchor,
+                                              capped, /*robust=*/true, sparse_prior_ratio, g, log_irradiance);
+  if (summary) *summary = result;
+  return g;
+}
+
+namespace {
+
+ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, const CrfCalibrationOptions& options,
+                      const SparseLevelModel* previous_model) {
   const int lo = data.lo, hi = data.hi;
   ChannelFit fit;
   std::vector<double> weight = HatWeights(lo, hi);
 
   // Pass 1, Debevec-Malik on the stratified sample: one unknown log irradiance per sampled pixel.
-  std::vector<Observation> observations;
+  std::vector<PixelObservation> sample_observations;
   std::vector<double> counts(kLevels, 0.0);
   for (std::size_t i = 0; i < pixels.size(); ++i) {
     for (std::size_t k = 0; k < data.images.size(); ++k) {
       const int level = data.Level(k, pixels[i]);
       if (level < 0) continue;
-      observations.push_back({static_cast<int>(i), data.log_exposures[k], 1.0, {{level, 1.0}}});
+      sample_observations.push_back({static_cast<int>(i), level, data.log_exposures[k]});
       counts[level] += 1.0;
     }
   }
@@ -234,27 +287,26 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
                 "crf: channel {} has unsaturated observations on only {} levels in [{}, {}] (need {}): is the "
                 "channel blank, or is every image over- or underexposed in it?",
                 ChannelName(data.channel), observed_levels, lo, hi, kMinObservedLevels);
-  int anchor = (lo + hi) / 2;
-  for (int d = 0; d <= hi - lo; ++d) {
-    if (anchor + d <= hi && counts[anchor + d] > 0) { anchor += d; break; }
-    if (anchor - d >= lo && counts[anchor - d] > 0) { anchor -= d; break; }
-  }
-  // Start: a linear response, irradiance from each pixel's observations.
-  fit.g.assign(kLevels, 0.0);
-  for (int level = lo; level <= hi; ++level) fit.g[level] = std::log((level + 0.5) / (anchor + 0.5));
-  std::vector<double> log_irradiance(pixels.size(), 0.0), seen(pixels.size(), 0.0);
-  for (const Observation& obs : observations) {
-    log_irradiance[obs.sample] += fit.g[obs.terms[0].level] - obs.log_exposure;
-    seen[obs.sample] += 1.0;
-  }
-  for (std::size_t i = 0; i < pixels.size(); ++i)
-    if (seen[i] > 0) log_irradiance[i] /= seen[i];
+  const int anchor = AnchorLevel(counts, lo, hi);
+  const int num_samples = static_cast<int>(pixels.size());
   Timer timer;
-  ceres::Solver::Summary summary = Solve(observations, static_cast<int>(pixels.size()), weight, counts, lo, hi,
-                                         anchor, options, /*robust=*/true, fit.g, log_irradiance);
+  ceres::Solver::Summary summary;
+  fit.g = FitSampleCurve(sample_observations, num_samples, lo, hi, options, 0, 0.0, &summary);
   fit.usable = summary.IsSolutionUsable();
   fit.report = summary.BriefReport();
   spdlog::debug("crf: channel {} pass 1 {:.3f} s", data.channel, timer.ElapsedSeconds());
+
+  // The sparse levels' model, chosen on held-out pixels (a refit keeps the first fit's choice), blended into
+  // pass 1 so that pass 2 groups the bright and dark pixels by a better irradiance.
+  std::vector<double> level_counts(kLevels, 0.0);
+  for (std::size_t k = 0; k < data.images.size(); ++k)
+    for (int p = 0; p < static_cast<int>(data.images[k].total()); ++p)
+      if (const int level = data.Level(k, p); level >= 0) level_counts[level] += 1.0;
+  fit.model =
+      ChooseSparseLevelModel(sample_observations, num_samples, lo, hi, fit.g, level_counts, options, previous_model);
+  BlendSparseLevelModel(fit.model, level_counts, lo, hi, fit.g);
+  spdlog::debug("crf: channel {} sparse-level model (order {}) {:.3f} s", data.channel, fit.model.order,
+                timer.ElapsedSeconds());
 
   // Pass 2, every pixel: pixels of equal irradiance under the pass-1 curve form one sample each, so the fit
   // sees the whole stack at the cost of a few thousand unknowns.
@@ -276,17 +328,18 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
     const std::vector<double> pixel_log_irradiance = PixelLogIrradiance(data, fit.g, weight);
     fit.grouped_pixels = static_cast<int>(std::count_if(pixel_log_irradiance.begin(), pixel_log_irradiance.end(),
                                                         [](double e) { return std::isfinite(e); }));
-    observations = GroupObservations(data, pixel_log_irradiance, fit.g, outlier_threshold,
+    const std::vector<Observation> observations = GroupObservations(data, pixel_log_irradiance, fit.g, outlier_threshold,
                                      options.irradiance_groups, group_log_irradiance);
     std::fill(counts.begin(), counts.end(), 0.0);
     for (const Observation& obs : observations)
       for (const Term& term : obs.terms) counts[term.level] += obs.members * term.fraction;
     summary = Solve(observations, static_cast<int>(group_log_irradiance.size()), weight, counts, lo, hi, anchor,
-                    options, /*robust=*/false, fit.g, group_log_irradiance);
+                    options, /*robust=*/false, fit.model.prior_ratio, fit.g, group_log_irradiance);
     fit.usable = fit.usable && summary.IsSolutionUsable();
     fit.report = summary.BriefReport();
   }
   spdlog::debug("crf: channel {} pass 2 done {:.3f} s", data.channel, timer.ElapsedSeconds());
+  BlendSparseLevelModel(fit.model, level_counts, lo, hi, fit.g);
   fit.counts.assign(kLevels, 0);
   for (int level = 0; level < kLevels; ++level) fit.counts[level] = static_cast<int>(std::lround(counts[level]));
 
@@ -310,12 +363,13 @@ std::array<double, kLevels> ToTable(const std::vector<double>& g, int lo, int hi
 // The three channels' fits on one sample.
 std::array<ChannelFit, 3> FitChannels(const std::vector<cv::Mat>& images, const std::vector<cv::Mat>& masks,
                                       const std::vector<double>& log_exposures, const std::vector<int>& pixels, int lo,
-                                      int hi, const CrfCalibrationOptions& options) {
+                                      int hi, const CrfCalibrationOptions& options,
+                                      const std::array<ChannelFit, 3>* previous = nullptr) {
   std::array<ChannelFit, 3> fits;
   Progress progress("fitting response (3 channels)", 3);
   const auto fit = [&](std::size_t c) {
     const ChannelData data{images, masks, log_exposures, static_cast<int>(c), lo, hi};
-    fits[c] = FitChannel(data, pixels, options);
+    fits[c] = FitChannel(data, pixels, options, previous ? &(*previous)[c].model : nullptr);
     progress.Step();
   };
   // One thread per channel unless told to use fewer: three equal tasks on two cores finish sooner
@@ -364,6 +418,17 @@ bool CrfCalibrationOptions::Check() const {
   HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, min_inlier_fraction, 0, 1);
   HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, constant_tolerance, -1, 255, "-1 = off");
   HDRSLAM_CHECK_OPTION_GT(CrfCalibrationOptions, robust_loss_scale, 0);
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, polynomial_min_order, 1, 12);
+  HDRSLAM_CHECK_OPTION_IN(CrfCalibrationOptions, polynomial_max_order, polynomial_min_order, 12);
+  for (double n0 : blend_counts)
+    HDRSLAM_CHECK(std::isfinite(n0) && n0 > 0, "CrfCalibrationOptions.blend_counts: {} must be finite and > 0", n0);
+  HDRSLAM_CHECK(cross_validation_folds == 0 || (cross_validation_folds >= 2 && cross_validation_folds <= 20),
+                "CrfCalibrationOptions.cross_validation_folds = {} must be 0 (off) or lie in [2, 20]",
+                cross_validation_folds);
+  HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, cross_validation_iterations, 1);
+  for (double ratio : sparse_prior_ratios)
+    HDRSLAM_CHECK(std::isfinite(ratio) && ratio > 0,
+                  "CrfCalibrationOptions.sparse_prior_ratios: {} must be finite and > 0", ratio);
   std::string why;
   HDRSLAM_CHECK(solver.IsValid(&why), "CrfCalibrationOptions.solver: invalid Ceres solver options: {}", why);
   return true;
@@ -437,7 +502,7 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
     std::vector<int> refit_pixels = SamplePixels(images, masks, lo, hi, options);
     if (!refit_pixels.empty()) {
       pixels = std::move(refit_pixels);
-      fits = FitChannels(images, masks, log_exposures, pixels, lo, hi, options);
+      fits = FitChannels(images, masks, log_exposures, pixels, lo, hi, options, &fits);
       acceptance = Evaluate(images, observable, log_exposures, Curves(fits), lo, hi, options.inlier_sigmas);
       result.refitted = true;
     }
@@ -449,13 +514,16 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
     table[c] = ToTable(fits[c].g, lo, hi);
     result.samples_per_level[c] = fits[c].counts;
     result.solver_report[c] = fits[c].report;
+    result.sparse_model[c] = fits[c].model;
     for (int level = lo; level <= hi; ++level)
       if (fits[c].counts[level] < options.min_samples_per_level) result.sparse_levels[c].push_back(level);
     if (!result.sparse_levels[c].empty())
-      spdlog::warn("crf: channel {}: {} valid levels have fewer than {} samples (first: {}); the smoothness prior "
-                   "interpolates them",
-                   ChannelName(c), result.sparse_levels[c].size(), options.min_samples_per_level,
-                   result.sparse_levels[c].front());
+      spdlog::warn("crf: channel {}: {} valid levels have fewer than {} samples (first: {}); {}", ChannelName(c),
+                   result.sparse_levels[c].size(), options.min_samples_per_level, result.sparse_levels[c].front(),
+                   fits[c].model.order > 0
+                       ? fmt::format("a polynomial of order {} carries {} levels (chosen on held-out pixels)",
+                                     fits[c].model.order, fits[c].model.carried_levels.size())
+                       : std::string("the smoothness prior interpolates them"));
   }
   // A curve the fit left flat (U equal at both ends) is a failure of the stack, not an exception.
   const std::string problem = InverseResponse::Validate(table, lo, hi);
@@ -502,15 +570,17 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
   return result;
 }
 
+
 std::string CrfCalibrationResult::BriefReport(bool with_seconds) const {
+  const std::string sparse = crf_internal::SparseModelReport(sparse_model);
   return fmt::format(
       "CRF fit: {} images, {} sampled + {} grouped pixels, levels [{}, {}], inliers R {:.1f}% G "
       "{:.1f}% B {:.1f}%, inlier residual RMS (log) R {:.4f} G {:.4f} B {:.4f} (all observations R "
-      "{:.4f} G {:.4f} B {:.4f}), {:.1f}% of the pixels constant and excluded{}{}",
+      "{:.4f} G {:.4f} B {:.4f}), {:.1f}% of the pixels constant and excluded{}{}{}",
       num_images, num_pixels, num_grouped_pixels, response.valid_min(), response.valid_max(),
       100.0 * inlier_fraction[0], 100.0 * inlier_fraction[1], 100.0 * inlier_fraction[2], inlier_rms[0], inlier_rms[1],
       inlier_rms[2], residual_rms[0], residual_rms[1], residual_rms[2], 100.0 * constant_fraction,
-      refitted ? ", refitted without the outliers" : "",
+      refitted ? ", refitted without the outliers" : "", sparse.empty() ? sparse : ", sparse levels " + sparse,
       with_seconds ? fmt::format(", {:.2f} s", seconds) : std::string());
 }
 
@@ -558,6 +628,15 @@ nlohmann::json CrfCalibrationResult::ToJson() const {
     channel["inlier_fraction"] = inlier_fraction[c];
     channel["robust_sigma_log"] = robust_sigma[c];
     channel["ceres_summary"] = solver_report[c];
+    const SparseLevelModel& model = sparse_model[c];
+    channel["sparse_level_model"] = {{"polynomial_order", model.order},
+                                     {"blend_count", model.blend_count},
+                                     {"sparse_prior_ratio", model.prior_ratio},
+                                     {"coefficients", model.coefficients},
+                                     {"carried_levels", model.carried_levels},
+                                     {"held_out_error_log", model.held_out_error},
+                                     {"held_out_error_prior_only_log", model.held_out_error_prior_only},
+                                     {"held_out_observations", model.held_out_observations}};
     json["channels"][ChannelName(c)] = channel;
   }
   return json;

@@ -1,6 +1,8 @@
 // Radiometric response (CRF) calibration from an exposure stack of a static scene (section 2.1, Debevec &
 // Malik): per channel, the log inverse response g(I) = log U(I) over the valid levels and one log irradiance
-// per sampled pixel, fitted with Ceres under a robust loss and a second-difference smoothness prior.
+// per sampled pixel, fitted with Ceres under a robust loss and a second-difference smoothness prior. Levels with
+// few samples (toe, shoulder) are carried by a Mitsunaga-Nayar polynomial inverse response, blended in with a
+// weight and an order chosen by cross-validation on held-out pixels (crf_sparse_levels.cc).
 #pragma once
 
 #include <array>
@@ -28,7 +30,7 @@ struct CrfCalibrationOptions {
   int monotonicity_tolerance = 6;
   int samples_per_level = 50;      // target observations per level and channel (stratified sampling)
   int max_pixels = 20000;          // upper bound on sampled pixels
-  int min_samples_per_level = 20;  // levels with fewer are reported (the prior interpolates them)
+  int min_samples_per_level = 20;  // levels with fewer are reported (the sparse-level model carries them)
   double smoothness = 0.5;         // weight of the second-difference prior relative to a typical level's data
   double robust_loss_scale = 0.1;  // Huber threshold on the weighted residual, log units
   // Robust acceptance (docs/calibration.md): a pixel observation is an inlier when its residual (log units) lies
@@ -48,12 +50,47 @@ struct CrfCalibrationOptions {
   // Pass 2 groups all pixels into this many samples of equal irradiance (under the pass-1 curve) and refits
   // with every pixel of the stack; 0 = pass 1 only (the stratified sample).
   int irradiance_groups = 1000;
+  // Sparse levels (docs/calibration.md): per channel, a polynomial inverse response U(x) = sum_k c_k x^k,
+  // x = level / 255, U(1) = 1, of an order in [polynomial_min_order, polynomial_max_order] is fitted to the
+  // stratified sample (Ceres, the same robust loss) and blended into the nonparametric curve g by level:
+  // g = w g + (1 - w) log U, w = n / (n + n0), n the level's observations in the sample. The order and n0 (one
+  // of blend_counts, or no model at all) are those with the lowest error on held-out pixels over
+  // cross_validation_folds folds of the sampled pixels (the polynomial fitted with cross_validation_iterations
+  // closed-form alternations), taken only when they beat the fit without a model by more than 2 standard errors.
+  // The cross-validation runs only for a channel with sparse levels: fewer than min_samples_per_level
+  // observations, or under 10% of the median level's. cross_validation_folds = 0: no model (the prior alone).
+  // Off by default: on the benchmark it has not yet beaten the prior alone where it matters (docs/calibration.md,
+  // "Sparse levels"); set cross_validation_folds = 3 to use it.
+  int polynomial_min_order = 3;
+  int polynomial_max_order = 8;
+  std::vector<double> blend_counts = {3, 10, 30, 100, 300};
+  int cross_validation_folds = 0;
+  int cross_validation_iterations = 10;
+  // Candidates of the other free choice at sparse levels: the prior's weight bounded by this multiple of the
+  // level's own observations (SparseLevelModel::prior_ratio), besides the prior's usual weight.
+  std::vector<double> sparse_prior_ratios = {3.0, 0.3};
   std::uint64_t seed = 7;  // pixel sampling
   int num_threads = 0;     // 0 = all cores
   ceres::Solver::Options solver = DefaultSolverOptions();
 
   static ceres::Solver::Options DefaultSolverOptions();
   bool Check() const;  // throws hdrslam::Error naming the field
+};
+
+// What carried one channel's sparse levels (CrfCalibrationOptions, "Sparse levels").
+struct SparseLevelModel {
+  int order = 0;              // polynomial order chosen by cross-validation; 0 = none (the prior alone won)
+  double blend_count = 0.0;   // n0 of the blend weight w = n / (n + n0); 0 with order 0
+  // > 0: at sparse levels the prior's weight is at most prior_ratio times the level's observations (pass 2);
+  // 0: the prior's usual weight.
+  double prior_ratio = 0.0;
+  std::vector<double> coefficients;  // c_0..c_order of U(x) = sum_k c_k x^k, x = level / 255, U(1) = 1
+  std::vector<int> carried_levels;   // valid levels where the model outweighs the data (n < n0)
+  // Cross-validation: the Huber-RMS (robust_loss_scale) of the held-out pixels' residuals, log units, of the
+  // chosen candidate and of the nonparametric curve alone; 0 when cross-validation is off.
+  double held_out_error = 0.0;
+  double held_out_error_prior_only = 0.0;
+  int held_out_observations = 0;
 };
 
 struct CrfCalibrationResult {
@@ -72,6 +109,7 @@ struct CrfCalibrationResult {
   cv::Mat outlier_mask;  // CV_8UC1, image size: 255 where a pixel had an outlier observation in any image/channel
   bool refitted = false;  // the curve is the refit without the first fit's outliers
   std::array<std::string, 3> solver_report;          // Ceres BriefReport of the final pass
+  std::array<SparseLevelModel, 3> sparse_model;       // what carried the sparse levels, per channel
   int num_pixels = 0;          // pass 1: stratified sample, one unknown each
   int num_grouped_pixels = 0;  // pass 2: pixels behind the irradiance groups (0 if pass 2 is off)
   int num_images = 0;

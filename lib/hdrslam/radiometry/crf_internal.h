@@ -1,5 +1,6 @@
 // What the CRF calibration's stages share (radiometry/crf_calibration.h): the valid level range, the observation
-// masks, the stratified sample (crf_sampling.cc) and the robust acceptance of a fitted curve (crf_acceptance.cc).
+// masks, the stratified sample (crf_sampling.cc), the model of the sparse levels (crf_sparse_levels.cc) and the
+// robust acceptance of a fitted curve (crf_acceptance.cc).
 // Internal to radiometry/.
 #pragma once
 
@@ -9,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include <ceres/ceres.h>
 #include <opencv2/core.hpp>
 
 #include "hdrslam/radiometry/crf_calibration.h"
@@ -69,5 +71,41 @@ struct Acceptance {
 Acceptance Evaluate(const std::vector<cv::Mat>& images, const std::vector<cv::Mat>& masks,
                     const std::vector<double>& log_exposures, const std::array<std::vector<double>, 3>& g, int lo,
                     int hi, double sigmas);
+
+// One observation of a sampled pixel in one channel: sample index, level, log exposure time.
+struct PixelObservation {
+  int sample;
+  int level;
+  double log_exposure;
+};
+
+// Pass 1 of the nonparametric fit on a sample (crf_calibration.cc): Debevec-Malik with the smoothness prior
+// and the Huber loss; g(anchor) = 0 at the observed level nearest the middle of [lo, hi]. At most
+// max_iterations Ceres iterations (<= 0: the options' own); sparse_prior_ratio as SparseLevelModel::prior_ratio.
+// Returns g over all levels (valid ones meaningful).
+std::vector<double> FitSampleCurve(const std::vector<PixelObservation>& observations, int num_samples, int lo, int hi,
+                                   const CrfCalibrationOptions& options, int max_iterations, double sparse_prior_ratio,
+                                   ceres::Solver::Summary* summary = nullptr);
+
+// The sparse-level model of one channel (CrfCalibrationOptions, "Sparse levels"): the polynomial order and blend
+// count chosen by cross-validation over the samples of `observations`, and the chosen polynomial fitted on all
+// of them (initialised from the full sample's pass-1 curve g). level_counts: the channel's valid observations
+// per level over all pixels (what the final curve rests on), the n of the blend weight. order 0: the prior alone
+// won, or CV is off.
+// With `previous` (a refit of the same stack), its order and blend count are kept and only the polynomial is
+// refitted.
+SparseLevelModel ChooseSparseLevelModel(const std::vector<PixelObservation>& observations, int num_samples, int lo,
+                                        int hi, const std::vector<double>& g, const std::vector<double>& level_counts,
+                                        const CrfCalibrationOptions& options,
+                                        const SparseLevelModel* previous = nullptr);
+
+// Blends the model into g over [lo, hi]: g = w g + (1 - w) (log U + offset), w = n / (n + n0), n = counts (the
+// observations per level over all pixels), the offset the count-weighted mean of g - log U. No-op for order 0.
+void BlendSparseLevelModel(const SparseLevelModel& model, const std::vector<double>& counts, int lo, int hi,
+                           std::vector<double>& g);
+
+// One line on the three channels' sparse-level models, for CrfCalibrationResult::BriefReport; empty when no
+// channel was cross-validated.
+std::string SparseModelReport(const std::array<SparseLevelModel, 3>& models);
 
 }  // namespace hdrslam::crf_internal
