@@ -1,10 +1,13 @@
-// CRF calibration benchmark (issue: foundation). For each synthetic stack of calib_data/bench/crf_bench.yaml:
-// hdrslam's Ceres fit vs OpenCV's CalibrateDebevec and CalibrateRobertson (their defaults) on the same
-// images: max error over levels 5..250 after a per-channel scale fit (% of range), and wall time (median of
-// N runs, images preloaded). Usage: crf_bench [CONFIG.yaml] [--runs N] [--quick]
+// CRF calibration benchmark (issue 21, item 3). For each synthetic stack of calib_data/bench/crf_bench.yaml
+// (>= 30 response curves): hdrslam's Ceres fit vs OpenCV's CalibrateDebevec and CalibrateRobertson (their
+// defaults) on the same images: max error over levels 5..250 after a per-channel scale fit (% of range), the
+// goal's verdict per curve (max error <= max(0.5 x Robertson's, 0.1%), <= 0.5%, and never worse than
+// Robertson's), and wall time (median of N runs, images preloaded).
+// Usage: crf_bench [CONFIG.yaml] [--runs N] [--quick] [--only SUBSTRING] [--smoothness W] [--folds N] [--verbose]
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <numeric>
 #include <string>
 #include <vector>
 
@@ -25,6 +28,7 @@ using namespace hdrslam;
 
 struct StackSpec {
   std::string name;
+  bool quick = false;  // in the --quick subset
   CameraResponseModel model;
   StackSimulationOptions simulation;
 };
@@ -67,6 +71,8 @@ std::vector<StackSpec> ReadConfig(const std::string& path, int& lo, int& hi) {
     spec.simulation.mid_grey_electrons = static_cast<double>(node["mid_grey_electrons"]);
     spec.simulation.read_noise_electrons = static_cast<double>(node["read_noise_electrons"]);
     spec.simulation.seed = static_cast<std::uint64_t>(static_cast<int>(node["seed"]));
+    spec.quick = !node["quick"].empty() && static_cast<int>(node["quick"]) != 0;
+    for (const auto& t : node["exposures_ms"]) spec.simulation.exposures_ms.push_back(static_cast<double>(t));
     specs.push_back(spec);
   }
   return specs;
@@ -87,56 +93,95 @@ double Median(std::vector<double> values) {
   return values[values.size() / 2];
 }
 
+// The fraction of a channel's observations (pass-2 counts) on its top 30 valid levels: < 1% is a sparse shoulder.
+double TopLevelsFraction(const CrfCalibrationResult& result, int c) {
+  const auto& counts = result.samples_per_level[c];
+  const double total = std::accumulate(counts.begin(), counts.end(), 0.0);
+  const int hi = result.response.valid_max();
+  const double top = std::accumulate(counts.begin() + std::max(0, hi - 29), counts.begin() + hi + 1, 0.0);
+  return total > 0 ? top / total : 0.0;
+}
+
+// The issue's goal for one curve (errors as fractions of range).
+bool MeetsGoal(double ours, double robertson) {
+  return ours <= std::max(0.5 * robertson, 0.001) && ours <= 0.005 && ours <= robertson;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string config = "calib_data/bench/crf_bench.yaml";
-  int runs = 5;
+  std::string config = "calib_data/bench/crf_bench.yaml", only;
+  int runs = 1;
+  bool quick = false;
+  int verbosity = -1;
+  double smoothness = CrfCalibrationOptions().smoothness;
+  int folds = 3;  // "ours": the sparse-level model on (opt-in in the library; "prior" is the library's default)
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
-    else if (!std::strcmp(argv[i], "--quick")) runs = 1;
+    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
+    else if (!std::strcmp(argv[i], "--quick")) quick = true;
+    else if (!std::strcmp(argv[i], "--verbose")) verbosity = 1;
+    else if (!std::strcmp(argv[i], "--smoothness") && i + 1 < argc) smoothness = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--folds") && i + 1 < argc) folds = std::atoi(argv[++i]);
     else config = argv[i];
   }
-  ConfigureLogging(-1);
+  ConfigureLogging(verbosity);
   try {
     int lo = 5, hi = 250;
     const auto specs = ReadConfig(config, lo, hi);
     std::printf("CRF benchmark: %s, max error over levels %d..%d after per-channel scale fit (%% of range), "
-                "wall time median of %d run(s)\n\n",
-                config.c_str(), lo, hi, runs);
-    std::printf("%-14s %-10s %9s %9s %9s %9s %10s %8s\n", "stack", "method", "max R %", "max G %", "max B %",
-                "worst %", "time s", "vs ours");
-    bool all_pass = true, all_best = true;
+                "wall time median of %d run(s)%s\n",
+                config.c_str(), lo, hi, runs, quick ? ", --quick subset" : "");
+    std::printf("goal per curve: ours <= max(0.5 x Robertson, 0.1%%), <= 0.5%%, and <= Robertson; prior: ours "
+                "with the smoothness prior alone at sparse levels (the fit before issue 21's model); times in s\n");
+    std::printf("ours: the sparse-level model with %d-fold cross-validation (--folds N; 0 = off)\n", folds);
+    std::printf("top30: the sparsest channel's share of observations on its top 30 valid levels; carried: levels "
+                "per channel (R/G/B) carried by the sparse-level polynomial, its CV-chosen order, and the CV-chosen "
+                "bound on the prior at sparse levels (0 = the usual prior)\n\n");
+    std::printf("%-22s %6s %6s %6s %7s %7s %7s %7s %4s  %5s %5s %5s %5s  %-6s %s\n", "stack", "R %", "G %", "B %",
+                "ours %", "prior %", "debev %", "rober %", "goal", "ours", "prior", "deb", "rob", "top30",
+                "carried (order) prior ratio");
+    int tried = 0, met = 0, met_prior = 0;
+    double worst = -1.0, worst_robertson = 0.0;
+    std::string worst_name;
+    std::vector<std::string> missed;
     for (const StackSpec& spec : specs) {
+      if ((quick && !spec.quick) || (!only.empty() && spec.name.find(only) == std::string::npos)) continue;
       const SimulatedStack stack = SimulateExposureStack(spec.model, spec.simulation);
       const InverseResponse truth = spec.model.ToInverseResponse();
 
+      // One fit, repeated `runs` times: the result and the median wall time.
+      const auto calibrate = [&](const CrfCalibrationOptions& options, double& seconds) {
+        std::vector<double> times;
+        CrfCalibrationResult result;
+        for (int r = 0; r < runs; ++r) {
+          Timer timer;
+          result = CalibrateCrf(stack.images, stack.exposures_ms, options);
+          times.push_back(timer.ElapsedSeconds());
+        }
+        seconds = Median(times);
+        return result;
+      };
       CrfCalibrationOptions options;
-      std::vector<double> times;
-      CrfCalibrationResult ours;
-      for (int r = 0; r < runs; ++r) {
-        Timer timer;
-        ours = CalibrateCrf(stack.images, stack.exposures_ms, options);
-        times.push_back(timer.ElapsedSeconds());
-      }
-      const double our_time = Median(times);
+      options.smoothness = smoothness;
+      options.cross_validation_folds = folds;
+      double our_time = 0.0, prior_time = 0.0;
+      const CrfCalibrationResult ours = calibrate(options, our_time);
       const CrfError our_error = CompareInverseResponse(ours.response.table(), truth.table(), lo, hi);
+      // The baseline beside it: the same fit with the smoothness prior alone at the sparse levels (no model).
+      CrfCalibrationOptions prior_only = options;
+      prior_only.cross_validation_folds = 0;
+      const CrfCalibrationResult baseline = calibrate(prior_only, prior_time);
+      const double baseline_error = CompareInverseResponse(baseline.response.table(), truth.table(), lo, hi).worst();
 
       std::vector<cv::Mat> bgr(stack.images.size());
       for (std::size_t k = 0; k < bgr.size(); ++k) cv::cvtColor(stack.images[k], bgr[k], cv::COLOR_RGB2BGR);
       std::vector<float> seconds;
       for (double t : stack.exposures_ms) seconds.push_back(static_cast<float>(t / 1000.0));
-
-      struct Row {
-        const char* name;
-        CrfError error;
-        double time;
-      };
-      std::vector<Row> rows{{"hdrslam", our_error, our_time}};
-      for (const char* method : {"debevec", "robertson"}) {
-        cv::Ptr<cv::CalibrateCRF> calibrate = !std::strcmp(method, "debevec")
-                                                  ? cv::Ptr<cv::CalibrateCRF>(cv::createCalibrateDebevec())
-                                                  : cv::Ptr<cv::CalibrateCRF>(cv::createCalibrateRobertson());
+      std::array<double, 2> opencv_error{}, opencv_time{};
+      for (int m = 0; m < 2; ++m) {
+        cv::Ptr<cv::CalibrateCRF> calibrate = m == 0 ? cv::Ptr<cv::CalibrateCRF>(cv::createCalibrateDebevec())
+                                                     : cv::Ptr<cv::CalibrateCRF>(cv::createCalibrateRobertson());
         cv::Mat response;
         std::vector<double> method_times;
         for (int r = 0; r < runs; ++r) {
@@ -144,22 +189,37 @@ int main(int argc, char** argv) {
           calibrate->process(bgr, response, seconds);
           method_times.push_back(timer.ElapsedSeconds());
         }
-        rows.push_back({method, CompareInverseResponse(FromOpenCv(response), truth.table(), lo, hi),
-                        Median(method_times)});
+        opencv_error[m] = CompareInverseResponse(FromOpenCv(response), truth.table(), lo, hi).worst();
+        opencv_time[m] = Median(method_times);
       }
-      for (const Row& row : rows) {
-        std::printf("%-14s %-10s %9.3f %9.3f %9.3f %9.3f %10.3f %7.2fx\n", spec.name.c_str(), row.name,
-                    100 * row.error.max_relative[0], 100 * row.error.max_relative[1],
-                    100 * row.error.max_relative[2], 100 * row.error.worst(), row.time, row.time / our_time);
-        if (row.name != rows[0].name && row.error.worst() <= our_error.worst()) all_best = false;
-      }
-      std::printf("%-14s %-10s samples: %d pixels, levels [%d, %d], residual RMS %.4f %.4f %.4f\n\n",
-                  spec.name.c_str(), "", ours.num_pixels, ours.response.valid_min(), ours.response.valid_max(),
-                  ours.residual_rms[0], ours.residual_rms[1], ours.residual_rms[2]);
-      if (our_error.worst() > 0.005) all_pass = false;
+      const bool goal = MeetsGoal(our_error.worst(), opencv_error[1]);
+      ++tried;
+      met += goal ? 1 : 0;
+      met_prior += MeetsGoal(baseline_error, opencv_error[1]) ? 1 : 0;
+      if (!goal) missed.push_back(spec.name);
+      if (our_error.worst() > worst) worst = our_error.worst(), worst_name = spec.name, worst_robertson = opencv_error[1];
+      const double top30 = std::min({TopLevelsFraction(ours, 0), TopLevelsFraction(ours, 1), TopLevelsFraction(ours, 2)});
+      std::string carried;
+      for (int c = 0; c < 3; ++c)
+        carried += fmt::format("{}{}", c ? "/" : "", ours.sparse_model[c].carried_levels.size());
+      carried += fmt::format(" ({}/{}/{}) {:g}/{:g}/{:g}", ours.sparse_model[0].order, ours.sparse_model[1].order,
+                             ours.sparse_model[2].order, ours.sparse_model[0].prior_ratio,
+                             ours.sparse_model[1].prior_ratio, ours.sparse_model[2].prior_ratio);
+      std::printf("%-22s %6.3f %6.3f %6.3f %7.3f %7.3f %7.3f %7.3f %4s  %5.2f %5.2f %5.2f %5.2f  %5.2f%% %s%s\n",
+                  spec.name.c_str(), 100 * our_error.max_relative[0], 100 * our_error.max_relative[1],
+                  100 * our_error.max_relative[2], 100 * our_error.worst(), 100 * baseline_error,
+                  100 * opencv_error[0], 100 * opencv_error[1], goal ? "MET" : "no", our_time,
+                  prior_time, opencv_time[0], opencv_time[1], 100 * top30, carried.c_str(),
+                  ours.ok ? "" : "  (fit failed)");
+      std::fflush(stdout);
     }
-    std::printf("quality bar (max error <= 0.5%% of range on every stack): %s\n", all_pass ? "MET" : "NOT MET");
-    std::printf("smallest error of the three on every stack: %s\n", all_best ? "YES" : "NO");
+    if (tried == 0) throw Error("no stack matches the selection");
+    std::printf("\nworst case (ours): %s, %.3f%% of range (Robertson %.3f%%)\n", worst_name.c_str(), 100 * worst,
+                100 * worst_robertson);
+    std::printf("goal met on %d of %d curves (prior alone: %d)%s", met, tried, met_prior,
+                missed.empty() ? "\n" : "; not met: ");
+    for (std::size_t i = 0; i < missed.size(); ++i)
+      std::printf("%s%s", missed[i].c_str(), i + 1 < missed.size() ? ", " : "\n");
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crf_bench: %s\n", e.what());
