@@ -3,8 +3,10 @@
 // defaults) on the same images: max error over levels 5..250 after a per-channel scale fit (% of range), the
 // goal's verdict per curve (max error <= max(0.5 x Robertson's, 0.1%), <= 0.5%, and never worse than
 // Robertson's), and wall time (median of N runs, images preloaded).
-// Usage: crf_bench [CONFIG.yaml] [--runs N] [--quick] [--only SUBSTRING] [--smoothness W] [--folds N] [--verbose]
+// Usage: crf_bench [CONFIG.yaml] [--runs N] [--quick] [--only NAME] [--folds N] [--smoothness W]
+// [--per-level] [--verbose]; --per-level prints per channel the valid range and the five worst levels [--only SUBSTRING] [--smoothness W] [--folds N] [--verbose]
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <numeric>
@@ -102,6 +104,27 @@ double TopLevelsFraction(const CrfCalibrationResult& result, int c) {
   return total > 0 ? top / total : 0.0;
 }
 
+// Where a fit goes wrong: per channel the valid range, and the five levels of largest error (% of range after
+// the per-channel scale fit, as CompareInverseResponse measures it) with the observations the fit had there.
+void PrintWorstLevels(const CrfCalibrationResult& fit, const CrfError& error, const InverseResponse& truth) {
+  for (int c = 0; c < 3; ++c) {
+    const auto& ours = fit.response.channel(c);
+    const auto& true_curve = truth.channel(c);
+    const double range = true_curve[error.hi] - true_curve[error.lo];
+    std::vector<std::pair<double, int>> levels;
+    for (int z = error.lo; z <= error.hi; ++z)
+      levels.push_back({std::abs(error.scale[c] * ours[z] - true_curve[z]) / range, z});
+    std::sort(levels.rbegin(), levels.rend());
+    std::printf("    %c: valid [%d, %d], worst levels:", "RGB"[c], fit.response.valid_min(), fit.response.valid_max());
+    for (int k = 0; k < 5 && k < static_cast<int>(levels.size()); ++k) {
+      const int z = levels[k].second;
+      const auto& counts = fit.samples_per_level[c];
+      std::printf(" %d (%.2f%%, n=%d)", z, 100.0 * levels[k].first, z < static_cast<int>(counts.size()) ? counts[z] : -1);
+    }
+    std::printf("\n");
+  }
+}
+
 // The goal for one curve (errors as fractions of range).
 bool MeetsGoal(double ours, double robertson) {
   return ours <= std::max(0.5 * robertson, 0.001) && ours <= 0.005 && ours <= robertson;
@@ -115,6 +138,7 @@ int main(int argc, char** argv) {
   bool quick = false;
   int verbosity = -1;
   double smoothness = CrfCalibrationOptions().smoothness;
+  bool per_level = false;  // after each curve, the levels where ours is furthest from the truth
   int folds = 3;  // "ours": the sparse-level model on (opt-in in the library; "prior" is the library's default)
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
@@ -123,6 +147,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--verbose")) verbosity = 1;
     else if (!std::strcmp(argv[i], "--smoothness") && i + 1 < argc) smoothness = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--folds") && i + 1 < argc) folds = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--per-level")) per_level = true;
     else config = argv[i];
   }
   ConfigureLogging(verbosity);
@@ -211,6 +236,7 @@ int main(int argc, char** argv) {
                   100 * opencv_error[0], 100 * opencv_error[1], goal ? "MET" : "no", our_time,
                   prior_time, opencv_time[0], opencv_time[1], 100 * top30, carried.c_str(),
                   ours.ok ? "" : "  (fit failed)");
+      if (per_level) PrintWorstLevels(ours, our_error, truth);
       std::fflush(stdout);
     }
     if (tried == 0) throw Error("no stack matches the selection");
