@@ -80,12 +80,7 @@ Run RunOnce(const std::vector<StreamFrame>& frames, const CameraInfo& camera, co
     seconds += frame_seconds;
     run.frame_ms.push_back(report.timings);
     run.frame_ms.back().total = 1e3 * frame_seconds;
-    sum.preprocess += report.timings.preprocess;
-    sum.track += report.timings.track;
-    sum.fuse += report.timings.fuse;
-    sum.predict += report.timings.predict;
-    sum.control += report.timings.control;
-    sum.total += report.timings.total;
+    sum += report.timings;
     if (report.tracking.iterations > 0) ++tracked, iterations += report.tracking.iterations;
     if (report.fused) run.trajectory.push_back({report.timestamp, report.tracking.world_from_camera});
     else ++run.rejected;

@@ -12,6 +12,7 @@
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/sim/calibration_stack.h"
+#include "support/calibration_stacks.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -19,14 +20,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-StackSimulationOptions SmallStack() {
-  StackSimulationOptions options;
-  options.width = 160;
-  options.height = 120;
-  options.num_exposures = 14;
-  options.seed = 1;
-  return options;
-}
+using testing::SmallCrfStack;
 
 CrfCalibrationRun Calibrate(const CrfCalibrationFiles& files) {
   std::istringstream no_stdin;
@@ -39,13 +33,13 @@ CrfCalibrationRun Calibrate(const CrfCalibrationFiles& files) {
 TEST(CalibrateCrfFiles, WritesTheCrfAndEveryAskedForOutput) {
   const testing::TempDir dir;
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
-  const fs::path list = WriteSimulatedStack(SimulateExposureStack(model, SmallStack()), dir / "stack");
+  const fs::path list = WriteSimulatedStack(SimulateExposureStack(model, SmallCrfStack()), dir / "stack");
   WriteInverseResponse(dir / "truth.txt", model.ToInverseResponse(), {"truth"});
   CrfCalibrationFiles files{StackInput{{list}}, dir / "crf.txt",  dir / "plot.png", dir / "report.json",
                             dir / "out.png",      dir / "truth.txt", false, false, {}};
   const CrfCalibrationRun run = Calibrate(files);
   ASSERT_TRUE(run.result.ok) << run.result.message;
-  EXPECT_EQ(run.num_images, SmallStack().num_exposures);
+  EXPECT_EQ(run.num_images, SmallCrfStack().num_exposures);
   ASSERT_TRUE(run.reference);
   for (const fs::path& file : {files.output, files.plot, files.report, files.outliers})
     EXPECT_TRUE(fs::is_regular_file(file)) << file;
@@ -73,7 +67,7 @@ TEST(CalibrateCrfFiles, WritesTheCrfAndEveryAskedForOutput) {
 
 TEST(CalibrateCrfFiles, ARejectedFitWritesNothing) {
   const testing::TempDir dir;
-  SimulatedStack stack = SimulateExposureStack(BuiltinResponseModel("gamma-knee"), SmallStack());
+  SimulatedStack stack = SimulateExposureStack(BuiltinResponseModel("gamma-knee"), SmallCrfStack());
   std::mt19937_64 rng(5);
   std::shuffle(stack.exposures_ms.begin(), stack.exposures_ms.end(), rng);  // labels no longer match the images
   const fs::path list = WriteSimulatedStack(stack, dir / "stack");

@@ -17,6 +17,7 @@
 #include "hdrslam/sim/calibration_stack.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/plot.h"
+#include "support/calibration_stacks.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -26,14 +27,7 @@ using testing::ErrorOf;
 using testing::Loc;
 using testing::TempDir;
 
-StackSimulationOptions SmallStack(std::uint64_t seed = 1) {
-  StackSimulationOptions options;
-  options.width = 160;
-  options.height = 120;
-  options.num_exposures = 14;
-  options.seed = seed;
-  return options;
-}
+using testing::SmallCrfStack;
 
 CrfError ErrorAgainstTruth(const CrfCalibrationResult& result, const CameraResponseModel& model, int lo = 5,
                            int hi = 250) {
@@ -78,7 +72,7 @@ TEST(CalibrateCrf, RecoversEachBuiltinShapeWithinTheNoiseBound) {
   for (const char* name : kShapes) {
     SCOPED_TRACE(name);
     const CameraResponseModel model = BuiltinResponseModel(name);
-    const SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+    const SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack());
     const CrfCalibrationResult result = CalibrateCrf(stack.images, stack.exposures_ms, {});
     const CrfError error = ErrorAgainstTruth(result, model);
     EXPECT_LT(error.worst(), MaxErrorBound(name)) << error.BriefReport();
@@ -113,7 +107,7 @@ TEST(CalibrateCrf, RecoversEachBuiltinShapeWithinTheNoiseBound) {
 
 TEST(CalibrateCrf, ExcludesTheClipLevelsWherePixelsPileUp) {
   const CameraResponseModel model = BuiltinResponseModel("s-curve");
-  SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+  SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack());
   // The simulated sensor saturates at 255: pixels pile up there (measured 92616 at 255 vs 37938 at 254 and
   // 9001 at 250), so 255 carries no information.
   std::int64_t at_255 = 0, at_254 = 0;
@@ -142,7 +136,7 @@ TEST(CalibrateCrf, ExcludesTheClipLevelsWherePixelsPileUp) {
 
 TEST(CalibrateCrf, ExplicitValidRangeOverridesTheDetection) {
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
-  const SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+  const SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack());
   CrfCalibrationOptions options;
   options.valid_min = 10;
   options.valid_max = 200;
@@ -165,7 +159,7 @@ TEST(CalibrateCrf, ExplicitValidRangeOverridesTheDetection) {
 }
 
 TEST(CalibrateCrf, IsDeterministicForAnyThreadCount) {
-  const SimulatedStack stack = SimulateExposureStack(BuiltinResponseModel("gamma-knee"), SmallStack(3));
+  const SimulatedStack stack = SimulateExposureStack(BuiltinResponseModel("gamma-knee"), SmallCrfStack(3));
   CrfCalibrationOptions options;
   options.num_threads = 1;
   const CrfCalibrationResult one = CalibrateCrf(stack.images, stack.exposures_ms, options);
@@ -188,7 +182,7 @@ TEST(CalibrateCrf, OutliersInOneImageStayWithinTheBound) {
   for (const char* name : {"s-curve", "gamma-knee"}) {
     SCOPED_TRACE(name);
     const CameraResponseModel model = BuiltinResponseModel(name);
-    SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+    SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack());
     CorruptPixels(stack.images[7], 1);
     const CrfError error = ErrorAgainstTruth(CalibrateCrf(stack.images, stack.exposures_ms, {}), model);
     EXPECT_LT(error.worst(), MaxErrorBound(name)) << error.BriefReport();
@@ -203,7 +197,7 @@ TEST(CalibrateCrf, OutliersInOneImageStayWithinTheBound) {
 // after the monotone projection), against 0.2-0.5% for the same stacks uncorrupted.
 TEST(CalibrateCrf, CompressiveOutliersStayWithinTheBound) {
   const CameraResponseModel model = BuiltinResponseModel("compressive");
-  SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+  SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack());
   CorruptPixels(stack.images[7], 1);
   const CrfError error = ErrorAgainstTruth(CalibrateCrf(stack.images, stack.exposures_ms, {}), model);
   EXPECT_LT(error.worst(), MaxErrorBound("compressive")) << error.BriefReport();
@@ -211,7 +205,7 @@ TEST(CalibrateCrf, CompressiveOutliersStayWithinTheBound) {
 
 TEST(CalibrateCrf, ReportsSparseLevels) {
   // 24x16 pixels, 6 exposures: far fewer than 20 observations on most levels.
-  StackSimulationOptions sim = SmallStack();
+  StackSimulationOptions sim = SmallCrfStack();
   sim.width = 24;
   sim.height = 16;
   sim.num_exposures = 6;
@@ -234,7 +228,7 @@ TEST(CalibrateCrf, ReportsSparseLevels) {
 }
 
 TEST(CalibrateCrf, RejectsInconsistentStacksNamingTheProblem) {
-  StackSimulationOptions sim = SmallStack();
+  StackSimulationOptions sim = SmallCrfStack();
   sim.width = 40;
   sim.height = 30;
   sim.num_exposures = 4;
@@ -280,7 +274,7 @@ TEST(CalibrateCrf, OptionsCheckNamesTheField) {
 
 TEST(LoadStackImages, ReadsTheStackAndNamesTheOffendingFile) {
   TempDir dir;
-  StackSimulationOptions sim = SmallStack();
+  StackSimulationOptions sim = SmallCrfStack();
   sim.width = 40;
   sim.height = 30;
   sim.num_exposures = 4;
@@ -360,7 +354,7 @@ double Covered(const cv::Mat& mask, const cv::Mat& region) {
 // registered scanned film stack's do), at levels inside the valid range, and 3% of each image's pixels are
 // random levels.
 StackSimulationOptions FilmLikeStack(std::uint64_t seed) {
-  StackSimulationOptions options = SmallStack(seed);
+  StackSimulationOptions options = SmallCrfStack(seed);
   options.fill_border_px = 4;
   options.fill_jitter_px = 3;
   options.fill_rgb = {16, 32, 192};
@@ -412,7 +406,7 @@ TEST(CalibrateCrfRobust, FillBordersAndOutliersAreAcceptedWithAGoodCurve) {
 // Pure blue fill (0, 0, 255) sits at the clip levels: constant and saturated, excluded either way, and reported.
 TEST(CalibrateCrfRobust, PureBlueFillIsExcludedAndReported) {
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
-  StackSimulationOptions options = SmallStack(2);
+  StackSimulationOptions options = SmallCrfStack(2);
   options.fill_border_px = 8;
   const SimulatedStack stack = SimulateExposureStack(model, options);
   const CrfCalibrationResult result = CalibrateCrf(stack.images, stack.exposures_ms, {});
@@ -426,7 +420,7 @@ TEST(CalibrateCrfRobust, PureBlueFillIsExcludedAndReported) {
 }
 
 TEST(CalibrateCrfRobust, ShuffledExposureLabelsAreRejected) {
-  const SimulatedStack stack = SimulateExposureStack(BuiltinResponseModel("gamma-knee"), SmallStack());
+  const SimulatedStack stack = SimulateExposureStack(BuiltinResponseModel("gamma-knee"), SmallCrfStack());
   std::vector<double> shuffled = stack.exposures_ms;
   std::mt19937_64 rng(5);
   std::shuffle(shuffled.begin(), shuffled.end(), rng);
@@ -437,8 +431,8 @@ TEST(CalibrateCrfRobust, ShuffledExposureLabelsAreRejected) {
 
 TEST(CalibrateCrfRobust, TwoScenesInOneStackAreRejected) {
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
-  SimulatedStack stack = SimulateExposureStack(model, SmallStack(1));
-  const SimulatedStack other = SimulateExposureStack(model, SmallStack(2));
+  SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack(1));
+  const SimulatedStack other = SimulateExposureStack(model, SmallCrfStack(2));
   for (std::size_t k = 1; k < stack.images.size(); k += 2) stack.images[k] = other.images[k];
   const CrfCalibrationResult result = CalibrateCrf(stack.images, stack.exposures_ms, {});
   EXPECT_FALSE(result.ok);
@@ -456,7 +450,7 @@ TEST(CalibrateCrfRobust, AMovingPatchDoesNotBiasTheCurveAndIsFlagged) {
     for (std::uint64_t seed : {1u, 3u}) {
       SCOPED_TRACE(std::string(name) + " seed " + std::to_string(seed));
       const CameraResponseModel model = BuiltinResponseModel(name);
-      StackSimulationOptions options = SmallStack(seed);
+      StackSimulationOptions options = SmallCrfStack(seed);
       const SimulatedStack clean = SimulateExposureStack(model, options);
       options.moving_patch_fraction = 0.05;
       const SimulatedStack moving = SimulateExposureStack(model, options);

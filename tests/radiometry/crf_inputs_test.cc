@@ -15,6 +15,7 @@
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/sim/calibration_stack.h"
 #include "support/exif_images.h"
+#include "support/calibration_stacks.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -22,14 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-StackSimulationOptions SmallStack() {  // crf_calibration_run_test's stack
-  StackSimulationOptions options;
-  options.width = 160;
-  options.height = 120;
-  options.num_exposures = 14;
-  options.seed = 1;
-  return options;
-}
+using testing::SmallCrfStack;
 
 CrfCalibrationFiles Files(const StackInput& input, const fs::path& output) {
   CrfCalibrationFiles files;
@@ -56,7 +50,7 @@ double ErrorToTruth(const CrfCalibrationRun& run, const CameraResponseModel& mod
 TEST(CrfInputs, ExifTaggedTiffsCalibrateToTheListsCurve) {
   const testing::TempDir dir;
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
-  const SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+  const SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack());
   const fs::path list = WriteSimulatedStack(stack, dir / "list");
   const std::vector<fs::path> tiffs = testing::WriteExifStack(stack, dir / "tiffs");
 
@@ -102,7 +96,7 @@ ShiftedBracket WriteShiftedBracket(const SimulatedStack& big, const fs::path& di
 TEST(CrfInputs, AlignRegistersAHandHeldBracket) {
   const testing::TempDir dir;
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
-  StackSimulationOptions options = SmallStack();
+  StackSimulationOptions options = SmallCrfStack();
   options.width = 176;
   options.height = 136;
   const SimulatedStack big = SimulateExposureStack(model, options);

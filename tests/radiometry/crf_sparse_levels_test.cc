@@ -8,6 +8,7 @@
 #include "hdrslam/radiometry/crf_calibration.h"
 #include "hdrslam/radiometry/response_models.h"
 #include "hdrslam/sim/calibration_stack.h"
+#include "support/calibration_stacks.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -15,14 +16,7 @@ namespace {
 using ::testing::HasSubstr;
 using testing::ErrorOf;
 
-StackSimulationOptions SmallStack(std::uint64_t seed) {
-  StackSimulationOptions options;
-  options.width = 160;
-  options.height = 120;
-  options.num_exposures = 14;
-  options.seed = seed;
-  return options;
-}
+using testing::SmallCrfStack;
 
 // A steep film shoulder with the blue channel 2.4x less sensitive (white balance): blue reaches its top levels
 // mostly where red and green are saturated, so its top 30 levels get about 1% of its observations.
@@ -56,7 +50,7 @@ double TopLevelsShare(const CrfCalibrationResult& result, int c) {
 
 TEST(SparseLevelModel, SparseShoulderIsCrossValidatedAndNotWorseThanThePriorAlone) {
   const CameraResponseModel model = SparseShoulderModel();
-  const SimulatedStack stack = SimulateExposureStack(model, SmallStack(3));
+  const SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack(3));
   const CrfCalibrationResult ours = CalibrateCrf(stack.images, stack.exposures_ms, WithModel());
   const CrfCalibrationResult prior = CalibrateCrf(stack.images, stack.exposures_ms, PriorOnly());
   ASSERT_TRUE(ours.ok) << ours.message;
@@ -78,7 +72,7 @@ TEST(SparseLevelModel, SparseShoulderIsCrossValidatedAndNotWorseThanThePriorAlon
 
 TEST(SparseLevelModel, ChoiceIsDeterministicForAnyThreadCount) {
   const CameraResponseModel model = SparseShoulderModel();
-  const SimulatedStack stack = SimulateExposureStack(model, SmallStack(3));
+  const SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack(3));
   CrfCalibrationOptions one_thread = WithModel();
   one_thread.num_threads = 1;
   const CrfCalibrationResult a = CalibrateCrf(stack.images, stack.exposures_ms, one_thread);
@@ -96,7 +90,7 @@ TEST(SparseLevelModel, ChoiceIsDeterministicForAnyThreadCount) {
 
 TEST(SparseLevelModel, ReportedInTheBriefReportAndTheJson) {
   const CameraResponseModel model = SparseShoulderModel();
-  const SimulatedStack stack = SimulateExposureStack(model, SmallStack(3));
+  const SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack(3));
   const CrfCalibrationResult result = CalibrateCrf(stack.images, stack.exposures_ms, WithModel());
   EXPECT_THAT(result.BriefReport(), HasSubstr("sparse levels R: "));
   EXPECT_THAT(result.BriefReport(), HasSubstr("held-out"));

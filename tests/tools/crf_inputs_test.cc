@@ -10,6 +10,7 @@
 #include "hdrslam/radiometry/calibration_files.h"
 #include "hdrslam/sim/calibration_stack.h"
 #include "support/exif_images.h"
+#include "support/calibration_stacks.h"
 #include "support/test_support.h"
 
 namespace hdrslam {
@@ -19,21 +20,14 @@ using ::testing::HasSubstr;
 using ::testing::Not;
 using testing::Quote;
 
-StackSimulationOptions SmallStack() {
-  StackSimulationOptions options;
-  options.width = 160;
-  options.height = 120;
-  options.num_exposures = 14;
-  options.seed = 2;
-  return options;
-}
+using testing::SmallCrfStack;
 
 std::string Tool(const std::string& name) { return Quote(testing::ToolsDir() / ("hdrslam-" + name)); }
 
 TEST(CrfInputsTool, ListOnStdinCrfOnStdoutLogsOnStderr) {
   const testing::TempDir dir;
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
-  const fs::path list = WriteSimulatedStack(SimulateExposureStack(model, SmallStack()), dir / "stack");
+  const fs::path list = WriteSimulatedStack(SimulateExposureStack(model, SmallCrfStack(2)), dir / "stack");
   // The list's paths are relative to its directory: run from there, as a pipe from a script would.
   const std::string pipe = "cd " + Quote(list.parent_path()) + " && cat " + Quote(list.filename()) + " | " +
                            Tool("calibrate-crf") + " - -o - --report " + Quote(dir / "report.json") + " > " +
@@ -60,7 +54,7 @@ TEST(CrfInputsTool, ListOnStdinCrfOnStdoutLogsOnStderr) {
 TEST(CrfInputsTool, ExifImagesCalibrateAndMergeWithAlign) {
   const testing::TempDir dir;
   const CameraResponseModel model = BuiltinResponseModel("gamma-knee");
-  const SimulatedStack stack = SimulateExposureStack(model, SmallStack());
+  const SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack(2));
   const std::vector<fs::path> tiffs = testing::WriteExifStack(stack, dir / "tiffs");
   std::string images;
   for (const fs::path& tiff : tiffs) images += " " + Quote(tiff);

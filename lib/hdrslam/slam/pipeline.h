@@ -36,6 +36,11 @@ struct SlamOptions {
 
 struct StageTimings {  // milliseconds
   double preprocess = 0, track = 0, fuse = 0, predict = 0, control = 0, total = 0;
+  StageTimings& operator+=(const StageTimings& other) {  // sums over frames
+    preprocess += other.preprocess, track += other.track, fuse += other.fuse;
+    predict += other.predict, control += other.control, total += other.total;
+    return *this;
+  }
 };
 
 // What happened to one frame (one entry of report.json).

@@ -260,12 +260,7 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         ++summary.frames_rejected;
         lost = monitor.Lose(i, "tracking rejected: " + report.tracking.failure);
       }
-      sum.preprocess += report.timings.preprocess;
-      sum.track += report.timings.track;
-      sum.fuse += report.timings.fuse;
-      sum.predict += report.timings.predict;
-      sum.control += report.timings.control;
-      sum.total += report.timings.total;
+      sum += report.timings;
       frames.push_back(FrameJson(report, lost, relocalised));
       if (options.write_predictions) {
         WriteImage(partial / "predictions" / fmt::format("saturation_{:06d}.exr", i), slam.prediction().saturation);
