@@ -40,6 +40,14 @@ find_package(nlohmann_json 3 REQUIRED CONFIG)
 find_package(CLI11 REQUIRED CONFIG)
 find_package(ZLIB REQUIRED)  # .klg logs: zlib-compressed depth
 find_package(yaml-cpp 0.7 REQUIRED CONFIG)  # camera.yaml, scene files (io/yaml_file.h); 0.7: nesting depth limit
+# The mesh export (export/mesh_surface.cc): Debian's libopenvdb-dev ships its find module beside the library, not
+# on CMake's module path; it is looked up there for this one call (its FindOpenEXR/FindTBB must not shadow others).
+find_path(HDRSLAM_OPENVDB_MODULE_DIR FindOpenVDB.cmake
+  PATH_SUFFIXES lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB lib/cmake/OpenVDB share/cmake/OpenVDB)
+set(hdrslam_saved_module_path ${CMAKE_MODULE_PATH})
+list(APPEND CMAKE_MODULE_PATH ${HDRSLAM_OPENVDB_MODULE_DIR})
+find_package(OpenVDB 10 REQUIRED COMPONENTS openvdb)  # Debian: libopenvdb-dev libboost-dev libboost-iostreams-dev
+set(CMAKE_MODULE_PATH ${hdrslam_saved_module_path})
 set(HDRSLAM_HAVE_OPENNI2 OFF)
 if(HDRSLAM_WITH_OPENNI2 STREQUAL "ON" OR HDRSLAM_WITH_OPENNI2 STREQUAL "AUTO")
   find_package(OpenNI2)

@@ -26,7 +26,7 @@ target_include_directories(hdrslam PUBLIC
 target_link_libraries(hdrslam
   PUBLIC Eigen3::Eigen Ceres::ceres HdrslamOpenCV::core HdrslamOpenCV::imgproc spdlog::spdlog nlohmann_json::nlohmann_json
   PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Threads::Threads HdrslamOpenCV::videoio HdrslamOpenCV::photo ZLIB::ZLIB
-  yaml-cpp)  # photo: AlignMTB (radiometry/exposure_stack.cc)
+  yaml-cpp OpenVDB::openvdb)  # photo: AlignMTB (radiometry/exposure_stack.cc); OpenVDB: export/mesh_surface.cc
 if(HDRSLAM_HAVE_OPENNI2)
   target_link_libraries(hdrslam PRIVATE OpenNI2::OpenNI2)
   target_compile_definitions(hdrslam PRIVATE HDRSLAM_HAVE_OPENNI2)

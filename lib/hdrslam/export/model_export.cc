@@ -45,42 +45,6 @@ SurfelMap ReadModel(const fs::path& path, const SurfelFilter& filter) {
 // A hidden temporary of AtomicFile (".NAME.tmpPID-N.EXT"), e.g. of an older build killed while writing.
 bool IsTemporary(const std::string& name) { return name.rfind('.', 0) == 0 && name.find(".tmp") != std::string::npos; }
 
-// Moves the complete files of `partial` into `output`, all at once where the file system allows: the other files
-// OUTDIR holds (not this export's) are hard-linked into `partial`, which then replaces OUTDIR in one atomic exchange
-// (CommitDirectory), so OUTDIR shows either every previous file or every new one. Where that cannot work (OUTDIR
-// holds a directory, a file system without hard links, OUTDIR "." or a mount point), each file is renamed into
-// place on its own: each is still the previous or the new complete file, but a kill part-way leaves a mix.
-void CommitExport(const fs::path& partial, const fs::path& output, const std::vector<std::string>& names) {
-  std::error_code ec;
-  bool whole = output.has_filename() && output.filename() != "." && output.filename() != "..";
-  if (whole && fs::exists(output, ec)) {
-    for (const auto& entry : fs::directory_iterator(output, ec)) {
-      const std::string name = entry.path().filename().string();
-      if (fs::exists(partial / name) || IsTemporary(name)) continue;  // replaced by ours, or a stale temporary
-      if (entry.symlink_status(ec).type() == fs::file_type::directory) {
-        whole = false;
-        break;
-      }
-      fs::create_hard_link(entry.path(), partial / name, ec);
-      if (ec) {
-        whole = false;
-        break;
-      }
-    }
-    if (ec) whole = false;
-  }
-  if (whole) {
-    CommitDirectory(partial, output);
-    return;
-  }
-  fs::create_directories(output, ec);
-  for (const std::string& name : names) {
-    fs::rename(partial / name, output / name, ec);
-    if (ec) ThrowFileError(output / name, "cannot move the output into place: " + ec.message());
-  }
-  fs::remove_all(partial, ec);
-}
-
 ExportResult ExportInto(const fs::path& model, const fs::path& output_dir, const fs::path& partial,
                         const std::vector<std::string>& names, std::vector<StampedPose> views,
                         const ExportOptions& options);
@@ -110,6 +74,42 @@ std::string ExportResult::BriefReport() const {
 }
 
 std::string ViewFileName(int view, const std::string& suffix) { return fmt::format("view_{:03d}{}", view, suffix); }
+
+// Moves the complete files of `partial` into `output`, all at once where the file system allows: the other files
+// OUTDIR holds (not this export's) are hard-linked into `partial`, which then replaces OUTDIR in one atomic exchange
+// (CommitDirectory), so OUTDIR shows either every previous file or every new one. Where that cannot work (OUTDIR
+// holds a directory, a file system without hard links, OUTDIR "." or a mount point), each file is renamed into
+// place on its own: each is still the previous or the new complete file, but a kill part-way leaves a mix.
+void CommitExportFiles(const fs::path& partial, const fs::path& output, const std::vector<std::string>& names) {
+  std::error_code ec;
+  bool whole = output.has_filename() && output.filename() != "." && output.filename() != "..";
+  if (whole && fs::exists(output, ec)) {
+    for (const auto& entry : fs::directory_iterator(output, ec)) {
+      const std::string name = entry.path().filename().string();
+      if (fs::exists(partial / name) || IsTemporary(name)) continue;  // replaced by ours, or a stale temporary
+      if (entry.symlink_status(ec).type() == fs::file_type::directory) {
+        whole = false;
+        break;
+      }
+      fs::create_hard_link(entry.path(), partial / name, ec);
+      if (ec) {
+        whole = false;
+        break;
+      }
+    }
+    if (ec) whole = false;
+  }
+  if (whole) {
+    CommitDirectory(partial, output);
+    return;
+  }
+  fs::create_directories(output, ec);
+  for (const std::string& name : names) {
+    fs::rename(partial / name, output / name, ec);
+    if (ec) ThrowFileError(output / name, "cannot move the output into place: " + ec.message());
+  }
+  fs::remove_all(partial, ec);
+}
 
 ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, const ExportOptions& options) {
   options.Check();
@@ -150,7 +150,7 @@ ExportResult ExportModel(const fs::path& model, const fs::path& output_dir, cons
   // (CommitExport), all files at once.
   StagedDirectory staged(output);
   ExportResult result = ExportInto(model, output, staged.partial(), names, views, options);
-  CommitExport(staged.partial(), staged.target(), names);
+  CommitExportFiles(staged.partial(), staged.target(), names);
   staged.MarkCommitted();
   return result;
 }

@@ -51,6 +51,12 @@ struct ExportResult {
 // The file names the export writes for view k (no directory).
 std::string ViewFileName(int view, const std::string& suffix);
 
+// Moves the files `names` of a staged export's `partial` directory into `output`, all at once where the file system
+// allows (the files OUTDIR already holds are kept); else one by one (docs/export.md "Outputs, bad input and crash
+// safety"). Shared by every hdrslam-export subcommand that writes into OUTDIR.
+void CommitExportFiles(const std::filesystem::path& partial, const std::filesystem::path& output,
+                       const std::vector<std::string>& names);
+
 // Reads `model` (docs/formats.md "Surfel PLY"), writes the asked-for outputs into OUTDIR.partial/ and moves them
 // into `output_dir` (created if missing) all at once (docs/export.md "Outputs, bad input and crash safety"). Before
 // anything is read, every target that exists is an error naming it unless `overwrite`; on any error nothing is

@@ -1,0 +1,51 @@
+// hdrslam-export mesh: a surfel model -> OUTDIR/mesh.ply (a trimmed triangle mesh with per-vertex HDR colour,
+// docs/formats.md "Mesh PLY") and OUTDIR/mesh_report.json, moved into place together at the end.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "hdrslam/export/mesh_colour.h"
+#include "hdrslam/export/mesh_surface.h"
+#include "hdrslam/export/ply_export.h"
+
+namespace hdrslam {
+
+struct MeshExportOptions {
+  bool overwrite = false;     // replace mesh.ply / mesh_report.json if they exist
+  SurfelFilter filter;        // the surfels meshed (all by default)
+  MeshSurfaceOptions surface;
+  MeshColourOptions colour;
+  std::size_t support_samples = 200000;  // area samples of the support check (far_area_fraction), >= 1
+  const std::atomic<bool>* stop = nullptr;  // set (SIGINT): stop between stages, leave nothing behind
+  bool Check() const;
+};
+
+// The share of a mesh's area farther than `distance_m` from every surfel disc, estimated on `samples` points drawn
+// uniformly by area (the bar: <= 1% at 1 cm).
+double FarFromSurfelsAreaFraction(const ColouredMesh& mesh, const SurfelIndex& surfels, double distance_m,
+                                  std::size_t samples);
+
+struct MeshExportResult {
+  std::size_t surfels_read = 0, surfels_kept = 0;
+  MeshSurfaceResult surface;  // its mesh moved out after writing
+  MeshColourResult colour;
+  double far_area_fraction = 0.0;  // of the written mesh, at surface.trim_distance_m
+  double seconds = 0.0;
+  std::vector<std::filesystem::path> written;
+  std::string BriefReport() const;
+  nlohmann::json ToJson() const;
+};
+
+// Meshes and colours the surfels of `model` that pass the filter, writes mesh.ply and mesh_report.json into
+// OUTDIR (created if missing) all at once; existing targets are errors unless `overwrite`; on any error nothing
+// is left behind. `mesh`, if given, receives the written mesh.
+MeshExportResult ExportMesh(const std::filesystem::path& model, const std::filesystem::path& output_dir,
+                            const MeshExportOptions& options, ColouredMesh* mesh = nullptr);
+
+}  // namespace hdrslam
