@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include "export_cli.h"
+#include "export_mesh_cli.h"
 #include "hdrslam/export/hdr_merge.h"
 #include "hdrslam/io/camera.h"
 #include "hdrslam/util/interrupt.h"
@@ -15,6 +16,7 @@ int main(int argc, char** argv) {
   CLI::App app{"Export an HDR surfel model (model.ply of hdrslam-reconstruct, docs/formats.md \"Surfel PLY\"):\n"
                "  hdrslam-export MODEL.ply -o OUTDIR [--poses TUM.txt | --pose ... | --orbit N] [--ply] [--exr] "
                "[--preview] [--tonemap OP]\n"
+               "  hdrslam-export mesh MODEL.ply -o OUTDIR [--voxel M] [--min-weight W]   (mesh.ply, docs/export.md)\n"
                "OUTDIR receives model.ply (tonemapped red green blue + linear radiance), views.txt (the render "
                "poses, TUM), view_NNN.exr (R G B linear radiance, Z metres, normal.X/Y/Z world frame, confidence, "
                "saturation eq. 5) and view_NNN_{OP,saturation,confidence}.png previews (docs/export.md). With none "
@@ -23,6 +25,8 @@ int main(int argc, char** argv) {
   AddCommonOptions(app, context);
   ExportCli cli;
   AddExportOptions(app, cli);
+  ExportMeshCli mesh;
+  AddExportMeshCommand(app, mesh);
   ExportOptions& options = cli.options;
   return RunTool(app, context, argc, argv, [&] { FinishExportOptions(cli); }, [&] {
     if (cli.merge->parsed()) {
@@ -30,6 +34,7 @@ int main(int argc, char** argv) {
       spdlog::info("{}; wrote {}", result.BriefReport(), cli.merge_files.output.string());
       return 0;
     }
+    if (mesh.command->parsed()) return RunExportMesh(mesh);
     if (cli.model.empty()) throw CLI::RequiredError("MODEL");
     if (cli.output.empty()) throw CLI::RequiredError("--output");
     if (!cli.camera.empty()) {

@@ -102,9 +102,10 @@ TEST(MeshColour, ValidColourIsNeverMixedWithInvalid) {
   const MeshColourOptions options;
   for (std::size_t i = 0; i < mesh.vertex_count(); ++i) {
     bool explained_by_valid = false;
-    index.ForEachNear(mesh.positions[i], options.explain_m + kSpacing, [&](std::size_t k) {
+    index.ForEachNear(mesh.positions[i], options.explain_m, [&](std::size_t k) {
       explained_by_valid |= surfels.color_state[k] == 0 &&
                             DistanceToSurfelDisc(surfels, k, mesh.positions[i]) <= options.explain_m;
+      return true;
     });
     if (mesh.color_state[i] == 0) {
       // All valid surfels have the same radiance: any weighted mean of valid ones only is that radiance.

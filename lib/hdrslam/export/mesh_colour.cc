@@ -35,10 +35,10 @@ MeshColourResult ColourMesh(const SurfelIndex& index, const MeshColourOptions& o
     Eigen::Vector3d sum_radiance = Eigen::Vector3d::Zero();
     std::size_t nearest = std::numeric_limits<std::size_t>::max();
     double nearest_distance = options.fallback_m;
-    index.ForEachNear(x, options.fallback_m + index.max_radius_m(), [&](std::size_t i) {
+    index.ForEachNear(x, options.fallback_m, [&](std::size_t i) {
       const double d = DistanceToSurfelDisc(s, i, x);
       if (d <= nearest_distance) nearest_distance = d, nearest = i;
-      if (d > options.explain_m) return;
+      if (d > options.explain_m) return true;
       const double r = std::max(1e-4f, s.radius[i]);
       const double k = std::exp(-(x - Eigen::Vector3f(s.x[i], s.y[i], s.z[i])).squaredNorm() / (2.0 * r * r));
       if (s.color_state[i] == valid_state && s.color_confidence[i] > 0) {
@@ -49,6 +49,7 @@ MeshColourResult ColourMesh(const SurfelIndex& index, const MeshColourOptions& o
       } else {
         (s.color_state[i] == static_cast<std::uint8_t>(SurfelPlyColourState::kOverexposed) ? sum_over : sum_under) += k;
       }
+      return true;
     });
     std::uint8_t state = static_cast<std::uint8_t>(SurfelPlyColourState::kUnderexposed);
     if (sum_kc > 0) {

@@ -27,10 +27,7 @@ double FarFromSurfelsAreaFraction(const ColouredMesh& mesh, const SurfelIndex& s
   const std::vector<MeshSample> points = SampleMeshByArea(mesh, samples, 7);
   if (points.empty()) return 0.0;
   std::vector<std::uint8_t> far(points.size());
-  const double search = distance_m + surfels.max_radius_m();
-  ParallelFor(0, points.size(), [&](std::size_t k) {
-    far[k] = surfels.NearestDiscDistance(points[k].position, search) > distance_m;
-  });
+  ParallelFor(0, points.size(), [&](std::size_t k) { far[k] = !surfels.AnyDiscWithin(points[k].position, distance_m); });
   std::size_t count = 0;
   for (std::uint8_t f : far) count += f;
   return static_cast<double>(count) / points.size();
@@ -39,7 +36,7 @@ double FarFromSurfelsAreaFraction(const ColouredMesh& mesh, const SurfelIndex& s
 std::string MeshExportResult::BriefReport() const {
   return fmt::format("{} of {} surfels meshed: {}; colour: {}; {:.3f}% of the area farther than {:.0f} mm from every "
                      "surfel; {:.2f} s", surfels_kept, surfels_read, surface.BriefReport(), colour.BriefReport(),
-                     100.0 * far_area_fraction, 1e3 * 0.01, seconds);
+                     100.0 * far_area_fraction, 1e3 * trim_distance_m, seconds);
 }
 
 nlohmann::json MeshExportResult::ToJson() const {
@@ -83,6 +80,7 @@ MeshExportResult ExportMesh(const fs::path& model, const fs::path& output_dir, c
   ColouredMesh& mesh = result.surface.mesh;
   const SurfelIndex index(surfels, 0.01);
   result.colour = ColourMesh(index, options.colour, &mesh);
+  result.trim_distance_m = options.surface.trim_distance_m;
   result.far_area_fraction =
       FarFromSurfelsAreaFraction(mesh, index, options.surface.trim_distance_m, options.support_samples);
   if (mesh.triangles.empty()) spdlog::warn("{}: the mesh is empty (no surfel, or none supported)", model.string());

@@ -35,7 +35,8 @@ struct MeshExportResult {
   std::size_t surfels_read = 0, surfels_kept = 0;
   MeshSurfaceResult surface;  // its mesh moved out after writing
   MeshColourResult colour;
-  double far_area_fraction = 0.0;  // of the written mesh, at surface.trim_distance_m
+  double far_area_fraction = 0.0;  // of the written mesh, at trim_distance_m
+  double trim_distance_m = 0.0;
   double seconds = 0.0;
   std::vector<std::filesystem::path> written;
   std::string BriefReport() const;

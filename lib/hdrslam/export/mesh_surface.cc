@@ -92,16 +92,15 @@ bool MeshSurfaceOptions::Check() const {
 std::string MeshSurfaceResult::BriefReport() const {
   return fmt::format("{} surfels -> {} active voxels -> {} triangles; removed {} unsupported, {} trimmed; {} vertices, "
                      "{} triangles, {:.4f} m^2 (splat {:.2f} s, extract {:.2f} s, trim {:.2f} s)",
-                     surfels, active_voxels, raw_triangles, unsupported_triangles, trimmed_triangles,
-                     mesh.vertex_count(), mesh.triangles.size(), mesh.Area(), splat_s, extract_s, trim_s);
+                     surfels, active_voxels, raw_triangles, unsupported_triangles, trimmed_triangles, vertices,
+                     triangles, area_m2, splat_s, extract_s, trim_s);
 }
 
 nlohmann::json MeshSurfaceResult::ToJson() const {
   return {{"surfels", surfels},           {"active_voxels", active_voxels},
           {"raw_vertices", raw_vertices}, {"raw_triangles", raw_triangles},
           {"unsupported_triangles", unsupported_triangles}, {"trimmed_triangles", trimmed_triangles},
-          {"vertices", mesh.vertex_count()}, {"triangles", mesh.triangles.size()},
-          {"area_m2", mesh.Area()},       {"seconds", {{"splat", splat_s}, {"extract", extract_s}, {"trim", trim_s}}}};
+          {"vertices", vertices}, {"triangles", triangles}, {"area_m2", area_m2},       {"seconds", {{"splat", splat_s}, {"extract", extract_s}, {"trim", trim_s}}}};
 }
 
 MeshSurfaceResult MeshSurfels(const SurfelPlyData& surfels, const MeshSurfaceOptions& options) {
@@ -151,22 +150,20 @@ MeshSurfaceResult MeshSurfels(const SurfelPlyData& surfels, const MeshSurfaceOpt
   result.raw_triangles = faces.size();
 
   // Per vertex: supported by the grid (all corners splatted) and within the trim distance of a surfel disc.
-  const SurfelIndex index(surfels, std::max(options.trim_distance_m, 0.01));
-  const double search = options.trim_distance_m + index.max_radius_m();
+  const SurfelIndex index(surfels, std::max(options.trim_distance_m, 0.005));
   const auto weight_acc = grids.weight->getConstAccessor();
   std::vector<std::uint8_t> supported(positions.size()), near(positions.size());
   for (std::size_t i = 0; i < positions.size(); ++i)  // the accessor caches, so this loop stays serial
     supported[i] = Supported(weight_acc, positions[i], 1.0 / voxel, options.min_voxel_weight);
   ParallelFor(0, positions.size(), [&](std::size_t i) {
-    near[i] = index.NearestDiscDistance(positions[i], search) <= options.trim_distance_m;
+    near[i] = index.AnyDiscWithin(positions[i], options.trim_distance_m);
   });
   std::vector<std::uint8_t> keep_face(faces.size());
   ParallelFor(0, faces.size(), [&](std::size_t f) {
     const auto& [a, b, c] = faces[f];
     if (!supported[a] || !supported[b] || !supported[c]) return;
     const Eigen::Vector3f centroid = (positions[a] + positions[b] + positions[c]) / 3.0f;
-    keep_face[f] = near[a] && near[b] && near[c] && index.NearestDiscDistance(centroid, search) <= options.trim_distance_m
-                       ? 1 : 2;
+    keep_face[f] = near[a] && near[b] && near[c] && index.AnyDiscWithin(centroid, options.trim_distance_m) ? 1 : 2;
   });
   ColouredMesh& mesh = result.mesh;
   std::vector<int> remap(positions.size(), -1);
@@ -200,6 +197,9 @@ MeshSurfaceResult MeshSurfels(const SurfelPlyData& surfels, const MeshSurfaceOpt
   for (std::size_t i = 0; i < n; ++i)
     mesh.normals[i] = normals[i].norm() > 0 ? Eigen::Vector3f(normals[i].normalized().cast<float>())
                                              : Eigen::Vector3f::UnitZ();
+  result.vertices = mesh.vertex_count();
+  result.triangles = mesh.triangles.size();
+  result.area_m2 = mesh.Area();
   result.trim_s = timer.ElapsedSeconds();
   return result;
 }

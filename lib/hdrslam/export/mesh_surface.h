@@ -36,6 +36,8 @@ struct MeshSurfaceResult {
   std::size_t raw_vertices = 0, raw_triangles = 0;  // volumeToMesh's output (quads split in two)
   std::size_t unsupported_triangles = 0;  // removed: a vertex in a cell with a corner below min_voxel_weight
   std::size_t trimmed_triangles = 0;      // removed: farther than trim_distance_m from every surfel
+  std::size_t vertices = 0, triangles = 0;  // of the mesh returned (kept when the mesh is moved out)
+  double area_m2 = 0.0;
   double splat_s = 0.0, extract_s = 0.0, trim_s = 0.0;
   std::string BriefReport() const;
   nlohmann::json ToJson() const;  // all but the mesh

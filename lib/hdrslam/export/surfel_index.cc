@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <numeric>
 
 #include "hdrslam/util/error.h"
 
@@ -22,25 +21,26 @@ SurfelIndex::SurfelIndex(const SurfelPlyData& surfels, double cell_m) : surfels_
   HDRSLAM_CHECK(cell_m > 0 && std::isfinite(cell_m), "SurfelIndex: cell_m must be > 0, got {}", cell_m);
   HDRSLAM_CHECK(surfels.size() < std::numeric_limits<std::uint32_t>::max(), "SurfelIndex: too many surfels");
   inv_cell_ = static_cast<float>(1.0 / cell_m);
-  const std::size_t n = surfels.size();
-  std::vector<std::uint64_t> keys(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    keys[i] = Key(Cell(Eigen::Array3f(surfels.x[i], surfels.y[i], surfels.z[i])));
-    max_radius_m_ = std::max(max_radius_m_, static_cast<double>(surfels.radius[i]));
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> entries;
+  entries.reserve(surfels.size() * 4);
+  for (std::size_t i = 0; i < surfels.size(); ++i) {
+    const Eigen::Vector3i lo = Cell(Position(i) - surfels.radius[i]), hi = Cell(Position(i) + surfels.radius[i]);
+    HDRSLAM_CHECK(((hi - lo).array() < 1024).all(), "SurfelIndex: surfel {} spans more than 1024 cells", i);
+    for (int z = lo.z(); z <= hi.z(); ++z)
+      for (int y = lo.y(); y <= hi.y(); ++y)
+        for (int x = lo.x(); x <= hi.x(); ++x) entries.push_back({Key({x, y, z}), static_cast<std::uint32_t>(i)});
   }
-  order_.resize(n);
-  std::iota(order_.begin(), order_.end(), 0u);
-  std::sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
-    return keys[a] != keys[b] ? keys[a] < keys[b] : a < b;
-  });
-  for (std::size_t k = 0; k < n; ++k) {
-    const std::uint64_t key = keys[order_[k]];
-    if (cell_keys_.empty() || cell_keys_.back() != key) {
-      cell_keys_.push_back(key);
+  HDRSLAM_CHECK(entries.size() < std::numeric_limits<std::uint32_t>::max(), "SurfelIndex: too many entries");
+  std::sort(entries.begin(), entries.end());
+  order_.resize(entries.size());
+  for (std::size_t k = 0; k < entries.size(); ++k) {
+    order_[k] = entries[k].second;
+    if (cell_keys_.empty() || cell_keys_.back() != entries[k].first) {
+      cell_keys_.push_back(entries[k].first);
       cell_begin_.push_back(static_cast<std::uint32_t>(k));
     }
   }
-  cell_begin_.push_back(static_cast<std::uint32_t>(n));
+  cell_begin_.push_back(static_cast<std::uint32_t>(entries.size()));
 }
 
 std::pair<std::size_t, std::size_t> SurfelIndex::Range(std::uint64_t key) const {
@@ -52,8 +52,17 @@ std::pair<std::size_t, std::size_t> SurfelIndex::Range(std::uint64_t key) const 
 
 double SurfelIndex::NearestDiscDistance(const Eigen::Vector3f& point, double search_m) const {
   double best = std::numeric_limits<double>::infinity();
-  ForEachNear(point, search_m, [&](std::size_t i) { best = std::min(best, DistanceToSurfelDisc(surfels_, i, point)); });
-  return best;
+  ForEachNear(point, search_m, [&](std::size_t i) {
+    best = std::min(best, DistanceToSurfelDisc(surfels_, i, point));
+    return true;
+  });
+  return best <= search_m ? best : std::numeric_limits<double>::infinity();
+}
+
+bool SurfelIndex::AnyDiscWithin(const Eigen::Vector3f& point, double distance_m) const {
+  bool found = false;
+  ForEachNear(point, distance_m, [&](std::size_t i) { return !(found = DistanceToSurfelDisc(surfels_, i, point) <= distance_m); });
+  return found;
 }
 
 }  // namespace hdrslam
