@@ -10,15 +10,16 @@
 #include "tool_common.h"
 
 namespace hdrslam {
-namespace {
 
-void AddOutputs(CLI::App* sub, EvaluateCli& cli) {
+void AddReportOutputs(CLI::App* sub, EvaluateCli& cli) {
   sub->add_option("--json", cli.json, "Write the numbers as JSON to FILE ('-': stdout); refused if it exists, unless "
                                       "--overwrite");
   sub->add_option("--plot", cli.plots, "Write PNG plots into DIR (created if missing; existing plot files are refused "
                                        "unless --overwrite)");
   sub->add_flag("--overwrite", cli.overwrite, "Replace existing --json and plot files (never one of the inputs)");
 }
+
+namespace {
 
 void AddTrajectoryCommands(CLI::App& app, EvaluateCli& cli) {
   cli.ate = app.add_subcommand("ate", "Absolute trajectory error (TUM): timestamps associated, positions "
@@ -34,7 +35,7 @@ void AddTrajectoryCommands(CLI::App& app, EvaluateCli& cli) {
         ->capture_default_str()->check(CLI::NonNegativeNumber);
     sub->add_option("--offset", cli.trajectory.time_offset_s, "Added to TRAJECTORY's timestamps first, seconds")
         ->capture_default_str();
-    AddOutputs(sub, cli);
+    AddReportOutputs(sub, cli);
   }
   auto delta_check = [](std::string& text) {
     try {
@@ -86,7 +87,7 @@ void AddColourCommand(CLI::App& app, EvaluateCli& cli) {
   colour->add_option("--max-incidence", seen.max_incidence_deg,
                      "Seen surface: the depth sensor's largest angle between ray and normal, degrees")
       ->capture_default_str()->check(CLI::Range(0.0, 90.0));
-  AddOutputs(colour, cli);
+  AddReportOutputs(colour, cli);
 }
 
 void AddCalibrationCommands(CLI::App& app, EvaluateCli& cli) {
@@ -98,7 +99,7 @@ void AddCalibrationCommands(CLI::App& app, EvaluateCli& cli) {
     sub->add_option("CANDIDATE", cli.first, "The calibrated file")->required();
     sub->add_option("TRUTH", cli.second, "The true file (e.g. SEQDIR/truth/crf_true.txt, vignetting_true.exr)")
         ->required();
-    AddOutputs(sub, cli);
+    AddReportOutputs(sub, cli);
   }
   cli.stack = app.add_subcommand("stack", "Consistency of a static exposure stack without truth: eq. (2) "
                                           "radiance from neighbouring exposures must agree");
@@ -107,7 +108,7 @@ void AddCalibrationCommands(CLI::App& app, EvaluateCli& cli) {
   cli.stack->add_option("--crf", cli.stack_crf, "Inverse response (CRF) file")->required();
   cli.stack->add_option("--vignetting", cli.stack_vignetting,
                         "Vignetting map: EXR, radical .vgn or TUM vignette.png [default: none]");
-  AddOutputs(cli.stack, cli);
+  AddReportOutputs(cli.stack, cli);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 
 #include "hdrslam/eval/evaluation.h"
 #include "hdrslam/eval/evaluation_report.h"
+#include "hdrslam/eval/mesh_evaluation.h"
 #include "hdrslam/export/hdr_merge.h"
 
 namespace hdrslam {
@@ -25,11 +26,15 @@ struct EvaluateCli {
   SeenSurfaceOptions seen_options = SensorSeenSurfaceOptions();
   std::filesystem::path stack_crf, stack_vignetting;
   CLI::App *ate = nullptr, *rpe = nullptr, *colour_command = nullptr, *crf = nullptr, *vignetting = nullptr,
-           *stack = nullptr;
+           *stack = nullptr, *mesh = nullptr;
+  MeshEvaluationOptions mesh_options;  // the mesh subcommand (tools/evaluate_mesh_cli.h)
 };
 
 // Adds the subcommands ate, rpe, colour, crf, vignetting and stack with their flags, bound to `cli`.
 void AddEvaluateCommands(CLI::App& app, EvaluateCli& cli);
+
+// --json, --plot and --overwrite on a subcommand.
+void AddReportOutputs(CLI::App* sub, EvaluateCli& cli);
 
 // Writes `json_path` ("-": stdout; empty: none) and the plots into `plot_dir` (created; empty: none), all
 // through temporaries renamed at the end, then prints the table. No output may be one of `inputs`; an existing

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include "evaluate_cli.h"
+#include "evaluate_mesh_cli.h"
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/output_paths.h"
@@ -18,6 +19,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   EvaluateCli cli;
   AddEvaluateCommands(app, cli);
+  AddEvaluateMeshCommand(app, cli);
   const fs::path &first = cli.first, &second = cli.second;
 
   auto check_options = [&] {
@@ -53,6 +55,8 @@ int main(int argc, char** argv) {
       if (!colour.poses.empty() && colour.camera_yaml.empty()) throw CLI::RequiredError("--camera (with --poses)");
       report = ColourReport(EvaluateColourFiles(colour, cli.model_options, cli.seen_options));
       report.json["model"] = first.string();
+    } else if (cli.mesh->parsed()) {
+      report = EvaluateMeshCommand(cli);
     } else if (cli.crf->parsed()) {
       const CrfEvaluation crf = EvaluateCrfFiles(first, second);
       report = CrfReport(crf.error, crf.candidate, crf.truth, second.filename().string());

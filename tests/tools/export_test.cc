@@ -6,9 +6,12 @@
 
 #include <fstream>
 
+#include <nlohmann/json.hpp>
+
 #include "hdrslam/export/previews.h"
 #include "hdrslam/io/camera.h"
 #include "hdrslam/io/image_io.h"
+#include "hdrslam/io/mesh_ply.h"
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/io/trajectory.h"
 #include "support/test_support.h"
@@ -132,6 +135,39 @@ TEST_F(ExportTool, AnExistingOutputIsRefusedUnlessOverwrite) {
   EXPECT_EQ(run.exit_code, 0) << run.output;
   EXPECT_NE(ReadText(out / "export" / "model.ply"), before);  // fewer surfels: the invalid ones dropped
   EXPECT_THAT(ReadText(out / "export" / "model.ply"), HasSubstr("format ascii 1.0"));
+}
+
+// hdrslam-export mesh: mesh.ply (read back by the mesh reader) and mesh_report.json; an existing mesh.ply is refused
+// without --overwrite and kept; a model that is not a surfel PLY is named and leaves no OUTDIR.
+TEST_F(ExportTool, MeshWritesTheMeshAndItsReport) {
+  const fs::path model = *dir_ / "model/model.ply", out = *dir_ / "mesh_out";
+  auto run = RunToolCommand("export", "-q mesh " + Quote(model) + " -o " + Quote(out) + " --voxel 0.01");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const ColouredMesh mesh = ReadColouredMeshPly(out / "mesh.ply");
+  EXPECT_GT(mesh.triangles.size(), 100u);
+  EXPECT_THAT(ReadText(out / "mesh_report.json"), HasSubstr("\"far_area_fraction\""));
+  // hdrslam-evaluate mesh against the recording's truth: the mesh of a 0.5 s, 160x120 recording lies within a
+  // voxel (1 cm) of the true surface at the median, and covers part of the seen surface.
+  run = RunToolCommand("evaluate", "-q mesh " + Quote(out / "mesh.ply") + " --sequence " + Quote(*dir_ / "seq") +
+                                       " --samples 20000 --json " + Quote(*dir_ / "mesh_eval.json"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const nlohmann::json eval = nlohmann::json::parse(ReadText(*dir_ / "mesh_eval.json"));
+  EXPECT_LT(eval["surface_distance_m"]["median"].get<double>(), 0.01) << eval.dump();
+  EXPECT_GT(eval["completeness"]["completeness"].get<double>(), 0.2) << eval.dump();
+  EXPECT_EQ(eval["samples"].get<int>(), 20000);
+  const auto before = fs::last_write_time(out / "mesh.ply");
+  run = RunToolCommand("export", "-q mesh " + Quote(model) + " -o " + Quote(out));
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_THAT(run.output, HasSubstr("mesh.ply"));
+  EXPECT_THAT(run.output, HasSubstr("--overwrite"));
+  EXPECT_EQ(fs::last_write_time(out / "mesh.ply"), before);
+  run = RunToolCommand("export", "-q mesh " + Quote(model) + " -o " + Quote(out) + " --overwrite --voxel 0.01");
+  EXPECT_EQ(run.exit_code, 0) << run.output;
+  WriteText(*dir_ / "not_a_model.ply", "ply\nformat ascii 1.0\nend_header\n");
+  run = RunToolCommand("export", "-q mesh " + Quote(*dir_ / "not_a_model.ply") + " -o " + Quote(*dir_ / "mesh_bad"));
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_THAT(run.output, HasSubstr("not_a_model.ply"));
+  EXPECT_FALSE(fs::exists(*dir_ / "mesh_bad"));
 }
 
 }  // namespace

@@ -121,18 +121,24 @@ ColourInputs ColourInputsFromSequence(ColourInputs inputs) {
   return inputs;
 }
 
-ModelEvaluation EvaluateColourFiles(const ColourInputs& inputs, const ModelEvaluationOptions& options,
-                                    const SeenSurfaceOptions& seen_options) {
+Scene ReadTruthScene(const ColourInputs& inputs) {
   SceneOptions scene_options;
   scene_options.cache_texel_m = inputs.texel_m > 0.0 ? inputs.texel_m : SceneOptions{}.cache_texel_m;
-  const Scene scene(inputs.truth.empty() ? ReadSceneYaml(inputs.scene_yaml) : TruthScene(inputs.truth),
-                    scene_options);
-  std::optional<SeenSurface> seen;
-  if (!inputs.poses.empty()) {
-    std::vector<Eigen::Isometry3d> world_from_camera;
-    for (const StampedPose& p : ReadTumTrajectory(inputs.poses)) world_from_camera.push_back(p.world_from_camera);
-    seen = SampleSeenSurface(scene, ReadCameraYaml(inputs.camera_yaml), world_from_camera, seen_options);
-  }
+  return Scene(inputs.truth.empty() ? ReadSceneYaml(inputs.scene_yaml) : TruthScene(inputs.truth), scene_options);
+}
+
+std::optional<SeenSurface> ReadSeenSurface(const Scene& scene, const ColourInputs& inputs,
+                                           const SeenSurfaceOptions& seen_options) {
+  if (inputs.poses.empty()) return std::nullopt;
+  std::vector<Eigen::Isometry3d> world_from_camera;
+  for (const StampedPose& p : ReadTumTrajectory(inputs.poses)) world_from_camera.push_back(p.world_from_camera);
+  return SampleSeenSurface(scene, ReadCameraYaml(inputs.camera_yaml), world_from_camera, seen_options);
+}
+
+ModelEvaluation EvaluateColourFiles(const ColourInputs& inputs, const ModelEvaluationOptions& options,
+                                    const SeenSurfaceOptions& seen_options) {
+  const Scene scene = ReadTruthScene(inputs);
+  const std::optional<SeenSurface> seen = ReadSeenSurface(scene, inputs, seen_options);
   const SurfelPlyData model = ReadSurfelPly(inputs.model);
   ModelEvaluation evaluation = EvaluateModel(scene, model, seen ? &*seen : nullptr, options);
   const std::string empty = ColourEmptyReason(evaluation, options.radiance.surface_tolerance_m);

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -70,6 +71,11 @@ struct ColourInputs {
 // and camera_yaml = SEQDIR/camera.yaml (when empty), texel_m from SEQDIR/truth/truth.json (when 0; the
 // simulator's default without one). Reads only truth.json.
 ColourInputs ColourInputsFromSequence(ColourInputs inputs);
+
+// The truth scene of `inputs` (truth or scene_yaml, at texel_m), and the surface the poses saw (none without poses).
+Scene ReadTruthScene(const ColourInputs& inputs);
+std::optional<SeenSurface> ReadSeenSurface(const Scene& scene, const ColourInputs& inputs,
+                                           const SeenSurfaceOptions& seen_options);
 
 // The model against the truth scene, with completeness on the surface the poses saw when there are poses.
 // An evaluation that measured nothing (ColourEmptyReason) is an error naming the model.
