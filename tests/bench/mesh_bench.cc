@@ -33,7 +33,7 @@ namespace fs = std::filesystem;
 
 struct ChildRun {
   int status = -1;
-  double seconds = 0.0, peak_mb = 0.0;
+  double seconds = 0.0, cpu_s = 0.0, peak_mb = 0.0;
 };
 
 // Runs argv to completion; its wall time and peak resident memory (wait4's rusage: that process alone).
@@ -54,6 +54,7 @@ ChildRun RunChild(std::vector<std::string> args) {
   if (pid > 0 && wait4(pid, &status, 0, &usage) == pid) {
     run.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128;
     run.peak_mb = usage.ru_maxrss / 1024.0;
+    run.cpu_s = usage.ru_utime.tv_sec + usage.ru_stime.tv_sec + 1e-6 * (usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
   }
   run.seconds = timer.ElapsedSeconds();
   return run;
@@ -176,6 +177,7 @@ int main(int argc, char** argv) {
   PrintRow("radiance error, p90", Pct(m.radiance.p90), Pct(surfels.radiance.p90), "");
   PrintRow("area farther than 1 cm from every surfel", Pct(far), "-", "<= 1%");
   PrintRow("export time (child process, wall)", fmt::format("{:.1f} s", run.seconds), "-", "<= 30 s");
+  PrintRow("  its CPU time (user + system)", fmt::format("{:.1f} s", run.cpu_s), "-", "");
   PrintRow("export peak memory (child process)", fmt::format("{:.0f} MB", run.peak_mb), "-", "<= 2048 MB");
   std::printf("  (surfel distances: surfels within 5 cm of the truth; %zu farther. Mesh distances: area samples, "
               "%zu of %zu beyond 5 cm counted at 5 cm.)\n\n", surfels.surface_outliers, m.surface_outliers, m.samples);
@@ -186,8 +188,8 @@ int main(int argc, char** argv) {
     const ChildRun big = RunChild({self, "--mesh-only", (dir / "dense.ply").string(), (dir / "dense").string(), std::to_string(voxel)});
     const ColouredMesh dense_mesh = ReadColouredMeshPly(dir / "dense/mesh.ply");
     const MeshEvaluation d = EvaluateMesh(camera->scene(), dense_mesh, &seen);
-    std::printf("dense model (every surfel split %dx%d): %zu surfels: export %.1f s, peak %.0f MB; %s\n\n", split,
-                split, dense.size(), big.seconds, big.peak_mb, d.BriefReport().c_str());
+    std::printf("dense model (every surfel split %dx%d): %zu surfels: export %.1f s (CPU %.1f s), peak %.0f MB; %s\n\n",
+                split, split, dense.size(), big.seconds, big.cpu_s, big.peak_mb, d.BriefReport().c_str());
   }
   if (!poisson_depths.empty()) {
     const std::string script = (hdrslam::testing::SourceDir() / "scripts/mesh_poisson.py").string();
@@ -204,8 +206,8 @@ int main(int argc, char** argv) {
       pm.ResizeVertices(pm.positions.size());
       pm.triangles = raw.triangles;
       const MeshEvaluation e = EvaluateMesh(camera->scene(), pm, &seen);
-      std::printf("Open3D Poisson depth %s (+5%% density trim): %.1f s, peak %.0f MB; far from surfels %s; %s\n",
-                  depth_arg.c_str(), p.seconds, p.peak_mb, Pct(FarFromSurfelsAreaFraction(pm, index, 0.01, 200000)).c_str(),
+      std::printf("Open3D Poisson depth %s (+5%% density trim): %.1f s (CPU %.1f s), peak %.0f MB; far from surfels %s; "
+                  "%s\n", depth_arg.c_str(), p.seconds, p.cpu_s, p.peak_mb, Pct(FarFromSurfelsAreaFraction(pm, index, 0.01, 200000)).c_str(),
                   e.BriefReport().c_str());
     }
   }

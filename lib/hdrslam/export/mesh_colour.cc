@@ -33,12 +33,8 @@ MeshColourResult ColourMesh(const SurfelIndex& index, const MeshColourOptions& o
     const Eigen::Vector3f& x = mesh->positions[v];
     double sum_kc = 0.0, sum_k_valid = 0.0, sum_under = 0.0, sum_over = 0.0;
     Eigen::Vector3d sum_radiance = Eigen::Vector3d::Zero();
-    std::size_t nearest = std::numeric_limits<std::size_t>::max();
-    double nearest_distance = options.fallback_m;
-    index.ForEachNear(x, options.fallback_m, [&](std::size_t i) {
-      const double d = DistanceToSurfelDisc(s, i, x);
-      if (d <= nearest_distance) nearest_distance = d, nearest = i;
-      if (d > options.explain_m) return true;
+    index.ForEachNear(x, options.explain_m, [&](std::size_t i) {
+      if (DistanceToSurfelDisc(s, i, x) > options.explain_m) return true;
       const double r = std::max(1e-4f, s.radius[i]);
       const double k = std::exp(-(x - Eigen::Vector3f(s.x[i], s.y[i], s.z[i])).squaredNorm() / (2.0 * r * r));
       if (s.color_state[i] == valid_state && s.color_confidence[i] > 0) {
@@ -51,6 +47,16 @@ MeshColourResult ColourMesh(const SurfelIndex& index, const MeshColourOptions& o
       }
       return true;
     });
+    // Only a vertex no disc explains searches the wider fallback radius.
+    std::size_t nearest = std::numeric_limits<std::size_t>::max();
+    if (sum_kc == 0 && sum_under + sum_over == 0) {
+      double nearest_distance = options.fallback_m;
+      index.ForEachNear(x, options.fallback_m, [&](std::size_t i) {
+        const double d = DistanceToSurfelDisc(s, i, x);
+        if (d <= nearest_distance) nearest_distance = d, nearest = i;
+        return true;
+      });
+    }
     std::uint8_t state = static_cast<std::uint8_t>(SurfelPlyColourState::kUnderexposed);
     if (sum_kc > 0) {
       state = valid_state;
