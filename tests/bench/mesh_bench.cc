@@ -205,6 +205,7 @@ int main(int argc, char** argv) {
       for (const Eigen::Vector3d& v : raw.vertices) pm.positions.push_back(v.cast<float>());
       pm.ResizeVertices(pm.positions.size());
       pm.triangles = raw.triangles;
+      pm.color_state.assign(pm.vertex_count(), 1);  // no colour: the radiance error is n/a
       const MeshEvaluation e = EvaluateMesh(camera->scene(), pm, &seen);
       std::printf("Open3D Poisson depth %s (+5%% density trim): %.1f s (CPU %.1f s), peak %.0f MB; far from surfels %s; "
                   "%s\n", depth_arg.c_str(), p.seconds, p.cpu_s, p.peak_mb, Pct(FarFromSurfelsAreaFraction(pm, index, 0.01, 200000)).c_str(),
