@@ -12,6 +12,7 @@
 #include <cstring>
 #include <fstream>
 #include <random>
+#include <sstream>
 
 #include "hdrslam/util/error.h"
 #include "support/test_support.h"
@@ -159,6 +160,48 @@ TEST(MeshPly, RoundTripsAndRejectsBadFiles) {
   std::memcpy(index.data() + index.size() - 4, &huge, 4);
   expect_error(index, "out of range");
   expect_error("ply\nformat ascii 1.0\n", "binary_little_endian");
+}
+
+// docs/formats.md "Mesh PLY": the page's header, with 3 vertices and 1 face of data, reads back; the writer's
+// header has the same element and property lines.
+TEST(MeshPly, ReadsTheHeaderOfDocsFormats) {
+  std::ifstream docs(testing::SourceDir() / "docs/formats.md");
+  std::string text((std::istreambuf_iterator<char>(docs)), {});
+  const std::size_t section = text.find("## Mesh PLY");
+  ASSERT_NE(section, std::string::npos);
+  const std::size_t begin = text.find("```\n", section) + 4, end = text.find("```", begin);
+  const std::string header = text.substr(begin, end - begin);
+  ASSERT_THAT(header, HasSubstr("end_header\n"));
+  std::string bytes = header;
+  for (int v = 0; v < 3; ++v) {
+    const float f[9] = {float(v == 1), float(v == 2), 0, 0, 0, 1, 0.5f, 0.25f, 0.125f};
+    const std::uint8_t rgb[3] = {200, 100, 50};
+    const float confidence = 4;
+    bytes.append(reinterpret_cast<const char*>(f), 36).append(reinterpret_cast<const char*>(rgb), 3);
+    bytes.append(reinterpret_cast<const char*>(&confidence), 4).push_back(0);
+  }
+  const int face[3] = {0, 1, 2};
+  bytes.push_back(3);
+  bytes.append(reinterpret_cast<const char*>(face), 12);
+  const TempDir dir;
+  std::ofstream(dir / "docs.ply", std::ios::binary) << bytes;
+  const ColouredMesh mesh = ReadColouredMeshPly(dir / "docs.ply");
+  ASSERT_EQ(mesh.vertex_count(), 3u);
+  EXPECT_EQ(mesh.triangles, (std::vector<std::array<int, 3>>{{0, 1, 2}}));
+  EXPECT_EQ(mesh.radiance[2], kRadiance);
+  EXPECT_EQ(mesh.comments.size(), 4u);
+  EXPECT_NEAR(mesh.Area(), 0.5, 1e-6);
+  WriteColouredMeshPly(dir / "written.ply", mesh);
+  std::ifstream written(dir / "written.ply", std::ios::binary);
+  std::string again((std::istreambuf_iterator<char>(written)), {});
+  auto properties = [](const std::string& h) {  // the header without its comment lines
+    std::string out;
+    std::istringstream in(h.substr(0, h.find("end_header")));
+    for (std::string line; std::getline(in, line);)
+      if (line.rfind("comment", 0) != 0) out += line + "\n";
+    return out;
+  };
+  EXPECT_EQ(properties(again), properties(header));
 }
 
 TEST(MeshExport, WritesMeshAndReportAtomically) {
