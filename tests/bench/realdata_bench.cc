@@ -54,6 +54,7 @@ struct Run {
   StageTimings mean_ms;  // per frame
   double iterations = 0.0;  // Gauss-Newton iterations per tracked frame
   std::size_t surfels = 0;
+  double bytes_per_surfel = 0.0, chunk_bytes_per_surfel = 0.0;  // allocated: the map's arrays, its block table
   int rejected = 0;
   double ate_rmse_m = 0.0;
   std::vector<StampedPose> trajectory;
@@ -91,6 +92,8 @@ Run RunOnce(const std::vector<StreamFrame>& frames, const CameraInfo& camera, co
   run.mean_ms = {sum.preprocess / n, sum.track / n, sum.fuse / n, sum.predict / n, sum.control / n, sum.total / n};
   run.iterations = tracked > 0 ? static_cast<double>(iterations) / tracked : 0.0;
   run.surfels = slam.map().size();
+  run.bytes_per_surfel = static_cast<double>(slam.map().capacity_bytes()) / std::max<std::size_t>(run.surfels, 1);
+  run.chunk_bytes_per_surfel = static_cast<double>(slam.map().bookkeeping_bytes()) / std::max<std::size_t>(run.surfels, 1);
   run.ate_rmse_m = EvaluateTrajectory(run.trajectory, truth).ate_m.rmse;
   return run;
 }
@@ -318,6 +321,11 @@ int main(int argc, char** argv) {
                 MedianOf(list, [](const Run& r) { return static_cast<double>(r.surfels); }),
                 MedianOf(list, [](const Run& r) { return static_cast<double>(r.rejected); }),
                 1e3 * MedianOf(list, [](const Run& r) { return r.ate_rmse_m; }));
+  }
+  {
+    const Run& run = by_threads.begin()->second.front();
+    std::printf("map: %.1f bytes per surfel allocated (%zu payload), %.2f for the block table\n", run.bytes_per_surfel,
+                SurfelMap::kBytesPerSurfel, run.chunk_bytes_per_surfel);
   }
   std::printf("best of the runs, per frame (the same frames' fastest run; less sensitive to other work):\n");
   for (const auto& [threads, list] : by_threads) {

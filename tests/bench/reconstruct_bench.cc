@@ -51,6 +51,7 @@ struct RunResult {
   std::vector<Eigen::Vector3f> all_positions;  // every surfel, stable or not (--explain-completeness)
   std::vector<std::uint8_t> all_valid;
   std::size_t surfels = 0;
+  double bytes_per_surfel = 0.0, chunk_bytes_per_surfel = 0.0;  // allocated: the map's arrays, its block table
   int rejected = 0;
   double seconds = 0.0;  // ProcessFrame only
   std::vector<StageTimings> timings;
@@ -61,6 +62,8 @@ struct RunResult {
 void Collect(const DenseSlam& slam, RunResult* run) {
   const SurfelMap& map = slam.map();
   run->surfels = map.size();
+  run->bytes_per_surfel = static_cast<double>(map.capacity_bytes()) / std::max<std::size_t>(map.size(), 1);
+  run->chunk_bytes_per_surfel = static_cast<double>(map.bookkeeping_bytes()) / std::max<std::size_t>(map.size(), 1);
   for (std::size_t i = 0; i < map.size(); ++i) {
     run->all_positions.emplace_back(map.x[i], map.y[i], map.z[i]);
     run->all_valid.push_back(map.colour[i].valid() ? 1 : 0);
@@ -459,8 +462,8 @@ int main(int argc, char** argv) {
   }
 
   if (throughput) {
-    std::printf("%-10s %8s %8s %8s %8s %8s %8s %8s %8s %10s %8s\n", "size", "frames/s", "prep ms", "track ms",
-                "GN iter", "fuse ms", "pred ms", "ctrl ms", "total ms", "surfels", "B/surfel");
+    std::printf("%-10s %8s %8s %8s %8s %8s %8s %8s %8s %10s %8s %8s\n", "size", "frames/s", "prep ms", "track ms",
+                "GN iter", "fuse ms", "pred ms", "ctrl ms", "total ms", "surfels", "B/surfel", "B/chunk");
     for (const double scale : {1.0, 0.5}) {
       if (scale != 1.0 && !half_size) continue;
       const CameraInfo info = bench::BenchCamera(static_cast<int>(c.width * scale), static_cast<int>(c.height * scale));
@@ -471,20 +474,24 @@ int main(int argc, char** argv) {
       std::vector<StageTimings> timings;
       std::vector<double> iterations;
       std::size_t surfels = 0;
+      double bytes = 0.0, chunk_bytes = 0.0;
       for (int r = 0; r < c.runs; ++r) {
         const RunResult run = RunPreloaded("throughput", source, frames, options, truth_poses[0]);
         fps.push_back(c.frames / run.seconds);
         timings.insert(timings.end(), run.timings.begin(), run.timings.end());
         iterations.insert(iterations.end(), run.iterations.begin(), run.iterations.end());
         surfels = run.surfels;
+        bytes = run.bytes_per_surfel;
+        chunk_bytes = run.chunk_bytes_per_surfel;
       }
       const StageTimings t = MedianTimings(timings);
-      std::printf("%4dx%-5d %8.2f %8.2f %8.2f %8.0f %8.2f %8.2f %8.2f %8.2f %10zu %8zu\n", info.width, info.height,
-                  Median(fps), t.preprocess, t.track, Median(iterations), t.fuse, t.predict, t.control, t.total, surfels,
-                  SurfelMap::kBytesPerSurfel);
+      std::printf("%4dx%-5d %8.2f %8.2f %8.2f %8.0f %8.2f %8.2f %8.2f %8.2f %10zu %8.1f %8.2f\n", info.width,
+                  info.height, Median(fps), t.preprocess, t.track, Median(iterations), t.fuse, t.predict, t.control,
+                  t.total, surfels, bytes, chunk_bytes);
     }
     std::printf("(frames/s: median of %d runs over preloaded frames; ms and GN iter (Gauss-Newton iterations of the\n"
-                " tracking, all levels): median per frame over all runs; bar >= 15\n"
+                " tracking, all levels): median per frame over all runs; B/surfel: the map's arrays' allocated\n"
+                " capacity / surfels (48 payload), B/chunk: its block table's; bar >= 15\n"
                 " frames/s at 640x480, goal 30)\n",
                 c.runs);
   }

@@ -2,9 +2,10 @@
 // follows the mapped area or the sequence's length.
 //  1. Map growth: the benchmark office (calib_data/bench/reconstruct_bench.yaml) run through DenseSlam for
 //     `--frames N` frames at 320x240; the map is then grown to 1e6, 3e6 and 1e7 surfels with copies of itself
-//     lifted 100 m, 200 m, ... above the room (out of every view, as a larger mapped area would be), and the next
-//     frame's FuseFrame (on a copy of the map, not timed) and PredictView are timed on each: minimum of
-//     `--repeat R`. Printed: surfels, in view, ms per stage, map bytes, peak resident memory.
+//     lifted 100 m, 200 m, ... above the room and copies of the surfels in view rotated just outside the view
+//     (Grown), and the next frame's fusion (on a copy of the map, not timed) and prediction are timed on each:
+//     minimum of `--repeat R`, with the map's block table and, in the same run, without it (every surfel
+//     visited). Printed: surfels, in view, ms per stage, bytes per surfel (arrays, block table), peak memory.
 //  2. Revisits: `--long-frames L` frames (default 5000) of the office's hand-held path, which wanders around one
 //     spot keeping the room's centre in view, at 320x240; the surfel count and frames/s every `--every K` frames.
 //     No duplicate surfels on revisits means the count levels off once the room is mapped.
@@ -13,6 +14,7 @@
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -27,6 +29,8 @@
 #include "hdrslam/util/logging.h"
 #include "hdrslam/util/timer.h"
 
+#include <spdlog/fmt/fmt.h>
+
 namespace {
 using namespace hdrslam;
 
@@ -36,17 +40,102 @@ double PeakMemoryMib() {
   return usage.ru_maxrss / 1024.0;
 }
 
-// `base` repeated until the map holds at least `target` surfels, copy k lifted by 100 k metres.
-SurfelMap Grown(const SurfelMap& base, std::size_t target) {
+// The surfels of `map` whose point projects into the image at `world_from_camera` (camera frame).
+std::vector<std::size_t> InViewSurfels(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera,
+                                       const Intrinsics& k) {
+  const Eigen::Isometry3f camera_from_world = world_from_camera.inverse().cast<float>();
+  std::vector<std::size_t> in_view;
+  for (std::size_t i = 0; i < map.size(); ++i) {
+    const Eigen::Vector3f p = camera_from_world * Eigen::Vector3f(map.x[i], map.y[i], map.z[i]);
+    if (!(p.z() > 0.0f)) continue;
+    const float u = k.fx * p.x() / p.z() + k.cx, v = k.fy * p.y() / p.z() + k.cy;
+    if (u > -0.5f && v > -0.5f && u < k.width - 0.5f && v < k.height - 0.5f) in_view.push_back(i);
+  }
+  return in_view;
+}
+
+// `base` grown to `target` surfels with copies out of every view as a larger mapped area would hold them: in
+// turn, the whole base lifted 100 m, 200 m, ... (far away), and the surfels in view rotated about the camera's
+// vertical axis through its centre past the edge of the field of view by 3, 10, 17, ... degrees, left and right
+// (beside, up to behind the camera), or about its horizontal axis past the top and bottom edges (above, below):
+// each of those slots once, so that the space around the view is as dense as the view; once they are used up,
+// far copies only. The nearest lie just outside the frustum, inside the 5-degree, 10 cm candidate margin.
+SurfelMap Grown(const SurfelMap& base, std::size_t target, const Eigen::Isometry3d& world_from_camera,
+                const Intrinsics& k) {
   SurfelMap map = base;
-  map.Reserve(target + base.size());
-  for (int copy = 1; map.size() < target; ++copy)
-    for (std::size_t i = 0; i < base.size() && map.size() < target; ++i) {
-      Surfel s = base.Get(i);
-      s.position.z() += 100.0f * copy;
-      map.Add(s);
+  map.Reserve(target);
+  const std::vector<std::size_t> in_view = InViewSurfels(base, world_from_camera, k);
+  const double hfov = 2.0 * std::atan(0.5 * k.width / k.fx), vfov = 2.0 * std::atan(0.5 * k.height / k.fy);
+  const double degree = M_PI / 180.0;
+  std::vector<Eigen::Isometry3f> slots;  // the rotations just outside the view, nearest first
+  for (int j = 0;; ++j) {
+    bool any = false;
+    for (const bool about_y : {true, false}) {
+      const double fov = about_y ? hfov : vfov, angle = fov + (3.0 + 7.0 * j) * degree;
+      if (angle > M_PI) continue;
+      any = true;
+      for (const double sign : {1.0, -1.0}) {
+        const Eigen::Vector3d axis = about_y ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX();
+        const Eigen::Isometry3d rotation(Eigen::AngleAxisd(sign * angle, axis));
+        slots.push_back((world_from_camera * rotation * world_from_camera.inverse()).cast<float>());
+      }
     }
+    if (!any) break;
+  }
+  auto add = [&](std::size_t i, const Eigen::Isometry3f& motion) {
+    Surfel s = base.Get(i);
+    s.position = motion * s.position;
+    s.normal = motion.linear() * s.normal;
+    map.Add(s);
+  };
+  std::size_t slot = 0;
+  for (int copy = 1; map.size() < target; ++copy) {
+    if (copy % 2 == 0 && slot < slots.size()) {
+      for (std::size_t i : in_view) {
+        if (map.size() >= target) break;
+        add(i, slots[slot]);
+      }
+      ++slot;
+      continue;
+    }
+    const Eigen::Isometry3f lift(Eigen::Translation3f(0.0f, 0.0f, 100.0f * copy));
+    for (std::size_t i = 0; i < base.size() && map.size() < target; ++i) add(i, lift);
+  }
   return map;
+}
+
+struct StageMs {
+  double fuse = 1e30, predict = 1e30;
+  int in_view = 0;
+  double bytes_per_surfel = 0.0, chunk_bytes_per_surfel = 0.0;  // of the fused map
+};
+
+// Fuse (the next frame, on a copy of `grown` with the growth policy's room, as a running map has) and predict,
+// min of `repeat`, with the map's block table (out[0]) and without it (out[1], every surfel visited, as before
+// issue 22), the two alternating so that other work on the machine weighs on both alike.
+void TimeStages(const SurfelMap& grown, const Frame& frame, const Eigen::Isometry3d& pose, const Intrinsics& k,
+                const SlamOptions& used, int repeat, StageMs out[2]) {
+  ModelPrediction prediction;
+  Fuser fusers[2] = {Fuser(used.fusion), Fuser(used.fusion)};  // each mode's buffers, warm after the first repeat
+  ViewPredictor predictors[2] = {ViewPredictor(used.prediction, true), ViewPredictor(used.prediction, true)};
+  for (int r = 0; r < repeat; ++r)
+    for (int mode = 0; mode < 2; ++mode) {
+      StageMs& ms = out[mode];
+      Fuser& fuser = fusers[mode];
+      ViewPredictor& predictor = predictors[mode];
+      SurfelMap map = grown;
+      map.SetChunked(mode == 0);
+      map.ReserveForGrowth(map.size() + 4096);  // (SurfelMap::ReserveForGrowth)
+      Timer timer;
+      fuser.Fuse(frame, pose, frame.index, &map);
+      ms.fuse = std::min(ms.fuse, timer.ElapsedSeconds() * 1e3);
+      timer.Restart();
+      predictor.Predict(map, pose, k, frame.index, &prediction);
+      ms.predict = std::min(ms.predict, timer.ElapsedSeconds() * 1e3);
+      ms.in_view = prediction.surfels_in_view;
+      ms.bytes_per_surfel = static_cast<double>(map.capacity_bytes()) / map.size();
+      ms.chunk_bytes_per_surfel = static_cast<double>(map.bookkeeping_bytes()) / map.size();
+    }
 }
 
 void MapGrowth(const bench::BenchConfig& config, int frames, int repeat) {
@@ -63,36 +152,34 @@ void MapGrowth(const bench::BenchConfig& config, int frames, int repeat) {
   const Preprocessor preprocessor(info, camera->response().ToInverseResponse(), camera->vignetting(), used.preprocess);
   const Frame frame = preprocessor.Process(next);
   const TrackingResult tracked = TrackFrame(frame, slam.prediction(), slam.world_from_camera(), used.tracking);
+  const Eigen::Isometry3d& pose = tracked.world_from_camera;
 
-  std::printf("1. map growth at %dx%d: the office after %d frames, grown with out-of-view copies; min of %d\n",
+  std::printf("1. map growth at %dx%d: the office after %d frames, grown with copies far away and just outside the\n"
+              "   view (beside, behind, above, below); min of %d; chunked map (block table) and every surfel visited\n",
               info.width, info.height, frames, repeat);
-  std::printf("%12s %10s %10s %11s %11s %10s %12s\n", "surfels", "in view", "fuse ms", "predict ms", "fuse+pred",
-              "map MiB", "peak RSS MiB");
+  std::printf("%10s %8s %9s %9s %9s %14s %9s %9s %14s %8s %7s %8s\n", "surfels", "in view", "fuse ms", "pred ms",
+              "fuse+pred", "(x small map)", "all fuse", "all pred", "all fuse+pred", "B/surfel", "B/chunk", "peak MiB");
   std::vector<std::size_t> targets = {slam.map().size()};
   for (std::size_t t : {std::size_t{1000000}, std::size_t{3000000}, std::size_t{10000000}})
     if (t > slam.map().size()) targets.push_back(t);
-  double first_total = 0.0;
+  double first_chunked = 0.0, first_all = 0.0;
   for (std::size_t target : targets) {
-    const SurfelMap grown = Grown(slam.map(), target);
-    double fuse_ms = 1e30, predict_ms = 1e30;
-    ModelPrediction prediction;
-    Fuser fuser(used.fusion);
-    ViewPredictor predictor(used.prediction);
-    for (int r = 0; r < repeat; ++r) {
-      SurfelMap map = grown;
-      Timer timer;
-      fuser.Fuse(frame, tracked.world_from_camera, frame.index, &map);
-      fuse_ms = std::min(fuse_ms, timer.ElapsedSeconds() * 1e3);
-      timer.Restart();
-      predictor.Predict(map, tracked.world_from_camera, slam.intrinsics(), frame.index, &prediction);
-      predict_ms = std::min(predict_ms, timer.ElapsedSeconds() * 1e3);
-    }
-    if (first_total == 0.0) first_total = fuse_ms + predict_ms;
-    std::printf("%12zu %10d %10.2f %11.2f %6.2f (x%.2f) %10.1f %12.0f\n", grown.size(), prediction.surfels_in_view,
-                fuse_ms, predict_ms, fuse_ms + predict_ms, (fuse_ms + predict_ms) / first_total,
-                grown.bytes() / 1048576.0, PeakMemoryMib());
+    const SurfelMap grown = Grown(slam.map(), target, pose, slam.intrinsics());
+    StageMs modes[2];
+    TimeStages(grown, frame, pose, slam.intrinsics(), used, repeat, modes);
+    const StageMs& chunked = modes[0];
+    const StageMs& all = modes[1];
+    const double total = chunked.fuse + chunked.predict, total_all = all.fuse + all.predict;
+    if (first_chunked == 0.0) first_chunked = total, first_all = total_all;
+    std::printf("%10zu %8d %9.2f %9.2f %9.2f %14s %9.2f %9.2f %14s %8.1f %7.2f %8.0f\n", grown.size(),
+                chunked.in_view, chunked.fuse, chunked.predict, total, fmt::format("(x{:.2f})", total / first_chunked).c_str(),
+                all.fuse, all.predict, fmt::format("{:.2f} (x{:.2f})", total_all, total_all / first_all).c_str(),
+                chunked.bytes_per_surfel, chunked.chunk_bytes_per_surfel, PeakMemoryMib());
+    if (chunked.in_view != all.in_view) std::printf("   !! in view differs: %d chunked, %d all\n", chunked.in_view, all.in_view);
   }
-  std::printf("(x: fuse+predict relative to the first row; the surfels in view stay the same)\n\n");
+  std::printf("(x: fuse+predict relative to the first row, whose surfels in view every row shares; all: the same map\n"
+              " without its block table; B/surfel: the fused map's arrays' allocated capacity / its\n"
+              " surfels, B/chunk: its block table's)\n\n");
 }
 
 void Revisits(const bench::BenchConfig& config, int frames, int every) {

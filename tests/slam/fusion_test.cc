@@ -246,6 +246,7 @@ TEST(Fuser, IndexCandidatesOfThePreviousPredictionGiveTheSameMap) {
   Fuser fuser{FusionOptions{}};
   ViewPredictor predictor(PredictionOptions{}, /*keep_index_candidates=*/true);
   SurfelMap map;
+  map.SetChunked(false);  // candidates are kept of maps without a block table (a chunked map culls its blocks)
   ModelPrediction prediction;
   int covered = 0;
   for (int f = 0; f < frames; ++f) {

@@ -126,6 +126,7 @@ TEST(IndexCandidates, GiveTheWholeMapsIndexMapAtAnyPoseWithinTheMargins) {
     s.weight = 1.0f + unit(rng);
     map.Add(s);
   }
+  map.SetChunked(false);  // candidates are kept of maps without a block table (a chunked map culls its blocks)
   const Eigen::Isometry3d culled_at = Eigen::Isometry3d::Identity();
   ViewPredictor predictor(PredictionOptions{}, /*keep_index_candidates=*/true);
   EXPECT_EQ(predictor.index_candidates(), nullptr);  // none before the first prediction

@@ -107,7 +107,10 @@ struct Fuser::Workspace {
   std::vector<std::uint32_t> bucket_cursor;  // row chunks x surfel buckets, scratch
   std::vector<std::uint32_t> merge_pixel;    // the merged pixels (v << 16 | u), by surfel bucket
   std::vector<std::uint32_t> merge_surfel;   // their surfels
-  std::vector<std::uint8_t> keep;
+  std::vector<std::uint8_t> keep;   // per surfel, 1 between frames (only the dropped ones are 0, until Compact)
+  std::vector<std::size_t> violations, first_violation;  // per index band: free-space violations, the lowest
+  std::vector<std::uint32_t> changed_blocks;             // the map's blocks that the merges changed
+  std::vector<std::size_t> stale, first_stale;           // per removal task: stale unstable surfels, the lowest
   std::vector<int> row_band_first;  // bands of rows for the row loops (ForEachRow)
   std::unique_ptr<NormalGateTable> gate;  // of the options, made once
 };
@@ -303,12 +306,14 @@ void Associate(const FusePass& pass) {
 // eight neighbours (so silhouettes, holes and grazing surfaces never remove anything). Marks them in w.keep.
 void MarkFreeSpaceViolations(const FusePass& pass) {
   Fuser::Workspace& w = pass.w;
-  w.keep.assign(pass.old_size, 1);
+  w.keep.resize(pass.old_size, 1);  // all 1 (RemoveSurfels restores them)
   const int ss = pass.options.index_supersample, width = pass.width, height = pass.height;
   const float stable_weight = pass.options.stable_weight, depth_gate = pass.depth_gate;
   const auto& row_offset = w.index.row_offset;
   const auto& index_entries = w.index.sorted;
-  internal::ForEachIndexBand(w.index, pass.threads, [&](int first_row, int end_row) {
+  w.violations.assign(w.index.bands, 0);
+  w.first_violation.assign(w.index.bands, SurfelMap::kFind);
+  internal::ForEachBandOf(w.index.bands, w.index.band_first_row, pass.threads, [&](int band, int first_row, int end_row) {
     for (int cell_row = first_row; cell_row < end_row; ++cell_row) {
       const int v = cell_row / ss;
       if (v < 1 || v >= height - 1) continue;
@@ -328,7 +333,11 @@ void MarkFreeSpaceViolations(const FusePass& pass) {
             }
           }
         }
-        if (violated) w.keep[e.surfel] = 0;
+        if (violated) {  // a surfel has one cell of the index map: counted once
+          w.keep[e.surfel] = 0;
+          ++w.violations[band];
+          w.first_violation[band] = std::min(w.first_violation[band], static_cast<std::size_t>(e.surfel));
+        }
       }
     }
   });
@@ -523,6 +532,7 @@ int AddSurfels(const FusePass& pass, const WorldFromCamera& camera) {
     running += count;
   }
   const std::size_t grown = pass.old_size + static_cast<std::size_t>(running);
+  map->ReserveForGrowth(grown);
   for (auto* a : {&map->x, &map->y, &map->z, &map->nx, &map->ny, &map->nz, &map->radius, &map->weight}) a->resize(grown);
   map->colour.resize(grown);
   map->created.resize(grown);
@@ -557,8 +567,34 @@ int AddSurfels(const FusePass& pass, const WorldFromCamera& camera) {
   return running;
 }
 
-// Remove: unstable surfels not updated for more than unstable_max_age_frames, and the free-space violations
-// (w.keep). Returns the number removed.
+// The map's block table after merge and add: the blocks of the merged surfels (the merges come by bucket of
+// 1024 surfels, 16 blocks, so a 16-bit mask per bucket lists them in order) and the new surfels.
+void UpdateBounds(const FusePass& pass, std::uint32_t merges) {
+  Fuser::Workspace& w = pass.w;
+  w.changed_blocks.clear();
+  constexpr int kBlocksPerBucket = 1 << (kBucketShift - static_cast<int>(SurfelMap::kBlockShift));
+  static_assert(kBlocksPerBucket <= 32, "a bucket's blocks in a 32-bit mask");
+  std::uint32_t bucket = 0, mask = 0;
+  auto flush = [&] {
+    for (std::uint32_t bits = mask; bits != 0; bits &= bits - 1)
+      w.changed_blocks.push_back(bucket * kBlocksPerBucket + static_cast<std::uint32_t>(__builtin_ctz(bits)));
+    mask = 0;
+  };
+  for (std::uint32_t m = 0; m < merges; ++m) {
+    const std::uint32_t s = w.merge_surfel[m];
+    if (s >> kBucketShift != bucket) {
+      flush();
+      bucket = s >> kBucketShift;
+    }
+    mask |= std::uint32_t{1} << ((s >> SurfelMap::kBlockShift) & (kBlocksPerBucket - 1));
+  }
+  flush();
+  pass.map->BlocksChanged(w.changed_blocks);
+  pass.map->BoundsChanged(pass.old_size, pass.map->size());
+}
+
+// Remove: unstable surfels not updated for more than unstable_max_age_frames (only the map's groups and blocks
+// that hold one: SurfelBounds::unstable_seen), and the free-space violations (w.keep). Returns the number removed.
 int RemoveSurfels(const FusePass& pass, int frame_index) {
   Fuser::Workspace& w = pass.w;
   SurfelMap* map = pass.map;
@@ -566,18 +602,47 @@ int RemoveSurfels(const FusePass& pass, int frame_index) {
   w.keep.resize(grown, 1);
   const long long oldest = static_cast<long long>(frame_index) - pass.options.unstable_max_age_frames;
   const float stable_weight = pass.options.stable_weight;
-  const std::size_t old_size = pass.old_size, chunks = 64;
+  const std::size_t old_size = pass.old_size, tasks = 64;
+  const std::vector<SurfelBounds>& groups = map->groups();
+  const std::vector<SurfelBounds>& blocks = map->blocks();
+  const std::size_t old_groups = (old_size + (std::size_t{1} << (SurfelMap::kBlockShift + SurfelMap::kGroupShift)) - 1) >>
+                                 (SurfelMap::kBlockShift + SurfelMap::kGroupShift);
+  w.stale.assign(tasks, 0);
+  w.first_stale.assign(tasks, SurfelMap::kFind);
+  auto scan = [&](std::size_t task, std::size_t first, std::size_t end) {
+    for (std::size_t i = first; i < end; ++i)
+      if (map->weight[i] < stable_weight && static_cast<long long>(map->last_seen[i]) < oldest && w.keep[i]) {
+        w.keep[i] = 0;
+        ++w.stale[task];
+        w.first_stale[task] = std::min(w.first_stale[task], i);
+      }
+  };
   ParallelFor(
-      0, chunks,
-      [&](std::size_t c) {
-        for (std::size_t i = old_size * c / chunks, end = old_size * (c + 1) / chunks; i < end; ++i)
-          if (map->weight[i] < stable_weight && static_cast<long long>(map->last_seen[i]) < oldest) w.keep[i] = 0;
+      0, tasks,
+      [&](std::size_t task) {
+        for (std::size_t g = old_groups * task / tasks, g_end = old_groups * (task + 1) / tasks; g < g_end; ++g) {
+          if (!(static_cast<long long>(groups[g].unstable_seen) < oldest)) continue;
+          for (std::size_t b = g << SurfelMap::kGroupShift, b_end = std::min(blocks.size(), (g + 1) << SurfelMap::kGroupShift);
+               b < b_end; ++b) {
+            if (!(static_cast<long long>(blocks[b].unstable_seen) < oldest)) continue;
+            scan(task, b << SurfelMap::kBlockShift, std::min(old_size, (b + 1) << SurfelMap::kBlockShift));
+          }
+        }
+        // The surfels the block table does not cover (none, unless the map is not chunked).
+        const std::size_t covered = std::min(map->covered(), old_size), rest = old_size - covered;
+        scan(task, covered + rest * task / tasks, covered + rest * (task + 1) / tasks);
       },
       pass.threads);
-  const std::size_t kept = static_cast<std::size_t>(std::count(w.keep.begin(), w.keep.end(), 1));
-  const int removed = static_cast<int>(grown - kept);
-  if (removed > 0) map->Compact(w.keep);
-  return removed;
+  std::size_t removed = 0, first = SurfelMap::kFind;
+  for (std::size_t t = 0; t < tasks; ++t) removed += w.stale[t], first = std::min(first, w.first_stale[t]);
+  for (std::size_t b = 0; b < w.violations.size(); ++b)
+    removed += w.violations[b], first = std::min(first, w.first_violation[b]);
+  if (removed > 0) {
+    map->Compact(w.keep, first);
+    std::fill(w.keep.begin() + static_cast<std::ptrdiff_t>(first), w.keep.end(), 1);  // all 1 again
+    w.keep.resize(map->size());
+  }
+  return static_cast<int>(removed);
 }
 
 }  // namespace
@@ -625,6 +690,9 @@ FusionStats Fuser::Fuse(const Frame& frame, const Eigen::Isometry3d& world_from_
                         SurfelMap* map, const internal::IndexCandidates* candidates) {
   HDRSLAM_CHECK(map != nullptr, "FuseFrame: no map");
   CheckFrame(frame, options_, frame_index);
+  // The block table covering every surfel, its unstable_seen by this fusion's stable weight.
+  map->SetStableWeight(options_.stable_weight);
+  map->BoundsChanged(map->covered(), map->size());
   Workspace& w = *workspace_;
   FusePass pass{frame, options_, map, w, *w.gate};
   pass.now = static_cast<std::uint32_t>(frame_index);
@@ -645,6 +713,7 @@ FusionStats Fuser::Fuse(const Frame& frame, const Eigen::Isometry3d& world_from_
   MergeSurfels(pass, camera, merges);  // 4.
   stats.merged = static_cast<int>(merges);
   stats.added = AddSurfels(pass, camera);            // 5.
+  UpdateBounds(pass, merges);
   stats.removed = RemoveSurfels(pass, frame_index);  // 6.
   return stats;
 }

@@ -59,6 +59,7 @@ struct ViewCamera {
 
 // The buffers of the steps, reused from frame to frame (no allocation once warm).
 struct ViewPredictor::Workspace {
+  internal::VisibleRanges ranges;   // the map's blocks that can reach the view (or fusion's candidates)
   internal::ChunkedEntries<Splat> list;
   internal::BandBins bins;          // the list's entries by row band
   std::vector<internal::ConicBlock> blocks;  // per cull chunk
@@ -97,60 +98,70 @@ std::size_t ProjectConics(internal::ConicBlock* block, int count, const internal
 // per surfel, then the conics of a block of the surfels that passed (ConicBlock, kernels/splat_conics_kernel.h),
 // then their boxes. Where fusion's candidates are kept, every surfel inside the widened frustum of
 // IndexCandidates is noted too, from the same camera-frame point (the one pass over the map of this frame).
-void Cull(const SurfelMap& map, const ViewCamera& camera, int current_frame, const PredictionOptions& options,
-          bool keep_candidates, ViewPredictor::Workspace* workspace) {
+void Cull(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics,
+          const ViewCamera& camera, int current_frame, const PredictionOptions& options, bool keep_candidates,
+          ViewPredictor::Workspace* workspace) {
   ViewPredictor::Workspace& w = *workspace;
+  // A sphere is culled when it lies beyond a side plane by more than its radius (x 1.01) plus a pixel at its
+  // depth, which covers any rounding in the ellipse extents by orders of magnitude.
+  const float cull_margin = 1.01f;
+  const float max_depth = options.max_depth_m, stable_weight = options.stable_weight;
+  // The blocks of the map that can hold a surfel this pass draws (candidates are kept of maps without blocks
+  // only, where every surfel is visited).
+  const internal::FrustumBoxCull box_cull(world_from_camera, intrinsics);
+  internal::CollectVisibleRanges(
+      map, [&](const SurfelBounds& b) { return box_cull.MayPredict(b, kNearM, max_depth, cull_margin, camera.cull_pixel); },
+      &w.ranges);
+  const internal::VisibleRanges& ranges = w.ranges;
   const std::size_t chunks = internal::CollectChunkCount(options.num_threads);
   w.blocks.resize(chunks);
   if (keep_candidates) {
-    if (w.candidate_chunks.size() < map.size()) w.candidate_chunks.resize(map.size());
+    if (w.candidate_chunks.size() < ranges.total()) w.candidate_chunks.resize(ranges.total());
     w.candidate_count.assign(chunks, 0);
   }
   const internal::ImageBounds bounds{camera.fx, camera.fy, camera.cx, camera.cy, camera.width - 1.0f,
                                      camera.height - 1.0f};
-  const float max_depth = options.max_depth_m, stable_weight = options.stable_weight;
   const long long oldest_recent = static_cast<long long>(current_frame) - options.recent_frames;
-  // A sphere is culled when it lies beyond a side plane by more than its radius (x 1.01) plus a pixel at its
-  // depth, which covers any rounding in the ellipse extents by orders of magnitude.
-  const float cull_margin = 1.01f;
   const Eigen::Matrix3f& r = camera.r;
   const Eigen::Vector3f& t = camera.t;
-  internal::CollectChunks(map.size(), options.num_threads, &w.list,
+  internal::CollectChunks(ranges.total(), options.num_threads, &w.list,
                           [&](std::size_t chunk, std::size_t first, std::size_t last, Splat* splats, std::uint32_t* rows) {
     internal::ConicBlock& q = w.blocks[chunk];
     std::uint32_t* candidates = w.candidate_chunks.data() + first;
     std::size_t kept = 0, candidate_count = 0;
     int count = 0;
-    for (std::size_t i = first; i < last; ++i) {
+    ranges.ForEach(first, last, [&](std::size_t i) {
       if (keep_candidates) {
         const float z = r(2, 0) * map.x[i] + r(2, 1) * map.y[i] + r(2, 2) * map.z[i] + t.z();
         const float x = r(0, 0) * map.x[i] + r(0, 1) * map.y[i] + r(0, 2) * map.z[i] + t.x();
         const float y = r(1, 0) * map.x[i] + r(1, 1) * map.y[i] + r(1, 2) * map.z[i] + t.y();
         if (camera.frustum.InsideCandidateMargin(x, y, z)) candidates[candidate_count++] = static_cast<std::uint32_t>(i);
       }
-      if (!(map.weight[i] >= stable_weight || static_cast<long long>(map.last_seen[i]) >= oldest_recent)) continue;
+      if (!(map.weight[i] >= stable_weight || static_cast<long long>(map.last_seen[i]) >= oldest_recent)) return;
       const float radius = map.radius[i];
-      if (!(radius > 0.0f)) continue;
+      if (!(radius > 0.0f)) return;
       const float z = r(2, 0) * map.x[i] + r(2, 1) * map.y[i] + r(2, 2) * map.z[i] + t.z();
-      if (!(z > kNearM && z <= max_depth)) continue;
+      if (!(z > kNearM && z <= max_depth)) return;
       const float x = r(0, 0) * map.x[i] + r(0, 1) * map.y[i] + r(0, 2) * map.z[i] + t.x();
       const float y = r(1, 0) * map.x[i] + r(1, 1) * map.y[i] + r(1, 2) * map.z[i] + t.y();
       // Most surfels in front of the camera lie outside its field of view: reject those whose bounding sphere
-      // (with a margin) is outside one of the four side planes before computing their conic. Only a sphere in
-      // front of the camera's plane is tested, where the disc's projection is the ellipse whose extents decide
-      // below, so exactly the same surfels are drawn as without the test.
-      if (z > radius) {
+      // (with a margin) is outside one of the four side planes before computing their conic. No pixel changes:
+      // a pixel takes a disc only where its ray meets it in front of the camera (inverse depth above min_inv_z >
+      // 0, the disc facing the camera), a point inside the frustum. (Before issue 22 only spheres in front of the
+      // camera's plane were tested; a sphere across it, outside the frustum, then cost a conic and could count
+      // in surfels_in_view with a box that no pixel takes: those no longer count.)
+      {
         const float reach = cull_margin * radius + z * camera.cull_pixel;
         const internal::ViewFrustum& planes = camera.frustum;
         if (planes.left[0] * x + planes.left[1] * z < -reach || planes.right[0] * x + planes.right[1] * z < -reach ||
             planes.top[0] * y + planes.top[1] * z < -reach || planes.bottom[0] * y + planes.bottom[1] * z < -reach)
-          continue;
+          return;
       }
       const float nx = r(0, 0) * map.nx[i] + r(0, 1) * map.ny[i] + r(0, 2) * map.nz[i];
       const float ny = r(1, 0) * map.nx[i] + r(1, 1) * map.ny[i] + r(1, 2) * map.nz[i];
       const float nz = r(2, 0) * map.nx[i] + r(2, 1) * map.ny[i] + r(2, 2) * map.nz[i];
       const float plane = nx * x + ny * y + nz * z;
-      if (!(plane < 0.0f)) continue;  // the normal faces away: the back of a surface
+      if (!(plane < 0.0f)) return;  // the normal faces away: the back of a surface
       q.x[count] = x;
       q.y[count] = y;
       q.z[count] = z;
@@ -164,7 +175,7 @@ void Cull(const SurfelMap& map, const ViewCamera& camera, int current_frame, con
         kept += ProjectConics(&q, count, bounds, splats + kept, rows + kept);
         count = 0;
       }
-    }
+    });
     kept += ProjectConics(&q, count, bounds, splats + kept, rows + kept);
     if (keep_candidates) w.candidate_count[chunk] = candidate_count;
     return kept;
@@ -349,9 +360,13 @@ void ViewPredictor::Predict(const SurfelMap& map, const Eigen::Isometry3d& world
   for (int v = 0; v < height; ++v) w.ray_y[v] = (v - intrinsics.cy) / intrinsics.fy;
   const ViewCamera camera(world_from_camera, intrinsics);
 
-  Cull(map, camera, current_frame, options_, keep_index_candidates_, &w);
+  // A chunked map needs no candidates: fusion's index map visits the blocks in its own, exact frustum, fewer
+  // than the candidates' widened one holds (the same index map either way).
+  const bool keep_candidates = keep_index_candidates_ && !map.chunked();
+  w.candidates.valid = false;
+  Cull(map, world_from_camera, intrinsics, camera, current_frame, options_, keep_candidates, &w);
   prediction->surfels_in_view = static_cast<int>(w.list.total());
-  if (keep_index_candidates_) GatherCandidates(map, world_from_camera, intrinsics, &w);
+  if (keep_candidates) GatherCandidates(map, world_from_camera, intrinsics, &w);
   SplatAndFill(map, options_, &w, prediction);
 
   prediction->world_from_camera = world_from_camera;

@@ -66,8 +66,8 @@ class ViewPredictor {
   // As PredictView.
   void Predict(const SurfelMap& map, const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics,
                int current_frame, ModelPrediction* prediction);
-  // The candidates of the latest Predict (nullptr without keep_index_candidates or before the first Predict);
-  // they describe the map as it was then.
+  // The candidates of the latest Predict (nullptr without keep_index_candidates, before the first Predict, or
+  // when that map was chunked: SurfelMap::chunked); they describe the map as it was then.
   const internal::IndexCandidates* index_candidates() const;
   const PredictionOptions& options() const { return options_; }
 

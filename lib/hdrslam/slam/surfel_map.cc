@@ -1,19 +1,69 @@
-// The surfel map's structure-of-arrays bookkeeping: adding, reading back and compacting surfels.
+// The surfel map's structure-of-arrays bookkeeping: adding, reading back and compacting surfels, and the block
+// table (box, largest radius, oldest unstable last update per block of 64 surfels and per group of 64 blocks)
+// that every change keeps up to date.
 #include "hdrslam/slam/surfel_map.h"
 
 #include <algorithm>
+#include <limits>
 
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
 #include "hdrslam/util/soa.h"
 
 namespace hdrslam {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr std::uint32_t kNoUnstable = std::numeric_limits<std::uint32_t>::max();
+
+SurfelBounds EmptyBoundsValue() { return SurfelBounds{{kInf, kInf, kInf}, {-kInf, -kInf, -kInf}, 0.0f, kNoUnstable}; }
+
+void Include(const SurfelBounds& b, SurfelBounds* into) {
+  for (int a = 0; a < 3; ++a) {
+    into->lo[a] = std::min(into->lo[a], b.lo[a]);
+    into->hi[a] = std::max(into->hi[a], b.hi[a]);
+  }
+  into->max_radius = std::max(into->max_radius, b.max_radius);
+  into->unstable_seen = std::min(into->unstable_seen, b.unstable_seen);
+}
+
+// Surfel i of `map` into `into` (a NaN coordinate leaves the box as it was: such a surfel is never drawn or
+// projected, as every test on it fails).
+inline void IncludeSurfel(const SurfelMap& map, std::size_t i, float stable_weight, SurfelBounds* into) {
+  const float p[3] = {map.x[i], map.y[i], map.z[i]};
+  for (int a = 0; a < 3; ++a) {
+    into->lo[a] = std::min(into->lo[a], p[a]);
+    into->hi[a] = std::max(into->hi[a], p[a]);
+  }
+  into->max_radius = std::max(into->max_radius, map.radius[i]);
+  if (map.weight[i] < stable_weight) into->unstable_seen = std::min(into->unstable_seen, map.last_seen[i]);
+}
+
+}  // namespace
 
 void SurfelMap::Reserve(std::size_t n) {
   for (auto* v : {&x, &y, &z, &nx, &ny, &nz, &radius, &weight}) v->reserve(n);
   colour.reserve(n);
   created.reserve(n);
   last_seen.reserve(n);
+  blocks_.reserve((n >> kBlockShift) + 1);
+  groups_.reserve((n >> (kBlockShift + kGroupShift)) + 1);
+}
+
+void SurfelMap::ReserveForGrowth(std::size_t n) {
+  if (x.capacity() >= n) return;
+  Reserve(std::max(n, size() + size() / 16 + 4096));
+}
+
+std::size_t SurfelMap::capacity_bytes() const {
+  std::size_t bytes = colour.capacity() * sizeof(HdrColour) +
+                      (created.capacity() + last_seen.capacity()) * sizeof(std::uint32_t);
+  for (const auto* v : {&x, &y, &z, &nx, &ny, &nz, &radius, &weight}) bytes += v->capacity() * sizeof(float);
+  return bytes;
+}
+
+std::size_t SurfelMap::bookkeeping_bytes() const {
+  return (blocks_.capacity() + groups_.capacity()) * sizeof(SurfelBounds);
 }
 
 void SurfelMap::Clear() {
@@ -21,6 +71,9 @@ void SurfelMap::Clear() {
   colour.clear();
   created.clear();
   last_seen.clear();
+  blocks_.clear();
+  groups_.clear();
+  covered_ = 0;
 }
 
 std::size_t SurfelMap::Add(const Surfel& surfel) {
@@ -36,6 +89,18 @@ std::size_t SurfelMap::Add(const Surfel& surfel) {
   colour.push_back(surfel.colour);
   created.push_back(surfel.created);
   last_seen.push_back(surfel.last_seen);
+  if (!chunked_) return i;
+  if (covered_ != i) {  // surfels appended directly before this one
+    BoundsChanged(covered_, i + 1);
+    return i;
+  }
+  // Extend the last block and group by the new surfel.
+  const std::size_t b = i >> kBlockShift, g = b >> kGroupShift;
+  if (blocks_.size() <= b) blocks_.push_back(EmptyBoundsValue());
+  if (groups_.size() <= g) groups_.push_back(EmptyBoundsValue());
+  IncludeSurfel(*this, i, stable_weight_, &blocks_[b]);
+  Include(blocks_[b], &groups_[g]);
+  covered_ = i + 1;
   return i;
 }
 
@@ -65,12 +130,15 @@ void SurfelMap::Set(std::size_t i, const Surfel& surfel) {
   colour[i] = surfel.colour;
   created[i] = surfel.created;
   last_seen[i] = surfel.last_seen;
+  if (i < covered_) BoundsChanged(i, i + 1);
 }
 
-void SurfelMap::Compact(const std::vector<std::uint8_t>& keep) {
+void SurfelMap::Compact(const std::vector<std::uint8_t>& keep, std::size_t first_dropped) {
   HDRSLAM_CHECK(keep.size() == size(), "SurfelMap::Compact: {} keep flags for {} surfels", keep.size(), size());
   // Surfels before the first dropped one stay in place (fusion drops mostly recent surfels, near the end).
-  const std::size_t first = static_cast<std::size_t>(std::find(keep.begin(), keep.end(), 0) - keep.begin());
+  const std::size_t first =
+      first_dropped != kFind ? std::min(first_dropped, keep.size())
+                             : static_cast<std::size_t>(std::find(keep.begin(), keep.end(), 0) - keep.begin());
   if (first == keep.size()) return;
   // The eleven arrays are independent: compact them in parallel (each in order, so the result is deterministic).
   std::vector<float>* floats[] = {&x, &y, &z, &nx, &ny, &nz, &radius, &weight};
@@ -80,6 +148,94 @@ void SurfelMap::Compact(const std::vector<std::uint8_t>& keep) {
     else if (a == 9) CompactArray(keep, &created, first);
     else CompactArray(keep, &last_seen, first);
   });
+  // The blocks from the first dropped surfel's on hold other surfels now.
+  covered_ = std::min(covered_, first);
+  RecomputeBlocks(covered_ >> kBlockShift, (size() + kBlockSurfels - 1) >> kBlockShift);
+}
+
+void SurfelMap::SetChunked(bool chunked) {
+  if (chunked == chunked_) return;
+  chunked_ = chunked;
+  blocks_.clear();
+  groups_.clear();
+  covered_ = 0;
+  if (chunked_) RecomputeBlocks(0, (size() + kBlockSurfels - 1) >> kBlockShift);
+}
+
+void SurfelMap::BoundsChanged(std::size_t first, std::size_t last) {
+  if (!chunked_) return;
+  last = std::min(last, size());
+  if (first >= last && last <= covered_) return;
+  RecomputeBlocks(std::min(first, covered_) >> kBlockShift, (last + kBlockSurfels - 1) >> kBlockShift);
+}
+
+void SurfelMap::SetStableWeight(float stable_weight) {
+  if (stable_weight == stable_weight_) return;
+  stable_weight_ = stable_weight;
+  RecomputeBlocks(0, blocks_.size());
+}
+
+void SurfelMap::RecomputeBlocks(std::size_t first_block, std::size_t end_block) {
+  if (!chunked_) return;
+  const std::size_t n = size();
+  end_block = std::min(end_block, (n + kBlockSurfels - 1) >> kBlockShift);
+  first_block = std::min(first_block, covered_ >> kBlockShift);  // never leave a hole below the covered surfels
+  const std::size_t new_covered = std::max(covered_, std::min(n, end_block << kBlockShift));
+  const std::size_t blocks = (new_covered + kBlockSurfels - 1) >> kBlockShift;
+  blocks_.resize(blocks);  // shrinks after a compaction
+  groups_.resize((blocks + kGroupBlocks - 1) >> kGroupShift);
+  const std::size_t count = std::min(blocks, std::max(end_block, first_block)) - std::min(first_block, blocks);
+  covered_ = new_covered;
+  if (count == 0) return;
+  constexpr std::size_t kSerial = 256;  // blocks below which threads cost more than they save
+  if (count < kSerial) {
+    for (std::size_t b = first_block; b < first_block + count; ++b) RecomputeBlock(b);
+  } else {
+    const std::size_t tasks = 64;
+    ParallelFor(0, tasks, [&](std::size_t t) {
+      for (std::size_t b = first_block + count * t / tasks, end = first_block + count * (t + 1) / tasks; b < end; ++b)
+        RecomputeBlock(b);
+    });
+  }
+  for (std::size_t g = first_block >> kGroupShift, g_end = ((first_block + count - 1) >> kGroupShift) + 1; g < g_end; ++g)
+    RecomputeGroup(g);
+}
+
+void SurfelMap::BlocksChanged(const std::vector<std::uint32_t>& blocks) {
+  if (!chunked_) return;
+  const std::size_t limit = (covered_ + kBlockSurfels - 1) >> kBlockShift;
+  auto block = [&](std::size_t k) {
+    HDRSLAM_CHECK(blocks[k] < limit, "SurfelMap::BlocksChanged: block {} beyond the {} covered", blocks[k], limit);
+    RecomputeBlock(blocks[k]);
+  };
+  if (blocks.size() < 256) {
+    for (std::size_t k = 0; k < blocks.size(); ++k) block(k);
+  } else {
+    const std::size_t tasks = 64;
+    ParallelFor(0, tasks, [&](std::size_t t) {
+      for (std::size_t k = blocks.size() * t / tasks, end = blocks.size() * (t + 1) / tasks; k < end; ++k) block(k);
+    });
+  }
+  std::size_t last_group = ~std::size_t{0};
+  for (std::uint32_t b : blocks) {
+    const std::size_t g = b >> kGroupShift;
+    if (g != last_group) RecomputeGroup(g);
+    last_group = g;
+  }
+}
+
+void SurfelMap::RecomputeBlock(std::size_t b) {
+  SurfelBounds s = EmptyBoundsValue();
+  for (std::size_t i = b << kBlockShift, end = std::min(covered_, (b + 1) << kBlockShift); i < end; ++i)
+    IncludeSurfel(*this, i, stable_weight_, &s);
+  blocks_[b] = s;
+}
+
+void SurfelMap::RecomputeGroup(std::size_t g) {
+  SurfelBounds s = EmptyBoundsValue();
+  for (std::size_t b = g << kGroupShift, end = std::min(blocks_.size(), (g + 1) << kGroupShift); b < end; ++b)
+    Include(blocks_[b], &s);
+  groups_[g] = s;
 }
 
 }  // namespace hdrslam

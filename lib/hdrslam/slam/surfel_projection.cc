@@ -54,7 +54,10 @@ Intrinsics ProjectAndSort(const SurfelMap& map, const Eigen::Isometry3d& world_f
     CollectEntries(candidates->surfel.size(), num_threads, &scratch->list,
                    [&](std::size_t j, IndexEntry* e, std::uint32_t* rows) { return project(surfel[j], e, rows); });
   } else {
-    CollectEntries(map.size(), num_threads, &scratch->list, project);
+    // The map's blocks that can reach the view, in surfel order.
+    const FrustumBoxCull cull(world_from_camera, intrinsics);
+    CollectVisibleRanges(map, [&](const SurfelBounds& b) { return cull.MayIndex(b, max_depth_m); }, &scratch->ranges);
+    CollectEntries(scratch->ranges, num_threads, &scratch->list, project);
   }
 
   // Stable counting sort of the entries by cell row: count per chunk and row, lay the rows out row-major,
@@ -210,6 +213,62 @@ ViewFrustum::ViewFrustum(const Intrinsics& k) {
   unit(-k.fx, k.width - 0.5f - k.cx, right);     // u <= width - 0.5
   unit(k.fy, k.cy + 0.5f, top);
   unit(-k.fy, k.height - 0.5f - k.cy, bottom);
+}
+
+FrustumBoxCull::FrustumBoxCull(const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics)
+    : frustum_(intrinsics) {
+  const Eigen::Isometry3f camera_from_world = world_from_camera.inverse().cast<float>();
+  r_ = camera_from_world.linear();
+  abs_r_ = r_.cwiseAbs();
+  t_ = camera_from_world.translation();
+}
+
+FrustumBoxCull::CameraBox FrustumBoxCull::ToCamera(const SurfelBounds& box) const {
+  const Eigen::Vector3f lo(box.lo[0], box.lo[1], box.lo[2]), hi(box.hi[0], box.hi[1], box.hi[2]);
+  const Eigen::Vector3f centre = r_ * (0.5f * (lo + hi)) + t_;
+  const Eigen::Vector3f half = abs_r_ * (0.5f * (hi - lo));
+  CameraBox b;
+  float l1 = 0.0f, size = 0.0f;
+  for (int a = 0; a < 3; ++a) {
+    b.c[a] = centre[a];
+    b.h[a] = half[a];
+    l1 += std::abs(centre[a]) + half[a];
+    size += std::abs(lo[a]) + std::abs(hi[a]);
+  }
+  b.slack = 0.01f + 1e-5f * (size + l1 + t_.cwiseAbs().sum());
+  return b;
+}
+
+void FrustumBoxCull::MaxSide(const CameraBox& b, float out[4]) const {
+  const ViewFrustum& f = frustum_;
+  out[0] = f.left[0] * b.c[0] + f.left[1] * b.c[2] + std::abs(f.left[0]) * b.h[0] + std::abs(f.left[1]) * b.h[2];
+  out[1] = f.right[0] * b.c[0] + f.right[1] * b.c[2] + std::abs(f.right[0]) * b.h[0] + std::abs(f.right[1]) * b.h[2];
+  out[2] = f.top[0] * b.c[1] + f.top[1] * b.c[2] + std::abs(f.top[0]) * b.h[1] + std::abs(f.top[1]) * b.h[2];
+  out[3] = f.bottom[0] * b.c[1] + f.bottom[1] * b.c[2] + std::abs(f.bottom[0]) * b.h[1] + std::abs(f.bottom[1]) * b.h[2];
+}
+
+// Each test is written as "reject when", so that a NaN anywhere keeps the box.
+bool FrustumBoxCull::MayIndex(const SurfelBounds& box, float max_depth) const {
+  const CameraBox b = ToCamera(box);
+  if (b.c[2] + b.h[2] < -b.slack || b.c[2] - b.h[2] > max_depth + b.slack) return false;
+  float side[4];
+  MaxSide(b, side);
+  for (float s : side)
+    if (s < -b.slack) return false;
+  return true;
+}
+
+bool FrustumBoxCull::MayPredict(const SurfelBounds& box, float near, float max_depth, float radius_factor,
+                                float pixel) const {
+  const CameraBox b = ToCamera(box);
+  const float z_lo = b.c[2] - b.h[2], z_hi = b.c[2] + b.h[2];
+  if (z_hi < near - b.slack || z_lo > max_depth + b.slack) return false;
+  const float reach = radius_factor * box.max_radius + std::max(z_hi, 0.0f) * pixel + b.slack;
+  float side[4];
+  MaxSide(b, side);
+  for (float s : side)
+    if (s < -reach) return false;
+  return true;
 }
 
 void ForEachIndexBand(const IndexMapScratch& scratch, int num_threads,

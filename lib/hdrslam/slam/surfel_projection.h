@@ -56,14 +56,69 @@ inline std::uint32_t PackRows(int first, int last) {
 inline int FirstRow(std::uint32_t rows) { return static_cast<int>(rows & 0xffffu); }
 inline int LastRow(std::uint32_t rows) { return static_cast<int>(rows >> 16); }
 
+// The surfels a pass visits: runs [begin[r], end[r]) of increasing surfel indices (the map's blocks that can
+// reach the view, then the surfels the block table does not cover yet). Position k of the concatenated runs is
+// the k-th visited surfel; before[r] is the position of run r's first surfel.
+struct VisibleRanges {
+  std::vector<std::uint32_t> begin, end;
+  std::vector<std::size_t> before{0};  // runs + 1
+  std::size_t total() const { return before.back(); }
+  void Clear() {
+    begin.clear();
+    end.clear();
+    before.assign(1, 0);
+  }
+  void Append(std::size_t first, std::size_t last) {  // first >= the last run's end
+    if (first >= last) return;
+    if (!end.empty() && end.back() == first) {
+      end.back() = static_cast<std::uint32_t>(last);
+    } else {
+      begin.push_back(static_cast<std::uint32_t>(first));
+      end.push_back(static_cast<std::uint32_t>(last));
+      before.push_back(before.back());
+    }
+    before.back() += last - first;
+  }
+  // f(i) for the surfels i at positions [first, last), in order.
+  template <typename F>
+  void ForEach(std::size_t first, std::size_t last, F&& f) const {
+    if (first >= last) return;
+    std::size_t r = static_cast<std::size_t>(std::upper_bound(before.begin(), before.end(), first) - before.begin()) - 1;
+    std::size_t i = begin[r] + (first - before[r]);
+    for (std::size_t k = first; k < last; ++k) {
+      if (i == end[r]) i = begin[++r];
+      f(i++);
+    }
+  }
+};
+
+// The runs of `map` whose blocks pass `may_reach(bounds)` (groups first, then their blocks), then the surfels
+// from map.covered() on; may_reach must keep every box that holds a surfel the pass would keep.
+template <typename MayReach>
+void CollectVisibleRanges(const SurfelMap& map, MayReach&& may_reach, VisibleRanges* out) {
+  out->Clear();
+  const std::vector<SurfelBounds>& groups = map.groups();
+  const std::vector<SurfelBounds>& blocks = map.blocks();
+  const std::size_t covered = map.covered();
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    if (EmptyBounds(groups[g]) || !may_reach(groups[g])) continue;
+    for (std::size_t b = g << SurfelMap::kGroupShift, b_end = std::min(blocks.size(), (g + 1) << SurfelMap::kGroupShift);
+         b < b_end; ++b)
+      if (!EmptyBounds(blocks[b]) && may_reach(blocks[b]))
+        out->Append(b << SurfelMap::kBlockShift, std::min(covered, (b + 1) << SurfelMap::kBlockShift));
+  }
+  out->Append(covered, map.size());
+}
+
 // The number of CollectChunks' chunks on `num_threads` threads.
 inline std::size_t CollectChunkCount(int num_threads) {
   const int threads = ConcurrentThreadCount(num_threads);
   return threads == 1 ? 1 : 4 * static_cast<std::size_t>(threads);
 }
 
-// body(chunk, first, last, entries, rows) for the surfels [first, last) of each of the parallel chunks: it writes
-// the entries it keeps from entries[0] and rows[0] on, in surfel order, and returns their number.
+// body(chunk, first, last, entries, rows) for the positions [first, last) of n (surfels, or the visited
+// surfels of VisibleRanges) of each of the parallel chunks: it writes the entries it keeps from entries[0] and
+// rows[0] on, in order, and returns their number.
 template <typename Entry, typename ChunkBody>
 void CollectChunks(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, ChunkBody&& body) {
   const int threads = ConcurrentThreadCount(num_threads);  // the threads that run at once, not a --threads above
@@ -93,6 +148,19 @@ void CollectEntries(std::size_t n, int num_threads, ChunkedEntries<Entry>* out, 
     std::size_t k = 0;
     for (std::size_t i = first; i < last; ++i)
       if (project(i, &entries[k], &rows[k])) ++k;
+    return k;
+  });
+}
+
+// The same over the surfels of `ranges`, in their order.
+template <typename Entry, typename Project>
+void CollectEntries(const VisibleRanges& ranges, int num_threads, ChunkedEntries<Entry>* out, Project&& project) {
+  CollectChunks(ranges.total(), num_threads, out, [&](std::size_t, std::size_t first, std::size_t last,
+                                                      Entry* entries, std::uint32_t* rows) {
+    std::size_t k = 0;
+    ranges.ForEach(first, last, [&](std::size_t i) {
+      if (project(i, &entries[k], &rows[k])) ++k;
+    });
     return k;
   });
 }
@@ -198,6 +266,7 @@ struct IndexEntry {
 // entries of cell row r at [row_offset[r], row_offset[r + 1]), in surfel order, so that the z-buffer, which
 // visits the cells of one row at a time, reads entries that lie together in memory.
 struct IndexMapScratch {
+  VisibleRanges ranges;  // the map's blocks in view, where no candidates are given
   ChunkedEntries<IndexEntry> list;
   std::vector<IndexEntry> sorted;
   std::vector<std::uint32_t> row_offset;  // cell rows + 1
@@ -248,6 +317,32 @@ struct ViewFrustum {
     return z >= -reach && left[0] * x + left[1] * z >= -reach && right[0] * x + right[1] * z >= -reach &&
            top[0] * y + top[1] * z >= -reach && bottom[0] * y + bottom[1] * z >= -reach;
   }
+};
+
+// Bounds on what the per-surfel tests of the cull passes can keep of a box of surfels (SurfelBounds), for
+// CollectVisibleRanges: a box is rejected only when every point in it (with any radius up to its largest) fails
+// the test, by a slack of 1 cm + 1e-5 of its coordinates' size that covers the rounding of both computations.
+class FrustumBoxCull {
+ public:
+  FrustumBoxCull(const Eigen::Isometry3d& world_from_camera, const Intrinsics& intrinsics);
+  // The index map: 0 < z <= max_depth and inside the image's side planes.
+  bool MayIndex(const SurfelBounds& box, float max_depth) const;
+  // The prediction's cull: near < z <= max_depth, and the sphere of the surfel's radius (x radius_factor) plus
+  // pixel x z within the side planes.
+  bool MayPredict(const SurfelBounds& box, float near, float max_depth, float radius_factor, float pixel) const;
+
+ private:
+  struct CameraBox {
+    float c[3], h[3];  // centre and half extents, camera axes
+    float slack;
+  };
+  CameraBox ToCamera(const SurfelBounds& box) const;
+  // The largest n . p over the box of each side plane (left, right, top, bottom).
+  void MaxSide(const CameraBox& b, float out[4]) const;
+
+  Eigen::Matrix3f r_, abs_r_;
+  Eigen::Vector3f t_;
+  ViewFrustum frustum_;
 };
 
 // Projects every surfel with 0 < z <= max_depth_m as one point into the `supersample` x finer image; the nearest
