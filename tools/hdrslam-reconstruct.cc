@@ -3,6 +3,7 @@
 
 #include "hdrslam/slam/reconstruction.h"
 #include "hdrslam/util/interrupt.h"
+#include "loop_cli.h"
 #include "slam_cli.h"
 #include "tool_common.h"
 
@@ -10,11 +11,12 @@ int main(int argc, char** argv) {
   using namespace hdrslam;
   namespace fs = std::filesystem;
   CLI::App app{"Reconstruct SEQDIR as a surfel model with high dynamic range colour (Alexandrov et al. 2017):\n"
-               "  hdrslam-reconstruct SEQDIR -o OUTDIR [--color hdr|ldr] [--world first|groundtruth]\n"
+               "  hdrslam-reconstruct SEQDIR -o OUTDIR [--color hdr|ldr] [--world first|groundtruth] [--poses TUM.txt]\n"
                "SEQDIR: a sequence directory (docs/formats.md; TUM RGB-D sequences read as-is with --camera fr1|fr2|fr3) "
                "or an ElasticFusion .klg log. Without exposure.txt the exposure of every frame is estimated against "
                "the model. OUTDIR receives model.ply (surfels, docs/formats.md), trajectory.txt (TUM, camera-to-world) "
-               "and report.json; it is written as OUTDIR.partial/ and renamed when complete. Ctrl-C stops after the "
+               "and report.json (with the loop candidates); with loop closure (on by default) the trajectory is the "
+               "optimised one and the model is re-fused at it; it is written as OUTDIR.partial/ and renamed when complete. Ctrl-C stops after the "
                "current frame and still writes the outputs of the frames done (partial: exit status 130 for "
                "SIGINT, 143 for SIGTERM)."};
   ToolContext context;
@@ -23,6 +25,7 @@ int main(int argc, char** argv) {
   std::string world = "first", camera;
   ReconstructionOptions options;
   SlamCli slam;
+  LoopCli loops;
   app.add_option("SEQDIR", input, "Sequence directory or .klg file")->required();
   app.add_option("-o,--output", output,
                  "Output directory (refused if it exists, unless --overwrite; never one that is or holds an input)")
@@ -47,10 +50,12 @@ int main(int argc, char** argv) {
                  "relocalising against the model at the last good pose")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   AddSlamOptions(app, slam);
+  AddLoopClosureOptions(app, loops, options);
 
   auto check_options = [&] {
     options.slam = FinishSlamOptions(slam);
     options.world = WorldFrameFromString(world);
+    FinishLoopClosureOptions(loops, options);
     options.Check();
   };
   return RunTool(app, context, argc, argv, check_options, [&] {

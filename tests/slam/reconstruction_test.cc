@@ -3,13 +3,17 @@
 // colour, and OUTDIR's three files; an existing OUTDIR is refused without `overwrite`.
 #include "hdrslam/slam/reconstruction.h"
 
+#include <fstream>
+
 #include <gtest/gtest.h>
 
 #include "support/test_support.h"
 
 #include "hdrslam/capture/sources.h"
 #include "hdrslam/capture/virtual_shot_input.h"
+#include "hdrslam/eval/reconstruction_metrics.h"
 #include "hdrslam/io/trajectory.h"
+#include "hdrslam/slam/surfel_ply.h"
 #include "hdrslam/sim/virtual_camera.h"
 
 namespace hdrslam {
@@ -87,6 +91,70 @@ TEST(Reconstruct, ASimulatedSequenceGivesATrajectoryOnTheTruthAndAColouredModel)
               Reconstruct(stream, camera->response().ToInverseResponse(), camera->vignetting(), options, output);
             }).find(output.string()),
             std::string::npos);
+}
+
+// --poses: the same sequence fused at its ground truth, without tracking. The trajectory is the given one (ATE
+// 0 up to the file's printed digits), and the colour is no worse than the tracked run's (at the true poses no
+// misregistration blurs it).
+TEST(Reconstruct, FusionAtGivenPosesKeepsThePosesAndTheColour) {
+  const testing::TempDir dir;
+  const auto camera = MakeCamera();
+  const ShotStream stream(*camera);
+  std::vector<StampedPose> truth;
+  for (int i = 0; i < kFrames; ++i) {
+    const StreamFrame frame = stream.Read(i, nullptr);
+    truth.push_back({frame.input.timestamp, *frame.groundtruth});
+  }
+  const fs::path poses = dir.path() / "poses.txt";
+  WriteTumTrajectory(poses, truth);
+  const InverseResponse crf = camera->response().ToInverseResponse();
+
+  ReconstructionOptions tracked_options;
+  tracked_options.world = WorldFrame::kGroundTruth;
+  Reconstruct(stream, crf, camera->vignetting(), tracked_options, dir.path() / "tracked");
+  ReconstructionOptions given = tracked_options;
+  given.poses_file = poses;
+  const ReconstructionSummary summary = Reconstruct(stream, crf, camera->vignetting(), given, dir.path() / "given");
+  EXPECT_EQ(summary.frames_fused, kFrames) << summary.BriefReport();
+  EXPECT_EQ(summary.keyframes, 0);  // no loop closure at given poses
+
+  const std::vector<StampedPose> trajectory = ReadTumTrajectory(dir.path() / "given" / "trajectory.txt");
+  ASSERT_EQ(trajectory.size(), truth.size());
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    EXPECT_LT((trajectory[i].world_from_camera.translation() - truth[i].world_from_camera.translation()).norm(), 1e-5);
+    EXPECT_TRUE(trajectory[i].world_from_camera.linear().isApprox(truth[i].world_from_camera.linear(), 1e-5));
+  }
+  const auto radiance_error = [&](const char* run) {
+    return RadianceError(camera->scene(), ModelSamplesFromPly(ReadSurfelPly(dir.path() / run / "model.ply")));
+  };
+  const RadianceErrorResult at_truth = radiance_error("given"), at_tracked = radiance_error("tracked");
+  ASSERT_GT(at_truth.evaluated, 1000u);
+  EXPECT_LE(at_truth.median, at_tracked.median + 1e-3) << at_truth.BriefReport() << " vs " << at_tracked.BriefReport();
+}
+
+TEST(Reconstruct, GivenPosesMustCoverEveryFrameAndParse) {
+  const testing::TempDir dir;
+  const auto camera = MakeCamera();
+  const ShotStream stream(*camera);
+  std::vector<StampedPose> truth;
+  for (int i = 0; i < kFrames; ++i)
+    if (i != 5) truth.push_back({stream.Read(i, nullptr).input.timestamp, *stream.Read(i, nullptr).groundtruth});
+  const fs::path poses = dir.path() / "poses.txt";
+  WriteTumTrajectory(poses, truth);
+  ReconstructionOptions options;
+  options.poses_file = poses;
+  const InverseResponse crf = camera->response().ToInverseResponse();
+  const fs::path output = dir.path() / "out";
+  const std::string missing = testing::ErrorOf([&] { Reconstruct(stream, crf, camera->vignetting(), options, output); });
+  EXPECT_NE(missing.find(poses.string()), std::string::npos) << missing;
+  EXPECT_NE(missing.find("frame 5"), std::string::npos) << missing;
+  EXPECT_FALSE(fs::exists(output));
+  EXPECT_FALSE(fs::exists(dir.path() / "out.partial"));
+
+  std::ofstream(poses) << "# a comment\n0.0 0 0 0 0 0 0 1\n0.1 0 0 zero 0 0 0 1\n";
+  const std::string bad = testing::ErrorOf([&] { Reconstruct(stream, crf, camera->vignetting(), options, output); });
+  EXPECT_NE(bad.find(poses.string() + ":3"), std::string::npos) << bad;
+  EXPECT_FALSE(fs::exists(output));
 }
 
 TEST(ReconstructSequence, CameraFlagIsAPresetOrAFile) {

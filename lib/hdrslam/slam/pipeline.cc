@@ -64,7 +64,13 @@ void DenseSlam::SetFirstPose(const Eigen::Isometry3d& world_from_camera) {
   world_from_camera_ = world_from_camera;
 }
 
-FrameReport DenseSlam::ProcessFrame(const RgbdInput& input) {
+FrameReport DenseSlam::ProcessFrame(const RgbdInput& input) { return Process(input, nullptr); }
+
+FrameReport DenseSlam::ProcessFrameAt(const RgbdInput& input, const Eigen::Isometry3d& world_from_camera) {
+  return Process(input, &world_from_camera);
+}
+
+FrameReport DenseSlam::Process(const RgbdInput& input, const Eigen::Isometry3d* given_pose) {
   Timer stage, total;
   FrameReport report;
   report.index = input.index;
@@ -76,7 +82,7 @@ FrameReport DenseSlam::ProcessFrame(const RgbdInput& input) {
 
   // Tracking (section 4.3) against the prediction at the last accepted pose; then, for a frame recorded without
   // its exposure, the exposure (HDRFusion), timed with tracking.
-  report.tracking = Track(frame);
+  report.tracking = Track(frame, given_pose);
   EstimateExposure(report.tracking, &frame, &report);
   report.timings.track = ElapsedMs(&stage);
 
@@ -96,15 +102,17 @@ FrameReport DenseSlam::ProcessFrame(const RgbdInput& input) {
   report.timings.control = ElapsedMs(&stage);
   report.timings.total = total.ElapsedSeconds() * 1e3;
   ++frames_processed_;
+  frame_ = std::move(frame);
   return report;
 }
 
-// The first frame with geometry defines the world (and, without recorded exposures, the unit of exposure).
-TrackingResult DenseSlam::Track(const Frame& frame) {
-  if (frames_fused_ > 0) return tracker_.Track(frame, prediction_, world_from_camera_);
+// The first frame with geometry defines the world (and, without recorded exposures, the unit of exposure); a
+// given pose is taken as it is.
+TrackingResult DenseSlam::Track(const Frame& frame, const Eigen::Isometry3d* given_pose) {
+  if (frames_fused_ > 0 && !given_pose) return tracker_.Track(frame, prediction_, world_from_camera_);
   TrackingResult first;
   first.ok = true;
-  first.world_from_camera = world_from_camera_;
+  first.world_from_camera = given_pose ? *given_pose : world_from_camera_;
   return first;
 }
 

@@ -78,6 +78,9 @@ class DenseSlam {
   // Fig. 3: preprocess -> track -> fuse -> predict -> control. Throws hdrslam::Error for a frame that does not fit
   // the camera (size, type); a frame that cannot be tracked is reported (tracking.ok = false) and not fused.
   FrameReport ProcessFrame(const RgbdInput& input);
+  // The same stages with the pose given (external tracking, or the re-fusion pass of loop closure): no tracking,
+  // the frame is fused at `world_from_camera` (camera-to-world) as if tracking had returned it.
+  FrameReport ProcessFrameAt(const RgbdInput& input, const Eigen::Isometry3d& world_from_camera);
 
   const SurfelMap& map() const { return map_; }
   const ModelPrediction& prediction() const { return prediction_; }  // at the latest tracked pose
@@ -87,9 +90,13 @@ class DenseSlam {
   const Intrinsics& intrinsics() const { return preprocessor_.intrinsics(); }
   const SlamOptions& options() const { return options_; }
   int frames_processed() const { return frames_processed_; }
+  // The latest frame as preprocessed (and, without a recorded exposure, with its estimated exposure applied).
+  const Frame& last_frame() const { return frame_; }
+  const Preprocessor& preprocessor() const { return preprocessor_; }
 
  private:
-  TrackingResult Track(const Frame& frame);
+  FrameReport Process(const RgbdInput& input, const Eigen::Isometry3d* given_pose);
+  TrackingResult Track(const Frame& frame, const Eigen::Isometry3d* given_pose);
   void EstimateExposure(const TrackingResult& tracking, Frame* frame, FrameReport* report);
   void Fuse(const Frame& frame, FrameReport* report);
 
@@ -103,6 +110,7 @@ class DenseSlam {
   Fuser fuser_;
   ViewPredictor predictor_;  // keeps the index candidates of fuser_'s next frame
   Eigen::Isometry3d world_from_camera_ = Eigen::Isometry3d::Identity();
+  Frame frame_;  // the latest frame (its buffers are reused by nothing else: kept for loop closure)
   int frames_processed_ = 0;
   int frames_fused_ = 0;
   int last_fused_frame_ = 0;  // frame index of the latest fused frame

@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <ctime>
+#include <functional>
+#include <memory>
 #include <optional>
 
 #include <fmt/format.h>
@@ -126,6 +128,70 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
                                       const VignettingMap& vignetting, const ReconstructionOptions& options,
                                       StagedDirectory& staged, const std::atomic<bool>* stop);
 
+json LoopClosureJson(bool enabled, const ReconstructionSummary& summary) {
+  json loops = json::array();
+  for (const LoopCandidate& loop : summary.loops)
+    loops.push_back({{"frame", loop.frame},
+                     {"keyframe_frame", loop.keyframe_frame},
+                     {"similarity", loop.similarity},
+                     {"icp_ok", loop.icp_ok},
+                     {"icp_failure", loop.icp_failure},
+                     {"inlier_ratio", loop.inlier_ratio},
+                     {"icp_rmse_m", loop.icp_rmse_m},
+                     {"correction_m", loop.correction_m},
+                     {"correction_deg", loop.correction_deg},
+                     {"residual_sigma", loop.chi},
+                     {"accepted", loop.accepted},
+                     {"verdict", loop.verdict}});
+  return {{"enabled", enabled},
+          {"keyframes", summary.keyframes},
+          {"candidates", summary.loop_candidates},
+          {"accepted", summary.loops_accepted},
+          {"refusion_pass", summary.refusion_pass},
+          {"loop_closure_seconds", summary.loop_closure_seconds},
+          {"refusion_seconds", summary.refusion_seconds},
+          {"total_seconds", summary.total_seconds},
+          {"loops", loops}};
+}
+
+using FrameReader = std::function<StreamFrame(int index, std::string* problem)>;
+
+// The end of loop closure: injected loops, the pose graph's final optimisation, and, when a loop was accepted,
+// the re-fusion pass: a new map from every fused frame at its corrected pose. The tracking pass's map is freed
+// first, so the peak memory stays that of one map.
+void CloseLoops(const RgbdStream& stream, const InverseResponse& crf, const VignettingMap& vignetting,
+                const ReconstructionOptions& options, const FrameReader& read_frame, LoopCloser& closer,
+                std::unique_ptr<DenseSlam>* slam, std::vector<StampedPose>* trajectory,
+                ReconstructionSummary* summary) {
+  const Timer timer;
+  for (const ReconstructionOptions::InjectedLoop& loop : options.inject_loops)
+    closer.InjectLoop(loop.keyframe_frame, loop.frame, loop.keyframe_from_frame);
+  const LoopClosureResult result = closer.Finish();
+  summary->keyframes = result.keyframes;
+  summary->loops = closer.candidates();
+  summary->loop_candidates = static_cast<int>(summary->loops.size());
+  summary->loops_accepted = result.loops_accepted;
+  summary->loop_closure_seconds = timer.ElapsedSeconds();
+  spdlog::info("loop closure: {} keyframes, {} candidates, {} loops accepted; {}", result.keyframes,
+               summary->loop_candidates, result.loops_accepted, result.graph.BriefReport());
+  if (result.loops_accepted == 0) return;
+  const Timer refusion;
+  slam->reset();
+  *slam = std::make_unique<DenseSlam>(stream.camera(), crf, vignetting, options.slam);
+  trajectory->clear();
+  Progress progress("re-fusing at the corrected poses", result.corrected.size(), "frames");
+  for (const auto& [index, pose] : result.corrected) {
+    std::string problem;
+    const StreamFrame frame = read_frame(index, &problem);
+    HDRSLAM_CHECK(problem.empty(), "re-fusion: frame {} can no longer be used: {}", index, problem);
+    (*slam)->ProcessFrameAt(frame.input, pose);
+    trajectory->push_back({frame.input.timestamp, pose});
+    progress.Step();
+  }
+  summary->refusion_pass = true;
+  summary->refusion_seconds = refusion.ElapsedSeconds();
+}
+
 // max_lost_frames reached: the run stops, with a warning.
 bool StopLost(const LossMonitor& monitor, const ReconstructionOptions& options) {
   if (options.max_lost_frames == 0 || monitor.open_frames() < options.max_lost_frames) return false;
@@ -148,6 +214,8 @@ WorldFrame WorldFrameFromString(const std::string& name) {
 
 bool ReconstructionOptions::Check() const {
   slam.Check();
+  loop_closure.Check();
+  HDRSLAM_CHECK_OPTION_FINITE_GE(ReconstructionOptions, poses_max_difference_s, 0);
   HDRSLAM_CHECK_OPTION_GE(ReconstructionOptions, max_frames, 0);
   HDRSLAM_CHECK_OPTION_GE(ReconstructionOptions, max_lost_frames, 0);
   return true;
@@ -159,7 +227,11 @@ std::string ReconstructionSummary::BriefReport() const {
       "frames/s; {} surfels ({} written, {:.1f}% valid colour), {:.0f} bytes/surfel, peak memory {:.0f} MiB",
       frames, frames_fused, frames_rejected, frames_skipped, losses.size(), frames_lost,
       interrupted ? ", interrupted" : stopped_lost ? ", stopped: tracking lost" : "", seconds,
-      frames_per_second, surfels, surfels_written, 100.0 * valid_colour_fraction, bytes_per_surfel, peak_memory_mib);
+      frames_per_second, surfels, surfels_written, 100.0 * valid_colour_fraction, bytes_per_surfel, peak_memory_mib) +
+         (keyframes == 0 ? std::string()
+                         : fmt::format("; loop closure: {} keyframes, {} candidates, {} accepted{}", keyframes,
+                                       loop_candidates, loops_accepted,
+                                       refusion_pass ? fmt::format(", re-fused in {:.1f} s", refusion_seconds) : ""));
 }
 
 ReconstructionSummary Reconstruct(const RgbdStream& stream, const InverseResponse& crf, const VignettingMap& vignetting,
@@ -169,6 +241,7 @@ ReconstructionSummary Reconstruct(const RgbdStream& stream, const InverseRespons
   // Before any work: OUTDIR replaces a whole directory, so it must neither be nor contain what this run reads.
   std::vector<fs::path> inputs = stream.files();
   inputs.insert(inputs.end(), options.inputs.begin(), options.inputs.end());
+  if (options.poses_file) inputs.push_back(*options.poses_file);
   CheckNotAnInput(output_directory, inputs, OutputKind::kDirectory);
   StagedDirectory staged(output_directory);  // OUTDIR.lock held until the commit; this run's own partial directory
   return ReconstructInto(stream, crf, vignetting, options, staged, stop);
@@ -184,7 +257,14 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
   CheckOverwrite(output_directory, options.overwrite);
   const int total = options.max_frames > 0 ? std::min(options.max_frames, stream.size()) : stream.size();
 
-  DenseSlam slam(stream.camera(), crf, vignetting, options.slam);
+  // Given poses are read (and their file's errors reported) before any work.
+  std::vector<StampedPose> given_poses;
+  if (options.poses_file) {
+    given_poses = ReadTumTrajectory(*options.poses_file);
+    HDRSLAM_CHECK(!given_poses.empty(), "{}: no poses", options.poses_file->string());
+  }
+  auto slam = std::make_unique<DenseSlam>(stream.camera(), crf, vignetting, options.slam);
+  const bool loop_closure = options.loop_closure.enabled && !options.poses_file;
   std::vector<StreamFrame> preloaded;
   if (options.preload) {
     Progress reading("reading frames", static_cast<std::size_t>(total));
@@ -197,6 +277,21 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
   }
 
   if (options.write_predictions) fs::create_directories(partial / "predictions");
+  // Frame i, from memory (copied when loop closure reads frames again) or the stream; `problem` as Read.
+  const FrameReader read_frame = [&](int i, std::string* problem) {
+    if (!options.preload) return stream.Read(i, problem);
+    StreamFrame frame = loop_closure ? preloaded[i] : std::move(preloaded[i]);
+    if (!frame.name.empty() && frame.name[0] == '!') *problem = frame.name.substr(1);
+    return frame;
+  };
+  std::unique_ptr<LoopCloser> closer;
+  if (loop_closure)
+    closer = std::make_unique<LoopCloser>(options.loop_closure, options.slam.tracking, [&](int i) -> std::optional<Frame> {
+      std::string problem;
+      const StreamFrame frame = read_frame(i, &problem);
+      if (!problem.empty()) return std::nullopt;
+      return slam->preprocessor().Process(frame.input);
+    });
 
   ReconstructionSummary summary;
   json frames = json::array();
@@ -214,8 +309,7 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         break;
       }
       std::string problem;
-      StreamFrame frame = options.preload ? std::move(preloaded[i]) : stream.Read(i, &problem);
-      if (options.preload && !frame.name.empty() && frame.name[0] == '!') problem = frame.name.substr(1);
+      StreamFrame frame = read_frame(i, &problem);
       if (problem.empty() && cv::countNonZero(frame.input.depth) == 0)
         problem = fmt::format("frame {} ({}): the depth image is empty (all zero)", i, frame.name);
       if (!problem.empty()) {
@@ -237,15 +331,26 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         }
         continue;
       }
-      if (slam.frames_processed() == 0 && options.world == WorldFrame::kGroundTruth) {
+      std::optional<Eigen::Isometry3d> given_pose;
+      if (options.poses_file) {
+        const std::optional<StampedPose> pose =
+            NearestPose(given_poses, frame.input.timestamp, options.poses_max_difference_s);
+        if (!pose)
+          throw Error(fmt::format("{}: no pose within {} s of frame {}'s timestamp {:.6f} ({})",
+                                  options.poses_file->string(), options.poses_max_difference_s, i,
+                                  frame.input.timestamp, frame.name));
+        given_pose = pose->world_from_camera;
+      } else if (slam->frames_processed() == 0 && options.world == WorldFrame::kGroundTruth) {
         if (!frame.groundtruth)
           throw Error(fmt::format("--world groundtruth: groundtruth.txt has no pose for the first frame ({})",
                                   frame.name));
-        slam.SetFirstPose(*frame.groundtruth);
+        slam->SetFirstPose(*frame.groundtruth);
       }
       const Timer timer;
       const std::clock_t cpu_start = std::clock();  // CPU time of the process, all threads
-      const FrameReport report = slam.ProcessFrame(frame.input);
+      const FrameReport report =
+          given_pose ? slam->ProcessFrameAt(frame.input, *given_pose) : slam->ProcessFrame(frame.input);
+      if (closer && report.fused) closer->AddFrame(slam->last_frame(), report.tracking.world_from_camera);
       processing_s += timer.ElapsedSeconds();
       processing_cpu_s += static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
       spdlog::debug("{}", report.BriefReport());
@@ -263,8 +368,8 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
       sum += report.timings;
       frames.push_back(FrameJson(report, lost, relocalised));
       if (options.write_predictions) {
-        WriteImage(partial / "predictions" / fmt::format("saturation_{:06d}.exr", i), slam.prediction().saturation);
-        WriteImage(partial / "predictions" / fmt::format("radiance_{:06d}.exr", i), slam.prediction().radiance);
+        WriteImage(partial / "predictions" / fmt::format("saturation_{:06d}.exr", i), slam->prediction().saturation);
+        WriteImage(partial / "predictions" / fmt::format("radiance_{:06d}.exr", i), slam->prediction().radiance);
       }
       progress.Step();
       if (StopLost(monitor, options)) {
@@ -277,8 +382,10 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
   for (const TrackingLoss& loss : summary.losses) summary.frames_lost += loss.frames;
   HDRSLAM_CHECK(summary.frames > 0 || summary.interrupted, "{}: no frame could be processed ({} skipped)",
                 stream.description(), summary.frames_skipped);
+  if (closer) CloseLoops(stream, crf, vignetting, options, read_frame, *closer, &slam, &trajectory, &summary);
+  summary.total_seconds = processing_s + summary.loop_closure_seconds + summary.refusion_seconds;
 
-  const SurfelMap& map = slam.map();
+  const SurfelMap& map = slam->map();
   summary.seconds = processing_s;
   summary.cpu_seconds = processing_cpu_s;
   summary.frames_per_second = processing_s > 0 ? summary.frames / processing_s : 0.0;
@@ -322,6 +429,8 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         {"map_bytes", map.bytes()},
         {"peak_memory_mib", summary.peak_memory_mib},
         {"valid_colour_fraction", summary.valid_colour_fraction},
+        {"poses", options.poses_file ? json(options.poses_file->string()) : json(nullptr)},
+        {"loop_closure", LoopClosureJson(loop_closure, summary)},
         {"mean_ms",
          {{"preprocess", summary.mean_ms.preprocess},
           {"track", summary.mean_ms.track},

@@ -11,6 +11,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "hdrslam/io/trajectory.h"
+#include "hdrslam/slam/loop_closure.h"
 #include "hdrslam/slam/pipeline.h"
 #include "hdrslam/slam/rgbd_stream.h"
 
@@ -34,6 +36,21 @@ struct ReconstructionOptions {
   // Stop (cleanly: the outputs hold the frames done) once this many consecutive frames were lost, i.e. not
   // fused after tracking had started (rejected or skipped); 0 = never stop, keep trying to relocalise.
   int max_lost_frames = 0;
+  // Fusion at given poses (--poses): every frame is fused at the camera-to-world pose of this TUM trajectory
+  // whose timestamp is nearest its own (within poses_max_difference_s), without tracking; a frame without one is
+  // an error naming the file. trajectory.txt then holds the given poses.
+  std::optional<std::filesystem::path> poses_file;
+  double poses_max_difference_s = 0.001;
+  // Loop closure (loop_closure.h) during tracking, then a second pass that re-fuses every fused frame at its
+  // corrected pose when a loop was accepted. Not with given poses.
+  LoopClosureOptions loop_closure;
+  // Benchmarks: loop edges added unverified before the graph's final optimisation (a wrong loop for the robust
+  // loss to absorb), between the keyframes nearest the frames given (LoopCloser::InjectLoop).
+  struct InjectedLoop {
+    int keyframe_frame = 0, frame = 0;
+    Eigen::Isometry3d keyframe_from_frame = Eigen::Isometry3d::Identity();
+  };
+  std::vector<InjectedLoop> inject_loops;
   bool Check() const;
 };
 
@@ -59,7 +76,13 @@ struct ReconstructionSummary {
   bool stopped_lost = false;  // stopped by max_lost_frames
   double seconds = 0.0;     // processing only (no reading when preloaded)
   double cpu_seconds = 0.0; // CPU time of the same processing, all threads (robust to other work on the machine)
-  double frames_per_second = 0.0;
+  double frames_per_second = 0.0;  // of the tracking pass (loop detection and verification included)
+  // Loop closure: keyframes, candidates verified, loops accepted; the pose graph's final optimisation and the
+  // re-fusion pass (not in `seconds`); total = seconds + both.
+  int keyframes = 0, loop_candidates = 0, loops_accepted = 0;
+  bool refusion_pass = false;  // the map and trajectory are the re-fusion pass's
+  double loop_closure_seconds = 0.0, refusion_seconds = 0.0, total_seconds = 0.0;
+  std::vector<LoopCandidate> loops;
   std::size_t surfels = 0, surfels_written = 0;
   double bytes_per_surfel = 0.0;
   double peak_memory_mib = 0.0;
