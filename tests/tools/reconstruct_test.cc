@@ -86,6 +86,38 @@ TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
   EXPECT_NE(header.find(expected_properties), std::string::npos) << header;
 }
 
+// --poses groundtruth.txt: every frame fused at its true pose, no tracking; the report says so and lists no loop
+// closure; a poses file that misses the frames is refused naming it. --help lists the loop-closure flags.
+TEST(ReconstructTool, FusesAtGivenPosesAndListsTheLoopClosureFlags) {
+  TempDir dir;
+  const fs::path seq = Record(dir, "seq");
+  const fs::path out = dir / "out";
+  auto run = RunToolCommand("reconstruct", Quote(seq) + " -o " + Quote(out) + " --poses " + Quote(seq / "groundtruth.txt"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const nlohmann::json report = ReadJson(out / "report.json");
+  EXPECT_EQ(report["summary"]["frames_fused"], 11);
+  EXPECT_EQ(report["summary"]["poses"], (seq / "groundtruth.txt").string());
+  EXPECT_FALSE(report["summary"]["loop_closure"]["enabled"].get<bool>());
+  const auto estimated = ReadTumTrajectory(out / "trajectory.txt");
+  const auto truth = ReadTumTrajectory(seq / "groundtruth.txt");
+  ASSERT_EQ(estimated.size(), 11u);
+  for (const auto& pose : estimated) {
+    const auto t = NearestPose(truth, pose.timestamp, 0.001);
+    ASSERT_TRUE(t.has_value());
+    EXPECT_LT((t->world_from_camera.translation() - pose.world_from_camera.translation()).norm(), 1e-6);
+  }
+  const fs::path other = dir / "other.txt";
+  WriteText(other, "100.0 0 0 0 0 0 0 1\n");
+  run = RunToolCommand("reconstruct", Quote(seq) + " -o " + Quote(dir / "out2") + " --poses " + Quote(other));
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_NE(run.output.find(other.string()), std::string::npos) << run.output;
+  EXPECT_FALSE(fs::exists(dir / "out2"));
+  run = RunToolCommand("reconstruct", "--help");
+  for (const char* flag : {"--loop-closure", "--poses", "--odometry-sigma", "--loop-max-residual", "metres",
+                           "standard deviations"})
+    EXPECT_NE(run.output.find(flag), std::string::npos) << flag;
+}
+
 TEST(ReconstructTool, RefusesAnExistingOutputUnlessOverwrite) {
   TempDir dir;
   const fs::path seq = Record(dir, "seq");
