@@ -27,8 +27,8 @@ void AddSyntheticOptions(CLI::App& app, CaptureCli& cli) {
                                               "f = 525 px)")->check(CLI::ExistingFile)->group(group);
   app.add_option("--trajectory", s.trajectory, "TUM trajectory file for the virtual camera (default: a built-in path)")
       ->check(CLI::ExistingFile)->group(group);
-  app.add_option("--path", cli.path_kind, "Built-in path when no --trajectory: static, handheld, orbit, pan")
-      ->capture_default_str()->check(CLI::IsMember({"static", "handheld", "orbit", "pan"}))->group(group);
+  app.add_option("--path", cli.path_kind, "Built-in path when no --trajectory: static, handheld, orbit, pan, circuit (a lap that turns 360 degrees)")
+      ->capture_default_str()->check(CLI::IsMember({"static", "handheld", "orbit", "pan", "circuit"}))->group(group);
   app.add_option("--duration", s.path.duration_s, "Length of the built-in path, seconds")
       ->capture_default_str()->check(CLI::Range(0.0, 3600.0))->group(group);
   app.add_option("--speed", s.path.speed_m_s, "Mean speed of the built-in path, m/s")

@@ -134,7 +134,7 @@ TEST(Trajectory, RejectsBadKeyframes) {
 
 // ------------------------------------------------------------------------------------------ options
 TEST(PathKind, RoundTripsAndListsTheNames) {
-  for (auto kind : {PathKind::kStatic, PathKind::kHandheld, PathKind::kOrbit, PathKind::kPan})
+  for (auto kind : {PathKind::kStatic, PathKind::kHandheld, PathKind::kOrbit, PathKind::kPan, PathKind::kCircuit})
     EXPECT_EQ(PathKindFromString(ToString(kind)), kind);
   EXPECT_THAT(ErrorOf([] { PathKindFromString("spiral"); }), HasSubstr("static, handheld, orbit, pan"));
 }
@@ -182,7 +182,7 @@ TEST(MakeCameraPath, StaticIsTheStartLookingAtTheTarget) {
 }
 
 TEST(MakeCameraPath, DeterministicForASeedAndDifferentForAnother) {
-  for (auto kind : {PathKind::kHandheld, PathKind::kOrbit, PathKind::kPan}) {
+  for (auto kind : {PathKind::kHandheld, PathKind::kOrbit, PathKind::kPan, PathKind::kCircuit}) {
     SCOPED_TRACE(ToString(kind));
     PathOptions options;
     options.kind = kind;
@@ -299,6 +299,27 @@ TEST(MakeCameraPath, PanSwingsAboutTheStartAtTheAngularSpeed) {
   options.jitter_deg = 0.3;
   EXPECT_NEAR(MeanAngularSpeedDeg(MakeCameraPath(hint, options)), options.angular_speed_deg_s,
               0.3 * options.angular_speed_deg_s);
+}
+
+// The circuit: a lap of the circle through the start turns the view once round and comes back to the start
+// pose (without jitter exactly), never farther than the circle's diameter from it, looking level-outward.
+TEST(MakeCameraPath, ACircuitLapComesBackToTheStart) {
+  const CameraPathHint hint = Hint();
+  PathOptions options;
+  options.kind = PathKind::kCircuit;
+  options.angular_speed_deg_s = 30.0;
+  options.duration_s = 14.0;  // 420 degrees
+  options.jitter_m = 0.0;
+  options.jitter_deg = 0.0;
+  const Trajectory path = MakeCameraPath(hint, options);
+  const Eigen::Isometry3d start = LookAt(hint.start, hint.look_at, hint.up);
+  EXPECT_NEAR((path.At(0.0).matrix() - start.matrix()).norm(), 0.0, 1e-9);
+  EXPECT_NEAR((path.At(12.0).matrix() - start.matrix()).norm(), 0.0, 1e-6);  // one lap: 360 / 30 s
+  const Eigen::Isometry3d half = path.At(6.0);
+  EXPECT_NEAR((half.translation() - hint.start).norm(), 2 * hint.radius_m, 1e-6);
+  EXPECT_LT(half.linear().col(2).dot(start.linear().col(2)), -0.9);  // facing the other way
+  for (double t = 0; t <= 14.0; t += 0.25)
+    EXPECT_LE((path.At(t).translation() - hint.start).norm(), 2 * hint.radius_m + 1e-6);
 }
 
 TEST(MakeCameraPath, JitterIsAnIndependentBandLimitedResidual) {

@@ -42,6 +42,18 @@ fs::path Record(const TempDir& dir, const std::string& name, const std::string& 
 
 nlohmann::json ReadJson(const fs::path& path) { return nlohmann::json::parse(ReadText(path)); }
 
+// OUTDIR's trajectory has the sequence's 11 frames, each within `tolerance_m` of groundtruth.txt.
+void ExpectOnTheTruth(const fs::path& out, const fs::path& seq, double tolerance_m) {
+  const auto estimated = ReadTumTrajectory(out / "trajectory.txt");
+  const auto truth = ReadTumTrajectory(seq / "groundtruth.txt");
+  ASSERT_EQ(estimated.size(), 11u);
+  for (const auto& pose : estimated) {
+    const auto t = NearestPose(truth, pose.timestamp, 0.001);
+    ASSERT_TRUE(t.has_value());
+    EXPECT_LT((t->world_from_camera.translation() - pose.world_from_camera.translation()).norm(), tolerance_m);
+  }
+}
+
 TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
   TempDir dir;
   const fs::path seq = Record(dir, "seq");
@@ -65,14 +77,7 @@ TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
   EXPECT_LT(report["summary"]["surfels_written"].get<int>(), report["summary"]["surfels"].get<int>());
   EXPECT_TRUE(report["frames"][3]["ms"].contains("predict"));
   // The trajectory is in the ground truth's frame (--world groundtruth): within a centimetre of it.
-  const auto estimated = ReadTumTrajectory(out / "trajectory.txt");
-  const auto truth = ReadTumTrajectory(seq / "groundtruth.txt");
-  ASSERT_EQ(estimated.size(), 11u);
-  for (const auto& pose : estimated) {
-    const auto t = NearestPose(truth, pose.timestamp, 0.001);
-    ASSERT_TRUE(t.has_value());
-    EXPECT_LT((t->world_from_camera.translation() - pose.world_from_camera.translation()).norm(), 0.01);
-  }
+  ExpectOnTheTruth(out, seq, 0.01);
   // The PLY header carries exactly the properties, in order.
   const std::string ply = ReadText(out / "model.ply");
   const std::string header = ply.substr(0, ply.find("end_header"));
@@ -98,14 +103,7 @@ TEST(ReconstructTool, FusesAtGivenPosesAndListsTheLoopClosureFlags) {
   EXPECT_EQ(report["summary"]["frames_fused"], 11);
   EXPECT_EQ(report["summary"]["poses"], (seq / "groundtruth.txt").string());
   EXPECT_FALSE(report["summary"]["loop_closure"]["enabled"].get<bool>());
-  const auto estimated = ReadTumTrajectory(out / "trajectory.txt");
-  const auto truth = ReadTumTrajectory(seq / "groundtruth.txt");
-  ASSERT_EQ(estimated.size(), 11u);
-  for (const auto& pose : estimated) {
-    const auto t = NearestPose(truth, pose.timestamp, 0.001);
-    ASSERT_TRUE(t.has_value());
-    EXPECT_LT((t->world_from_camera.translation() - pose.world_from_camera.translation()).norm(), 1e-6);
-  }
+  ExpectOnTheTruth(out, seq, 1e-6);
   const fs::path other = dir / "other.txt";
   WriteText(other, "100.0 0 0 0 0 0 0 1\n");
   run = RunToolCommand("reconstruct", Quote(seq) + " -o " + Quote(dir / "out2") + " --poses " + Quote(other));

@@ -148,7 +148,8 @@ Eigen::Isometry3d Trajectory::At(double timestamp) const {
 constexpr EnumName<PathKind> kPathKindNames[] = {{PathKind::kStatic, "static"},
                                                   {PathKind::kHandheld, "handheld"},
                                                   {PathKind::kOrbit, "orbit"},
-                                                  {PathKind::kPan, "pan"}};
+                                                  {PathKind::kPan, "pan"},
+                                                  {PathKind::kCircuit, "circuit"}};
 
 const char* ToString(PathKind kind) { return ToName(kind, kPathKindNames); }
 
@@ -251,6 +252,23 @@ Trajectory MakeCameraPath(const CameraPathHint& hint, const PathOptions& options
         const Eigen::Vector3d position =
             hint.look_at + radial * (1.0 + wobble.x() / radial.norm()) + (height + wobble.y()) * up;
         smooth[i] = LookAt(position, hint.look_at, up);
+      }
+      break;
+    }
+
+    case PathKind::kCircuit: {
+      // Heading phi(t) = phi0 + w t about world up, phi0 the start's view of look_at; the camera at
+      // start + r (h(phi) - h(phi0)) with h the horizontal unit vector at heading phi, looking along h(phi) with
+      // the start's pitch: a circle through the start, centred behind it, each lap a full turn of the view.
+      const Eigen::Vector3d forward = hint.look_at - hint.start;
+      const Eigen::Vector3d level = forward - forward.dot(up) * up;
+      HDRSLAM_CHECK(level.norm() > 1e-3, "circuit path: look_at must not lie (almost) straight above or below start");
+      const double angular_speed = direction * options.angular_speed_deg_s * kRadPerDeg;
+      for (std::size_t i = 0; i < times.size(); ++i) {
+        const Eigen::AngleAxisd turn(angular_speed * times[i], up);
+        const Eigen::Vector3d heading = turn * level.normalized();
+        const Eigen::Vector3d position = hint.start + hint.radius_m * (heading - level.normalized());
+        smooth[i] = LookAt(position, position + turn * forward, up);
       }
       break;
     }

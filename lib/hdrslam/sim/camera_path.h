@@ -32,6 +32,8 @@ enum class PathKind {
   kHandheld,  // a slow wander around the start position, keeping look_at in view, with hand jitter
   kOrbit,     // an arc around look_at at the start's distance and height, with hand jitter
   kPan,       // standing at the start, panning left and right across look_at, with hand jitter
+  kCircuit,   // a loop: the camera walks a circle of radius_m through the start, facing outward, turning a full
+              // 360 degrees per lap (angular_speed_deg_s), so each lap comes back over the first view
 };
 const char* ToString(PathKind kind);
 PathKind PathKindFromString(const std::string& name);  // throws hdrslam::Error listing the names
