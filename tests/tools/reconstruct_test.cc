@@ -42,6 +42,18 @@ fs::path Record(const TempDir& dir, const std::string& name, const std::string& 
 
 nlohmann::json ReadJson(const fs::path& path) { return nlohmann::json::parse(ReadText(path)); }
 
+// OUTDIR's trajectory has the sequence's 11 frames, each within `tolerance_m` of groundtruth.txt.
+void ExpectOnTheTruth(const fs::path& out, const fs::path& seq, double tolerance_m) {
+  const auto estimated = ReadTumTrajectory(out / "trajectory.txt");
+  const auto truth = ReadTumTrajectory(seq / "groundtruth.txt");
+  ASSERT_EQ(estimated.size(), 11u);
+  for (const auto& pose : estimated) {
+    const auto t = NearestPose(truth, pose.timestamp, 0.001);
+    ASSERT_TRUE(t.has_value());
+    EXPECT_LT((t->world_from_camera.translation() - pose.world_from_camera.translation()).norm(), tolerance_m);
+  }
+}
+
 TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
   TempDir dir;
   const fs::path seq = Record(dir, "seq");
@@ -65,14 +77,7 @@ TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
   EXPECT_LT(report["summary"]["surfels_written"].get<int>(), report["summary"]["surfels"].get<int>());
   EXPECT_TRUE(report["frames"][3]["ms"].contains("predict"));
   // The trajectory is in the ground truth's frame (--world groundtruth): within a centimetre of it.
-  const auto estimated = ReadTumTrajectory(out / "trajectory.txt");
-  const auto truth = ReadTumTrajectory(seq / "groundtruth.txt");
-  ASSERT_EQ(estimated.size(), 11u);
-  for (const auto& pose : estimated) {
-    const auto t = NearestPose(truth, pose.timestamp, 0.001);
-    ASSERT_TRUE(t.has_value());
-    EXPECT_LT((t->world_from_camera.translation() - pose.world_from_camera.translation()).norm(), 0.01);
-  }
+  ExpectOnTheTruth(out, seq, 0.01);
   // The PLY header carries exactly the properties, in order.
   const std::string ply = ReadText(out / "model.ply");
   const std::string header = ply.substr(0, ply.find("end_header"));
@@ -84,6 +89,31 @@ TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
     expected_properties += std::string("property ") + p + "\n";
   EXPECT_NE(header.find("format binary_little_endian 1.0"), std::string::npos) << header;
   EXPECT_NE(header.find(expected_properties), std::string::npos) << header;
+}
+
+// --poses groundtruth.txt: every frame fused at its true pose, no tracking; the report says so and lists no loop
+// closure; a poses file that misses the frames is refused naming it. --help lists the loop-closure flags.
+TEST(ReconstructTool, FusesAtGivenPosesAndListsTheLoopClosureFlags) {
+  TempDir dir;
+  const fs::path seq = Record(dir, "seq");
+  const fs::path out = dir / "out";
+  auto run = RunToolCommand("reconstruct", Quote(seq) + " -o " + Quote(out) + " --poses " + Quote(seq / "groundtruth.txt"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const nlohmann::json report = ReadJson(out / "report.json");
+  EXPECT_EQ(report["summary"]["frames_fused"], 11);
+  EXPECT_EQ(report["summary"]["poses"], (seq / "groundtruth.txt").string());
+  EXPECT_FALSE(report["summary"]["loop_closure"]["enabled"].get<bool>());
+  ExpectOnTheTruth(out, seq, 1e-6);
+  const fs::path other = dir / "other.txt";
+  WriteText(other, "100.0 0 0 0 0 0 0 1\n");
+  run = RunToolCommand("reconstruct", Quote(seq) + " -o " + Quote(dir / "out2") + " --poses " + Quote(other));
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_NE(run.output.find(other.string()), std::string::npos) << run.output;
+  EXPECT_FALSE(fs::exists(dir / "out2"));
+  run = RunToolCommand("reconstruct", "--help");
+  for (const char* flag : {"--loop-closure", "--poses", "--odometry-sigma", "--loop-max-residual", "metres",
+                           "standard deviations"})
+    EXPECT_NE(run.output.find(flag), std::string::npos) << flag;
 }
 
 TEST(ReconstructTool, RefusesAnExistingOutputUnlessOverwrite) {
