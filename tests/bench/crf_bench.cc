@@ -2,9 +2,15 @@
 // (>= 30 response curves): hdrslam's Ceres fit vs OpenCV's CalibrateDebevec and CalibrateRobertson (their
 // defaults) on the same images: max error over levels 5..250 after a per-channel scale fit (% of range), the
 // goal's verdict per curve (max error <= max(0.5 x Robertson's, 0.1%), <= 0.5%, and never worse than
-// Robertson's), and wall time (median of N runs, images preloaded).
-// Usage: crf_bench [CONFIG.yaml] [--runs N] [--quick] [--only NAME] [--folds N] [--smoothness W]
-// [--per-level] [--verbose]; --per-level prints per channel the valid range and the five worst levels [--only SUBSTRING] [--smoothness W] [--folds N] [--verbose]
+// Robertson's), and wall time (median of N runs, images preloaded). Beside ours (the library's default fit) the
+// fit as it was before issue 21's sparse-level work ("before": the usual prior everywhere, an overexposed channel
+// masking the others at every level, no continuation above a channel's highest observed level), on the same
+// images in the same run.
+// Usage: crf_bench [CONFIG.yaml] [--runs N] [--quick] [--only SUBSTRING] [--folds N] [--smoothness W]
+// [--per-level] [--with admit|extend|bound]... [--verbose]; --folds N adds the opt-in polynomial model to ours (N-fold cross-validation);
+// --per-level prints per channel the valid range, the highest observed level and the five worst levels;
+// --with adds an opt-in to ours (admit: cross-saturated observations at sparse levels; extend: the continuation
+// above the highest observed level; bound: the cross-validated prior bound).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -115,7 +121,9 @@ void PrintWorstLevels(const CrfCalibrationResult& fit, const CrfError& error, co
     for (int z = error.lo; z <= error.hi; ++z)
       levels.push_back({std::abs(error.scale[c] * ours[z] - true_curve[z]) / range, z});
     std::sort(levels.rbegin(), levels.rend());
-    std::printf("    %c: valid [%d, %d], worst levels:", "RGB"[c], fit.response.valid_min(), fit.response.valid_max());
+    std::printf("    %c: valid [%d, %d], observed up to %d (%d cross-saturated observations admitted), worst levels:",
+                "RGB"[c], fit.response.valid_min(), fit.response.valid_max(), fit.sparse_model[c].observed_max,
+                fit.cross_saturated_admitted[c]);
     for (int k = 0; k < 5 && k < static_cast<int>(levels.size()); ++k) {
       const int z = levels[k].second;
       const auto& counts = fit.samples_per_level[c];
@@ -139,7 +147,8 @@ int main(int argc, char** argv) {
   int verbosity = -1;
   double smoothness = CrfCalibrationOptions().smoothness;
   bool per_level = false;  // after each curve, the levels where ours is furthest from the truth
-  int folds = 3;  // "ours": the sparse-level model on (opt-in in the library; "prior" is the library's default)
+  std::vector<std::string> with;     // opt-in parts added to ours
+  int folds = 0;  // "ours": the opt-in polynomial model's cross-validation folds (0 = off, the library default)
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
     else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
@@ -148,6 +157,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--smoothness") && i + 1 < argc) smoothness = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--folds") && i + 1 < argc) folds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--per-level")) per_level = true;
+    else if (!std::strcmp(argv[i], "--with") && i + 1 < argc) with.push_back(argv[++i]);
     else config = argv[i];
   }
   ConfigureLogging(verbosity);
@@ -157,17 +167,24 @@ int main(int argc, char** argv) {
     std::printf("CRF benchmark: %s, max error over levels %d..%d after per-channel scale fit (%% of range), "
                 "wall time median of %d run(s)%s\n",
                 config.c_str(), lo, hi, runs, quick ? ", --quick subset" : "");
-    std::printf("goal per curve: ours <= max(0.5 x Robertson, 0.1%%), <= 0.5%%, and <= Robertson; prior: ours "
-                "with the smoothness prior alone at sparse levels (the fit before issue 21's model); times in s\n");
-    std::printf("ours: the sparse-level model with %d-fold cross-validation (--folds N; 0 = off)\n", folds);
-    std::printf("top30: the sparsest channel's share of observations on its top 30 valid levels; carried: levels "
-                "per channel (R/G/B) carried by the sparse-level polynomial, its CV-chosen order, and the CV-chosen "
-                "bound on the prior at sparse levels (0 = the usual prior)\n\n");
-    std::printf("%-22s %6s %6s %6s %7s %7s %7s %7s %4s  %5s %5s %5s %5s  %-6s %s\n", "stack", "R %", "G %", "B %",
-                "ours %", "prior %", "debev %", "rober %", "goal", "ours", "prior", "deb", "rob", "top30",
-                "carried (order) prior ratio");
+    std::printf("goal per curve: ours <= max(0.5 x Robertson, 0.1%%), <= 0.5%%, and <= Robertson; before: the "
+                "default fit before issue 21's sparse-level work (usual prior everywhere, an overexposed channel "
+                "masks the pixel's others at every level, no continuation above a channel's highest observed "
+                "level); times in s\n");
+    std::printf("ours: the library's default fit%s\n",
+                folds > 0 ? fmt::format(", plus the polynomial model with {}-fold cross-validation", folds).c_str()
+                          : "");
+    for (const std::string& part : with) std::printf("ours with the opt-in: %s\n", part.c_str());
+    std::printf("top30: the sparsest channel's share of observations on its top 30 valid levels; bound: per channel "
+                "(R/G/B) the prior's bound at sparse levels chosen on held-out pixels (0 = the usual prior, - = not "
+                "cross-validated); cont: levels above the channel's highest observation continued by a polynomial "
+                "(its order)\n\n");
+    std::printf("%-22s %6s %6s %6s %7s %7s %7s %7s %4s  %5s %5s %5s %5s  %-6s %-14s %s\n", "stack", "R %", "G %",
+                "B %", "ours %", "before%", "debev %", "rober %", "goal", "ours", "befor", "deb", "rob", "top30",
+                "bound", "cont (order)");
     int tried = 0, met = 0, met_prior = 0;
-    double worst = -1.0, worst_robertson = 0.0;
+    double worst = -1.0, worst_robertson = 0.0, worst_before = -1.0;
+    std::vector<std::string> regressed;  // ours worse than before by more than 0.02% of range
     std::string worst_name;
     std::vector<std::string> missed;
     for (const StackSpec& spec : specs) {
@@ -190,12 +207,21 @@ int main(int argc, char** argv) {
       CrfCalibrationOptions options;
       options.smoothness = smoothness;
       options.cross_validation_folds = folds;
+      for (const std::string& part : with) {
+        if (part == "extend") options.extend_unobserved_levels = true;
+        else if (part == "bound") options.prior_cross_validation_folds = 3;
+        else if (part == "admit") options.admit_cross_saturated = true;
+        else throw Error("--with " + part + ": expected admit, extend or bound");
+      }
       double our_time = 0.0, prior_time = 0.0;
       const CrfCalibrationResult ours = calibrate(options, our_time);
       const CrfError our_error = CompareInverseResponse(ours.response.table(), truth.table(), lo, hi);
-      // The baseline beside it: the same fit with the smoothness prior alone at the sparse levels (no model).
+      // The baseline beside it: the default fit before issue 21's sparse-level work.
       CrfCalibrationOptions prior_only = options;
       prior_only.cross_validation_folds = 0;
+      prior_only.prior_cross_validation_folds = 0;
+      prior_only.extend_unobserved_levels = false;
+      prior_only.admit_cross_saturated = false;
       const CrfCalibrationResult baseline = calibrate(prior_only, prior_time);
       const double baseline_error = CompareInverseResponse(baseline.response.table(), truth.table(), lo, hi).worst();
 
@@ -222,19 +248,26 @@ int main(int argc, char** argv) {
       met += goal ? 1 : 0;
       met_prior += MeetsGoal(baseline_error, opencv_error[1]) ? 1 : 0;
       if (!goal) missed.push_back(spec.name);
+      worst_before = std::max(worst_before, baseline_error);
+      if (our_error.worst() > baseline_error + 0.0002) regressed.push_back(spec.name);
       if (our_error.worst() > worst) worst = our_error.worst(), worst_name = spec.name, worst_robertson = opencv_error[1];
       const double top30 = std::min({TopLevelsFraction(ours, 0), TopLevelsFraction(ours, 1), TopLevelsFraction(ours, 2)});
-      std::string carried;
-      for (int c = 0; c < 3; ++c)
-        carried += fmt::format("{}{}", c ? "/" : "", ours.sparse_model[c].carried_levels.size());
-      carried += fmt::format(" ({}/{}/{}) {:g}/{:g}/{:g}", ours.sparse_model[0].order, ours.sparse_model[1].order,
-                             ours.sparse_model[2].order, ours.sparse_model[0].prior_ratio,
-                             ours.sparse_model[1].prior_ratio, ours.sparse_model[2].prior_ratio);
-      std::printf("%-22s %6.3f %6.3f %6.3f %7.3f %7.3f %7.3f %7.3f %4s  %5.2f %5.2f %5.2f %5.2f  %5.2f%% %s%s\n",
+      std::string bound, continued;
+      for (int c = 0; c < 3; ++c) {
+        const SparseLevelModel& m = ours.sparse_model[c];
+        bound += (c ? "/" : "") + (m.prior_held_out_pixels > 0 ? fmt::format("{:g}", m.prior_ratio) : "-");
+        continued += fmt::format("{}{}", c ? "/" : "", m.extrapolation_order > 0 ? ours.response.valid_max() - m.observed_max : 0);
+      }
+      continued += fmt::format(" ({}/{}/{})", ours.sparse_model[0].extrapolation_order,
+                               ours.sparse_model[1].extrapolation_order, ours.sparse_model[2].extrapolation_order);
+      if (folds > 0)
+        continued += fmt::format(" polynomial {}/{}/{}", ours.sparse_model[0].order, ours.sparse_model[1].order,
+                                 ours.sparse_model[2].order);
+      std::printf("%-22s %6.3f %6.3f %6.3f %7.3f %7.3f %7.3f %7.3f %4s  %5.2f %5.2f %5.2f %5.2f  %5.2f%% %-14s %s%s\n",
                   spec.name.c_str(), 100 * our_error.max_relative[0], 100 * our_error.max_relative[1],
                   100 * our_error.max_relative[2], 100 * our_error.worst(), 100 * baseline_error,
                   100 * opencv_error[0], 100 * opencv_error[1], goal ? "MET" : "no", our_time,
-                  prior_time, opencv_time[0], opencv_time[1], 100 * top30, carried.c_str(),
+                  prior_time, opencv_time[0], opencv_time[1], 100 * top30, bound.c_str(), continued.c_str(),
                   ours.ok ? "" : "  (fit failed)");
       if (per_level) PrintWorstLevels(ours, our_error, truth);
       std::fflush(stdout);
@@ -242,7 +275,12 @@ int main(int argc, char** argv) {
     if (tried == 0) throw Error("no stack matches the selection");
     std::printf("\nworst case (ours): %s, %.3f%% of range (Robertson %.3f%%)\n", worst_name.c_str(), 100 * worst,
                 100 * worst_robertson);
-    std::printf("goal met on %d of %d curves (prior alone: %d)%s", met, tried, met_prior,
+    std::printf("worst case before: %.3f%% of range\n", 100 * worst_before);
+    std::printf("ours worse than before by more than 0.02%% of range on %zu curve(s)%s", regressed.size(),
+                regressed.empty() ? "\n" : ": ");
+    for (std::size_t i = 0; i < regressed.size(); ++i)
+      std::printf("%s%s", regressed[i].c_str(), i + 1 < regressed.size() ? ", " : "\n");
+    std::printf("goal met on %d of %d curves (before: %d)%s", met, tried, met_prior,
                 missed.empty() ? "\n" : "; not met: ");
     for (std::size_t i = 0; i < missed.size(); ++i)
       std::printf("%s%s", missed[i].c_str(), i + 1 < missed.size() ? ", " : "\n");

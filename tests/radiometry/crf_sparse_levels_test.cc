@@ -17,24 +17,22 @@ using ::testing::HasSubstr;
 using testing::ErrorOf;
 
 using testing::SmallCrfStack;
-
-// A steep film shoulder with the blue channel 2.4x less sensitive (white balance): blue reaches its top levels
-// mostly where red and green are saturated, so its top 30 levels get about 1% of its observations.
-CameraResponseModel SparseShoulderModel() {
-  CameraResponseModel model;
-  const double a[3] = {0.9, 1.0, 2.4}, b[3] = {4.0, 4.0, 3.8}, c[3] = {0.45, 0.45, 0.4};
-  for (int ch = 0; ch < 3; ++ch) model.channels[ch] = {ResponseShape::kFilm, a[ch], b[ch], c[ch], 0.8};
-  return model;
-}
+using testing::SparseShoulderModel;
 
 double WorstError(const CrfCalibrationResult& result, const CameraResponseModel& model) {
   return CompareInverseResponse(result.response.table(), model.ToInverseResponse().table(), 5, 250).worst();
 }
 
-CrfCalibrationOptions PriorOnly() { return {}; }  // the default: no sparse-level model
+// Blue's shoulder stays sparse only with the cross-saturated observations masked (crf_sparse_shoulder_test.cc
+// tests what admitting them does).
+CrfCalibrationOptions PriorOnly() {  // no sparse-level model
+  CrfCalibrationOptions options;
+  options.admit_cross_saturated = false;
+  return options;
+}
 
 CrfCalibrationOptions WithModel() {
-  CrfCalibrationOptions options;
+  CrfCalibrationOptions options = PriorOnly();
   options.cross_validation_folds = 3;
   return options;
 }
@@ -92,7 +90,9 @@ TEST(SparseLevelModel, ReportedInTheBriefReportAndTheJson) {
   const CameraResponseModel model = SparseShoulderModel();
   const SimulatedStack stack = SimulateExposureStack(model, SmallCrfStack(3));
   const CrfCalibrationResult result = CalibrateCrf(stack.images, stack.exposures_ms, WithModel());
-  EXPECT_THAT(result.BriefReport(), HasSubstr("sparse levels R: "));
+  // Only the channels with something to say are named; blue has the sparse shoulder.
+  EXPECT_THAT(result.BriefReport(), HasSubstr("sparse levels "));
+  EXPECT_THAT(result.BriefReport(), HasSubstr("B: "));
   EXPECT_THAT(result.BriefReport(), HasSubstr("held-out"));
   const nlohmann::json json = result.ToJson()["channels"]["B"]["sparse_level_model"];
   EXPECT_EQ(json["polynomial_order"], result.sparse_model[2].order);

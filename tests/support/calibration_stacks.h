@@ -17,4 +17,14 @@ inline StackSimulationOptions SmallCrfStack(std::uint64_t seed = 1) {
   return options;
 }
 
+// A steep film shoulder, blue 2.4x less sensitive (white balance; crf_bench's film-steep-sparse): blue reaches its
+// top levels mostly where red and green are overexposed, so under the all-channel saturation mask its top 30 levels
+// get about 1% of its observations.
+inline CameraResponseModel SparseShoulderModel() {
+  CameraResponseModel model;
+  const double a[3] = {0.9, 1.0, 2.4}, b[3] = {4.0, 4.0, 3.8}, c[3] = {0.45, 0.45, 0.4};
+  for (int ch = 0; ch < 3; ++ch) model.channels[ch] = {ResponseShape::kFilm, a[ch], b[ch], c[ch], 0.8};
+  return model;
+}
+
 }  // namespace hdrslam::testing

@@ -27,19 +27,6 @@ using namespace crf_internal;
 
 constexpr int kMinObservedLevels = 8;  // fewer observed levels per channel cannot define a curve
 
-// One residual: sample `sample` (a pixel, or a group of pixels of equal irradiance) seen at one exposure,
-// its members on `terms` levels (fractions sum to 1).
-struct Term {
-  int level;
-  double fraction;
-};
-struct Observation {
-  int sample;
-  double log_exposure;
-  double members;  // pixels behind this observation
-  std::vector<Term> terms;
-};
-
 struct ChannelFit {
   std::vector<double> g;  // log inverse response, valid levels only meaningful
   std::vector<int> counts;
@@ -72,13 +59,13 @@ void MakeNonDecreasing(std::vector<double>& values, const std::vector<double>& w
     for (int k = 0; k < block.size; ++k) values[i++] = block.value;
 }
 
-// One Ceres solve of the Debevec-Malik problem for one channel: samples are eliminated (Schur), the reduced
-// system is the curve g. g(anchor) is held at its value, as the response is known only up to scale.
-// robust: Huber loss on each residual; otherwise the problem is linear least squares (one Gauss-Newton step).
-ceres::Solver::Summary Solve(const std::vector<Observation>& observations, int num_samples,
-                             const std::vector<double>& weight, const std::vector<double>& counts, int lo, int hi,
-                             int anchor, const CrfCalibrationOptions& options, bool robust, double sparse_prior_ratio,
-                             std::vector<double>& g, std::vector<double>& log_irradiance) {
+}  // namespace
+
+ceres::Solver::Summary crf_internal::SolveCurve(const std::vector<Observation>& observations, int num_samples,
+                                                const std::vector<double>& weight, const std::vector<double>& counts,
+                                                int lo, int hi, int anchor, const CrfCalibrationOptions& options,
+                                                bool robust, double sparse_prior_ratio, std::vector<double>& g,
+                                                std::vector<double>& log_irradiance) {
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
@@ -129,97 +116,7 @@ ceres::Solver::Summary Solve(const std::vector<Observation>& observations, int n
   return summary;
 }
 
-// Everything one channel's fit reads: the stack, masks and valid range.
-struct ChannelData {
-  const std::vector<cv::Mat>& images;
-  const std::vector<cv::Mat>& masks;
-  const std::vector<double>& log_exposures;
-  int channel, lo, hi;
-
-  int Level(std::size_t image, int pixel) const {
-    if (masks[image].ptr<std::uint8_t>()[pixel] >> channel & 1) return -1;
-    const int level = images[image].ptr<cv::Vec3b>()[pixel][channel];
-    return (level < lo || level > hi) ? -1 : level;
-  }
-};
-
-// Log irradiance of every pixel under curve g (weighted mean over its valid observations); NaN if none.
-std::vector<double> PixelLogIrradiance(const ChannelData& data, const std::vector<double>& g,
-                                       const std::vector<double>& weight) {
-  const int num_pixels = data.images[0].rows * data.images[0].cols;
-  std::vector<double> sum(num_pixels, 0.0), total(num_pixels, 0.0);
-  for (std::size_t k = 0; k < data.images.size(); ++k) {
-    for (int p = 0; p < num_pixels; ++p) {
-      const int level = data.Level(k, p);
-      if (level < 0) continue;
-      sum[p] += weight[level] * (g[level] - data.log_exposures[k]);
-      total[p] += weight[level];
-    }
-  }
-  for (int p = 0; p < num_pixels; ++p) sum[p] = total[p] > 0 ? sum[p] / total[p] : std::nan("");
-  return sum;
-}
-
-// Groups all pixels into `num_groups` bins of equal log irradiance and returns one observation per group and
-// image, on the levels its members hit there. A member observation whose residual under the pass-1 curve g
-// exceeds outlier_threshold[level] is left out (the squared loss of pass 2 is not robust by itself).
-std::vector<Observation> GroupObservations(const ChannelData& data, const std::vector<double>& log_irradiance,
-                                           const std::vector<double>& g,
-                                           const std::vector<double>& outlier_threshold, int num_groups,
-                                           std::vector<double>& group_log_irradiance) {
-  double lowest = std::numeric_limits<double>::infinity(), highest = -lowest;
-  for (double e : log_irradiance)
-    if (std::isfinite(e)) lowest = std::min(lowest, e), highest = std::max(highest, e);
-  const double width = std::max(1e-9, (highest - lowest) / num_groups);
-  std::vector<std::vector<int>> members(num_groups);
-  for (int p = 0; p < static_cast<int>(log_irradiance.size()); ++p) {
-    if (!std::isfinite(log_irradiance[p])) continue;
-    members[std::min(num_groups - 1, static_cast<int>((log_irradiance[p] - lowest) / width))].push_back(p);
-  }
-  std::vector<Observation> observations;
-  std::array<int, kLevels> histogram{};
-  std::vector<int> touched;
-  for (const auto& group : members) {
-    if (group.empty()) continue;
-    const int sample = static_cast<int>(group_log_irradiance.size());
-    double mean = 0.0;
-    for (int p : group) mean += log_irradiance[p];
-    group_log_irradiance.push_back(mean / group.size());
-    for (std::size_t k = 0; k < data.images.size(); ++k) {
-      // All or nothing: if any member left the valid range at this exposure, the rest would be the members of
-      // lower (or higher) irradiance, and their mean would no longer match the group's. Members excluded
-      // only by the blooming mask are dropped individually.
-      int valid = 0;
-      bool censored = false;
-      for (int p : group) {
-        const int own = data.images[k].ptr<cv::Vec3b>()[p][data.channel];
-        if (own < data.lo || own > data.hi) {
-          censored = true;
-          break;
-        }
-        const int level = data.Level(k, p);
-        if (level < 0) continue;
-        if (std::abs(log_irradiance[p] + data.log_exposures[k] - g[level]) > outlier_threshold[level]) continue;
-        if (histogram[level]++ == 0) touched.push_back(level);
-        ++valid;
-      }
-      if (censored || valid == 0) {
-        for (int level : touched) histogram[level] = 0;
-        touched.clear();
-        continue;
-      }
-      Observation obs{sample, data.log_exposures[k], static_cast<double>(valid), {}};
-      std::sort(touched.begin(), touched.end());
-      for (int level : touched) {
-        obs.terms.push_back({level, static_cast<double>(histogram[level]) / valid});
-        histogram[level] = 0;
-      }
-      touched.clear();
-      observations.push_back(std::move(obs));
-    }
-  }
-  return observations;
-}
+namespace {
 
 // The observed level nearest the middle of [lo, hi]: g is held at 0 there, as U is known only up to scale.
 int AnchorLevel(const std::vector<double>& counts, int lo, int hi) {
@@ -257,8 +154,9 @@ std::vector<double> crf_internal::FitSampleCurve(const std::vector<PixelObservat
     if (seen[i] > 0) log_irradiance[i] /= seen[i];
   CrfCalibrationOptions capped = options;
   if (max_iterations > 0) capped.solver.max_num_iterations = max_iterations;
-  const ceres::Solver::Summary result = Solve(observations, num_samples, HatWeights(lo, hi), counts, lo, hi, anchor,
-                                              capped, /*robust=*/true, sparse_prior_ratio, g, log_irradiance);
+  const ceres::Solver::Summary result = SolveCurve(observations, num_samples, HatWeights(lo, hi), counts, lo, hi,
+                                                   anchor, capped, /*robust=*/true, sparse_prior_ratio, g,
+                                                   log_irradiance);
   if (summary) *summary = result;
   return g;
 }
@@ -324,22 +222,30 @@ ChannelFit FitChannel(const ChannelData& data, const std::vector<int>& pixels, c
       weight[level] *= std::min(1.0, typical_slope / slope[level]);
       outlier_threshold[level] = 3.0 * options.robust_loss_scale + slope[level];
     }
-    std::vector<double> group_log_irradiance;
     const std::vector<double> pixel_log_irradiance = PixelLogIrradiance(data, fit.g, weight);
     fit.grouped_pixels = static_cast<int>(std::count_if(pixel_log_irradiance.begin(), pixel_log_irradiance.end(),
                                                         [](double e) { return std::isfinite(e); }));
-    const std::vector<Observation> observations = GroupObservations(data, pixel_log_irradiance, fit.g, outlier_threshold,
-                                     options.irradiance_groups, group_log_irradiance);
-    std::fill(counts.begin(), counts.end(), 0.0);
-    for (const Observation& obs : observations)
-      for (const Term& term : obs.terms) counts[term.level] += obs.members * term.fraction;
-    summary = Solve(observations, static_cast<int>(group_log_irradiance.size()), weight, counts, lo, hi, anchor,
-                    options, /*robust=*/false, fit.model.prior_ratio, fit.g, group_log_irradiance);
-    fit.usable = fit.usable && summary.IsSolutionUsable();
-    fit.report = summary.BriefReport();
+    const GroupedFitInput input{data, pixel_log_irradiance, fit.g, weight, outlier_threshold, anchor};
+    // The prior's bound at sparse levels, chosen on held-out pixels in this same pass (a refit keeps the first
+    // fit's choice).
+    // Sparse is judged on the observations pass 2 keeps (a group is dropped at an exposure where a member leaves
+    // the valid range, so the top levels keep fewer than they have).
+    GroupedFit grouped = FitGrouped(input, options, fit.model.prior_ratio);
+    if (!previous_model && HasSparseLevels(grouped.counts, lo, hi, options)) {
+      ChooseGroupedPriorRatio(input, options, fit.model);
+      if (fit.model.prior_ratio > 0) grouped = FitGrouped(input, options, fit.model.prior_ratio);
+    }
+    fit.g = std::move(grouped.g);
+    counts = std::move(grouped.counts);
+    fit.usable = fit.usable && grouped.summary.IsSolutionUsable();
+    fit.report = grouped.summary.BriefReport();
   }
   spdlog::debug("crf: channel {} pass 2 done {:.3f} s", data.channel, timer.ElapsedSeconds());
   BlendSparseLevelModel(fit.model, level_counts, lo, hi, fit.g);
+  // Levels above the channel's highest observation (the range is the stack's, over all channels): a
+  // continuation of the observed curve, not the prior's straight line in log U.
+  fit.model.observed_max = HighestObservedLevel(counts, lo, hi);
+  if (options.extend_unobserved_levels) ExtendBeyondObserved(counts, lo, hi, fit.g, fit.model);
   fit.counts.assign(kLevels, 0);
   for (int level = 0; level < kLevels; ++level) fit.counts[level] = static_cast<int>(std::lround(counts[level]));
 
@@ -426,6 +332,9 @@ bool CrfCalibrationOptions::Check() const {
                 "CrfCalibrationOptions.cross_validation_folds = {} must be 0 (off) or lie in [2, 20]",
                 cross_validation_folds);
   HDRSLAM_CHECK_OPTION_GE(CrfCalibrationOptions, cross_validation_iterations, 1);
+  HDRSLAM_CHECK(prior_cross_validation_folds == 0 || (prior_cross_validation_folds >= 2 && prior_cross_validation_folds <= 20),
+                "CrfCalibrationOptions.prior_cross_validation_folds = {} must be 0 (off) or lie in [2, 20]",
+                prior_cross_validation_folds);
   for (double ratio : sparse_prior_ratios)
     HDRSLAM_CHECK(std::isfinite(ratio) && ratio > 0,
                   "CrfCalibrationOptions.sparse_prior_ratios: {} must be finite and > 0", ratio);
@@ -464,6 +373,14 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
 
   // What the acceptance judges: every observation in range and away from saturation, outside constant regions.
   std::vector<cv::Mat> observable = SaturationMasks(images, hi, options.saturation_dilation_px);
+  if (options.admit_cross_saturated) {
+    result.cross_saturated_admitted =
+        AdmitCrossSaturated(images, observable, lo, hi, options.saturation_dilation_px, options);
+    spdlog::debug("crf: observations admitted at sparse levels although another channel is overexposed: R {} G {} "
+                  "B {}",
+                  result.cross_saturated_admitted[0], result.cross_saturated_admitted[1],
+                  result.cross_saturated_admitted[2]);
+  }
   const cv::Mat constant = ConstantPixels(images, exposures_ms, options.constant_tolerance);
   MaskPixels(observable, constant);
   result.constant_fraction = static_cast<double>(cv::countNonZero(constant)) / static_cast<double>(constant.total());
@@ -523,7 +440,11 @@ CrfCalibrationResult CalibrateCrf(const std::vector<cv::Mat>& images, const std:
                    fits[c].model.order > 0
                        ? fmt::format("a polynomial of order {} carries {} levels (chosen on held-out pixels)",
                                      fits[c].model.order, fits[c].model.carried_levels.size())
-                       : std::string("the smoothness prior interpolates them"));
+                       : fits[c].model.prior_ratio > 0
+                             ? fmt::format("the smoothness prior, bounded at {:g}x their data (chosen on held-out "
+                                           "pixels), interpolates them",
+                                           fits[c].model.prior_ratio)
+                             : std::string("the smoothness prior interpolates them"));
   }
   // A curve the fit left flat (U equal at both ends) is a failure of the stack, not an exception.
   const std::string problem = InverseResponse::Validate(table, lo, hi);
@@ -619,6 +540,7 @@ nlohmann::json CrfCalibrationResult::ToJson() const {
   json["outliers_per_image"] = outliers_per_image;
   for (int q = 0; q < 4; ++q) json["outliers_per_quadrant"][kQuadrantNames[q]] = outliers_per_quadrant[q];
   json["refitted_without_outliers"] = refitted;
+  json["cross_saturated_admitted"] = cross_saturated_admitted;
   for (int c = 0; c < 3; ++c) {
     nlohmann::json channel;
     channel["samples_per_level"] = samples_per_level[c];
@@ -636,7 +558,13 @@ nlohmann::json CrfCalibrationResult::ToJson() const {
                                      {"carried_levels", model.carried_levels},
                                      {"held_out_error_log", model.held_out_error},
                                      {"held_out_error_prior_only_log", model.held_out_error_prior_only},
-                                     {"held_out_observations", model.held_out_observations}};
+                                     {"held_out_observations", model.held_out_observations},
+                                     {"prior_held_out_error_log", model.prior_held_out_error},
+                                     {"prior_held_out_error_usual_log", model.prior_held_out_error_usual},
+                                     {"prior_held_out_pixels", model.prior_held_out_pixels},
+                                     {"observed_max", model.observed_max},
+                                     {"extrapolation_order", model.extrapolation_order},
+                                     {"extrapolation_held_out_error_log", model.extrapolation_held_out_error}};
     json["channels"][ChannelName(c)] = channel;
   }
   return json;

@@ -25,6 +25,13 @@ struct CrfCalibrationOptions {
   int valid_min = -1;
   int valid_max = -1;
   int saturation_dilation_px = 2;  // pixels around an overexposed pixel also excluded (blooming), per image
+  // An overexposed channel masks every channel of the pixel (blooming, demosaicing). Opt-in: at the levels where
+  // a channel's own observations are sparse (SparseLevelThreshold: the shoulder of a less sensitive channel, which
+  // it reaches mostly where the others are overexposed), admit its observations that are masked only because of
+  // another channel (it is itself neither overexposed nor next to it). Off by default: on crf_bench it fixes the
+  // sparse blue shoulders (gamma-channels 23.1% -> 0.27% of range) but costs three log and sRGB curves 0.13-0.14%
+  // (log-wb and log-channels then miss the goal; docs/results.md section 3).
+  bool admit_cross_saturated = false;
   // A level that falls by more than this as the exposure grows marks both observations as outliers
   // (moving objects, glitches); -1 = no check.
   int monotonicity_tolerance = 6;
@@ -50,25 +57,36 @@ struct CrfCalibrationOptions {
   // Pass 2 groups all pixels into this many samples of equal irradiance (under the pass-1 curve) and refits
   // with every pixel of the stack; 0 = pass 1 only (the stratified sample).
   int irradiance_groups = 1000;
-  // Sparse levels (docs/calibration.md): per channel, a polynomial inverse response U(x) = sum_k c_k x^k,
-  // x = level / 255, U(1) = 1, of an order in [polynomial_min_order, polynomial_max_order] is fitted to the
+  // Sparse levels (docs/calibration.md, "Sparse levels"). Opt-in, a bound on the prior: where a level has few
+  // observations the second-difference prior outweighs them, so pass 2 may bound the prior's weight at a level by
+  // a multiple r of its own observations (SparseLevelModel::prior_ratio): r is one of sparse_prior_ratios, or none
+  // (the usual weight everywhere), the one with the lowest error on held-out pixels over
+  // prior_cross_validation_folds folds of all pixels, each fold refitted in pass 2 as the final curve is, taken
+  // only when it beats the usual weight by more than 2 standard errors; only for a channel with sparse levels in
+  // pass 2 (fewer than min_samples_per_level observations, or under 10% of the median level's). 0 folds: the
+  // usual weight. Off by default: on crf_bench it chose a bound on 2 of 11 curves tried and made both slightly
+  // worse, at 3-4x the fit time (docs/results.md, section 3); 3 folds to use it.
+  int prior_cross_validation_folds = 0;
+  std::vector<double> sparse_prior_ratios = {1.0, 0.3, 0.1};
+  // Opt-in: levels above a channel's highest observation (the valid range is the stack's, over all channels) are
+  // continued by a polynomial U of order 1-3 fitted to the 24 observed levels below, its order the one that best
+  // predicts the channel's own top observed levels. false: the prior's straight line in log U, which on the
+  // benchmark's shoulders is the better guess (docs/calibration.md, "Sparse levels").
+  bool extend_unobserved_levels = false;
+  // Opt-in, a second model of the sparse levels: per channel, a polynomial inverse response U(x) = sum_k c_k x^k,
+  // x = level / 255, U(1) = 1, of an order in [polynomial_min_order, polynomial_max_order] fitted to the
   // stratified sample (Ceres, the same robust loss) and blended into the nonparametric curve g by level:
   // g = w g + (1 - w) log U, w = n / (n + n0), n the level's observations in the sample. The order and n0 (one
   // of blend_counts, or no model at all) are those with the lowest error on held-out pixels over
   // cross_validation_folds folds of the sampled pixels (the polynomial fitted with cross_validation_iterations
   // closed-form alternations), taken only when they beat the fit without a model by more than 2 standard errors.
-  // The cross-validation runs only for a channel with sparse levels: fewer than min_samples_per_level
-  // observations, or under 10% of the median level's. cross_validation_folds = 0: no model (the prior alone).
-  // Off by default: on the benchmark it has not yet beaten the prior alone where it matters (docs/calibration.md,
-  // "Sparse levels"); set cross_validation_folds = 3 to use it.
+  // cross_validation_folds = 0: no polynomial. Off by default: on the benchmark it has not beaten the prior
+  // alone (docs/calibration.md, "Sparse levels"); set cross_validation_folds = 3 to use it.
   int polynomial_min_order = 3;
   int polynomial_max_order = 8;
   std::vector<double> blend_counts = {3, 10, 30, 100, 300};
   int cross_validation_folds = 0;
   int cross_validation_iterations = 10;
-  // Candidates of the other free choice at sparse levels: the prior's weight bounded by this multiple of the
-  // level's own observations (SparseLevelModel::prior_ratio), besides the prior's usual weight.
-  std::vector<double> sparse_prior_ratios = {3.0, 0.3};
   std::uint64_t seed = 7;  // pixel sampling
   int num_threads = 0;     // 0 = all cores
   ceres::Solver::Options solver = DefaultSolverOptions();
@@ -81,9 +99,19 @@ struct CrfCalibrationOptions {
 struct SparseLevelModel {
   int order = 0;              // polynomial order chosen by cross-validation; 0 = none (the prior alone won)
   double blend_count = 0.0;   // n0 of the blend weight w = n / (n + n0); 0 with order 0
-  // > 0: at sparse levels the prior's weight is at most prior_ratio times the level's observations (pass 2);
-  // 0: the prior's usual weight.
+  // > 0: in pass 2 the prior's weight at a level is at most prior_ratio times the level's observations (the
+  // mean over it and its two neighbours); 0: the prior's usual weight. Chosen on held-out pixels in pass 2.
   double prior_ratio = 0.0;
+  // That choice's held-out error (Huber-RMS of the held-out pixels' residuals, log units), the usual prior's,
+  // and the held-out pixels scored; 0 when the channel was not cross-validated.
+  double prior_held_out_error = 0.0;
+  double prior_held_out_error_usual = 0.0;
+  int prior_held_out_pixels = 0;
+  // The channel's highest observed level; above it, up to the valid maximum, a polynomial continuation of this
+  // order (0: none was needed or none fitted) whose held-out-levels error (log units) chose it.
+  int observed_max = 0;
+  int extrapolation_order = 0;
+  double extrapolation_held_out_error = 0.0;
   std::vector<double> coefficients;  // c_0..c_order of U(x) = sum_k c_k x^k, x = level / 255, U(1) = 1
   std::vector<int> carried_levels;   // valid levels where the model outweighs the data (n < n0)
   // Cross-validation: the Huber-RMS (robust_loss_scale) of the held-out pixels' residuals, log units, of the
@@ -108,6 +136,9 @@ struct CrfCalibrationResult {
   std::array<double, 4> outliers_per_quadrant{};  // fraction of the pixels flagged: top-left, top-right, bottom-left, -right
   cv::Mat outlier_mask;  // CV_8UC1, image size: 255 where a pixel had an outlier observation in any image/channel
   bool refitted = false;  // the curve is the refit without the first fit's outliers
+  // Per channel, observations admitted at sparse levels although another channel was overexposed
+  // (CrfCalibrationOptions::admit_cross_saturated).
+  std::array<int, 3> cross_saturated_admitted{};
   std::array<std::string, 3> solver_report;          // Ceres BriefReport of the final pass
   std::array<SparseLevelModel, 3> sparse_model;       // what carried the sparse levels, per channel
   int num_pixels = 0;          // pass 1: stratified sample, one unknown each

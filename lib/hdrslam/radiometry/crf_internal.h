@@ -31,6 +31,17 @@ std::pair<int, int> DetectValidRange(const std::vector<cv::Mat>& images, const C
 // that is overexposed in any channel (level > valid_max) or within `dilation_px` of one (blooming).
 std::vector<cv::Mat> SaturationMasks(const std::vector<cv::Mat>& images, int valid_max, int dilation_px);
 
+// A level of [lo, hi] is sparse when it has fewer observations in `counts` than this: max(min_samples_per_level,
+// 10% of the median level's).
+double SparseLevelThreshold(const std::vector<double>& counts, int lo, int hi, const CrfCalibrationOptions& options);
+
+// At the levels where a channel's own observations under the saturation masks are sparse (the shoulder of a less
+// sensitive channel, reached mostly where the others are overexposed), clears the channel's bit where it was set
+// only because another channel is overexposed: the channel itself is neither overexposed nor within dilation_px of
+// it. Call on the saturation masks alone. Returns per channel the observations admitted.
+std::array<int, 3> AdmitCrossSaturated(const std::vector<cv::Mat>& images, std::vector<cv::Mat>& masks, int lo,
+                                       int hi, int dilation_px, const CrfCalibrationOptions& options);
+
 // Pixels constant across the whole stack (fill, clipped borders): every channel within `tolerance` levels in every
 // image although the exposure varies by more than kConstantMinExposureRatio. CV_8UC1, 255 = constant; all zero
 // when tolerance < 0 or the exposures vary less.
@@ -86,6 +97,101 @@ struct PixelObservation {
 std::vector<double> FitSampleCurve(const std::vector<PixelObservation>& observations, int num_samples, int lo, int hi,
                                    const CrfCalibrationOptions& options, int max_iterations, double sparse_prior_ratio,
                                    ceres::Solver::Summary* summary = nullptr);
+
+// One residual of the Debevec-Malik problem: sample `sample` (a pixel, or a group of pixels of equal irradiance)
+// seen at one exposure, its members on `terms` levels (fractions sum to 1).
+struct Term {
+  int level;
+  double fraction;
+};
+struct Observation {
+  int sample;
+  double log_exposure;
+  double members;  // pixels behind this observation
+  std::vector<Term> terms;
+};
+
+// One Ceres solve of the Debevec-Malik problem for one channel (crf_calibration.cc): samples are eliminated
+// (Schur), the reduced system is the curve g; g(anchor) is held at its value. robust: Huber loss on each residual;
+// otherwise linear least squares. sparse_prior_ratio as SparseLevelModel::prior_ratio.
+ceres::Solver::Summary SolveCurve(const std::vector<Observation>& observations, int num_samples,
+                                  const std::vector<double>& weight, const std::vector<double>& counts, int lo, int hi,
+                                  int anchor, const CrfCalibrationOptions& options, bool robust,
+                                  double sparse_prior_ratio, std::vector<double>& g,
+                                  std::vector<double>& log_irradiance);
+
+// Everything one channel's fit reads: the stack, masks and valid range.
+struct ChannelData {
+  const std::vector<cv::Mat>& images;
+  const std::vector<cv::Mat>& masks;
+  const std::vector<double>& log_exposures;
+  int channel, lo, hi;
+
+  // The level of `pixel` in `image` if it is a valid observation of this channel, else -1.
+  int Level(std::size_t image, int pixel) const {
+    if (masks[image].ptr<std::uint8_t>()[pixel] >> channel & 1) return -1;
+    const int level = images[image].ptr<cv::Vec3b>()[pixel][channel];
+    return (level < lo || level > hi) ? -1 : level;
+  }
+};
+
+// Log irradiance of every pixel under curve g (weighted mean over its valid observations); NaN if none.
+std::vector<double> PixelLogIrradiance(const ChannelData& data, const std::vector<double>& g,
+                                       const std::vector<double>& weight);
+
+// Groups the pixels with a finite log_irradiance into `num_groups` bins of equal log irradiance and returns one
+// observation per group and image, on the levels its members hit there. A member observation whose residual under
+// the pass-1 curve g exceeds outlier_threshold[level] is left out (the squared loss of pass 2 is not robust).
+std::vector<Observation> GroupObservations(const ChannelData& data, const std::vector<double>& log_irradiance,
+                                           const std::vector<double>& g,
+                                           const std::vector<double>& outlier_threshold, int num_groups,
+                                           std::vector<double>& group_log_irradiance);
+
+// Pass 2 of the fit (crf_grouped_fit.cc), every pixel: pixels of equal log irradiance under the pass-1 curve
+// form one sample each. What it reads besides the stack: the pass-1 curve g, each pixel's log irradiance under
+// it (NaN: not used), the level weights, the per-level outlier gate on the pass-1 residual, the anchor level.
+struct GroupedFitInput {
+  const ChannelData& data;
+  const std::vector<double>& pixel_log_irradiance;
+  const std::vector<double>& g;
+  const std::vector<double>& weight;
+  const std::vector<double>& outlier_threshold;
+  int anchor;
+};
+struct GroupedFit {
+  std::vector<double> g;
+  std::vector<double> counts;  // observations per level that entered the fit (members x fraction)
+  ceres::Solver::Summary summary;
+};
+// Pixels whose fold (PixelFold) is `excluded_fold` are left out (-1: none).
+GroupedFit FitGrouped(const GroupedFitInput& input, const CrfCalibrationOptions& options, double sparse_prior_ratio,
+                      int excluded_fold = -1, int folds = 1);
+
+// The fold of a pixel for cross-validation over pixels: a seeded hash of its index, in [0, folds).
+int PixelFold(int pixel, int folds, std::uint64_t seed);
+
+// Chooses pass 2's prior bound at sparse levels on held-out pixels (CrfCalibrationOptions::
+// prior_cross_validation_folds): for each fold, pass 2 refitted on the other folds' pixels with the usual prior
+// and with each of sparse_prior_ratios, and scored on the fold's pixels (each one's log irradiance from its own
+// observations, the Huber loss of its residuals, log units). A bound is taken only when it beats the usual prior
+// by more than 2 standard errors of the paired per-pixel differences. Fills model.prior_ratio and the
+// prior_held_out_* fields. The caller runs it only for a channel with sparse levels in pass 2 (HasSparseLevels).
+void ChooseGroupedPriorRatio(const GroupedFitInput& input, const CrfCalibrationOptions& options,
+                             SparseLevelModel& model);
+
+// True when some level of [lo, hi] is sparse in `counts` (SparseLevelThreshold).
+bool HasSparseLevels(const std::vector<double>& counts, int lo, int hi, const CrfCalibrationOptions& options);
+
+// The highest level of [lo, hi] with an observation (counts >= 0.5); lo if none.
+int HighestObservedLevel(const std::vector<double>& counts, int lo, int hi);
+
+// Levels of [lo, hi] above the channel's highest observed level (counts > 0) carry no data (another channel set
+// the range): they are not data but a continuation (crf_curve_ends.cc), a polynomial U(x) of order 1-3 fitted to
+// the observed levels just below, its order the one that best predicts the channel's own top observed levels from
+// the levels below them (held-out levels). Replaces g there, keeping it non-decreasing; fills model.observed_max,
+// extrapolation_order and extrapolated_levels. No-op when the channel is observed up to hi.
+void ExtendBeyondObserved(const std::vector<double>& counts, int lo, int hi, std::vector<double>& g,
+                          SparseLevelModel& model);
 
 // The sparse-level model of one channel (CrfCalibrationOptions, "Sparse levels"): the polynomial order and blend
 // count chosen by cross-validation over the samples of `observations`, and the chosen polynomial fitted on all

@@ -9,9 +9,13 @@
 
 #include "hdrslam/radiometry/crf_internal.h"
 #include "hdrslam/util/parallel.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam::crf_internal {
 namespace {
+
+// A level with fewer observations than this share of the median level's is sparse (with min_samples_per_level).
+constexpr double kSparseShare = 0.1;
 
 // A clip level is one where pixels pile up: many more than on the few levels next to it.
 bool IsPileUp(const std::array<std::int64_t, kLevels>& histogram, int level, int direction) {
@@ -21,6 +25,11 @@ bool IsPileUp(const std::array<std::int64_t, kLevels>& histogram, int level, int
 }
 
 }  // namespace
+
+double SparseLevelThreshold(const std::vector<double>& counts, int lo, int hi, const CrfCalibrationOptions& options) {
+  return std::max<double>(options.min_samples_per_level,
+                          kSparseShare * Median(std::vector<double>(counts.begin() + lo, counts.begin() + hi + 1)));
+}
 
 std::pair<int, int> DetectValidRange(const std::vector<cv::Mat>& images, const CrfCalibrationOptions& options) {
   std::array<std::int64_t, kLevels> histogram{};
@@ -55,6 +64,53 @@ std::vector<cv::Mat> SaturationMasks(const std::vector<cv::Mat>& images, int val
     masks[k] = over & 0x7;
   });
   return masks;
+}
+
+std::array<int, 3> AdmitCrossSaturated(const std::vector<cv::Mat>& images, std::vector<cv::Mat>& masks, int lo,
+                                       int hi, int dilation_px, const CrfCalibrationOptions& options) {
+  const int num_pixels = images[0].rows * images[0].cols;
+  // Each channel's own observations per level under the saturation masks, and the levels where they are sparse.
+  std::array<std::vector<double>, 3> counts;
+  for (auto& channel : counts) channel.assign(kLevels, 0.0);
+  for (std::size_t k = 0; k < images.size(); ++k) {
+    const auto* rgb = images[k].ptr<cv::Vec3b>();
+    const auto* mask = masks[k].ptr<std::uint8_t>();
+    for (int p = 0; p < num_pixels; ++p)
+      for (int c = 0; c < 3; ++c)
+        if (!(mask[p] >> c & 1) && rgb[p][c] >= lo && rgb[p][c] <= hi) counts[c][rgb[p][c]] += 1.0;
+  }
+  std::array<std::array<bool, kLevels>, 3> sparse{};
+  for (int c = 0; c < 3; ++c) {
+    const double below = SparseLevelThreshold(counts[c], lo, hi, options);
+    for (int level = lo; level <= hi; ++level) sparse[c][level] = counts[c][level] < below;
+  }
+  std::array<int, 3> admitted{};
+  const cv::Mat kernel = dilation_px > 0 ? cv::getStructuringElement(
+                                               cv::MORPH_ELLIPSE, cv::Size(2 * dilation_px + 1, 2 * dilation_px + 1))
+                                         : cv::Mat();
+  for (std::size_t k = 0; k < images.size(); ++k) {
+    // Where each channel is itself overexposed or next to it (blooming): those stay masked.
+    std::vector<cv::Mat> planes;
+    cv::split(images[k], planes);
+    std::array<cv::Mat, 3> own;
+    for (int c = 0; c < 3; ++c) {
+      own[c] = planes[c] > hi;
+      if (!kernel.empty()) cv::dilate(own[c], own[c], kernel);
+    }
+    const auto* rgb = images[k].ptr<cv::Vec3b>();
+    auto* mask = masks[k].ptr<std::uint8_t>();
+    for (int c = 0; c < 3; ++c) {
+      const auto* own_c = own[c].ptr<std::uint8_t>();
+      for (int p = 0; p < num_pixels; ++p) {
+        const int level = rgb[p][c];
+        if ((mask[p] >> c & 1) && !own_c[p] && level >= lo && level <= hi && sparse[c][level]) {
+          mask[p] &= static_cast<std::uint8_t>(~(1 << c));
+          ++admitted[c];
+        }
+      }
+    }
+  }
+  return admitted;
 }
 
 cv::Mat ConstantPixels(const std::vector<cv::Mat>& images, const std::vector<double>& exposures_ms, int tolerance) {

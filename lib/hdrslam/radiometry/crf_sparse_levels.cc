@@ -6,6 +6,8 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 #include <spdlog/spdlog.h>
@@ -18,9 +20,6 @@
 
 namespace hdrslam::crf_internal {
 namespace {
-
-// A level with fewer observations than this share of the median level's is sparse (with min_samples_per_level).
-constexpr double kSparseShare = 0.1;
 
 // U(x) = sum_k c_k x^k over all K + 1 coefficients.
 double Polynomial(const std::vector<double>& coefficients, double x) {
@@ -216,18 +215,13 @@ SparseLevelModel ChooseSparseLevelModel(const std::vector<PixelObservation>& obs
     return model;
   }
   const int folds = options.cross_validation_folds;
-  // Only a channel with sparse levels needs a model: fewer than min_samples_per_level observations, or under
-  // kSparseShare of the median level's.
-  std::vector<double> valid_counts(counts.begin() + lo, counts.begin() + hi + 1);
-  const double sparse_below = std::max<double>(options.min_samples_per_level, kSparseShare * Median(valid_counts));
-  bool sparse = false;
-  for (int level = lo; level <= hi; ++level) sparse = sparse || counts[level] < sparse_below;
+  // Only a channel with sparse levels needs a model.
+  const bool sparse = HasSparseLevels(counts, lo, hi, options);
   if (folds < 2 || !sparse) return model;
 
-  // Candidates: the prior's weight at sparse levels (0 = its usual weight, then sparse_prior_ratios), each alone
-  // or blended with the polynomial of every order and blend count. Candidate 0 is the fit without a model.
+  // Candidates: the fit without a model (candidate 0), and blended with the polynomial of every order and blend
+  // count. The prior's bound at sparse levels is chosen later, in pass 2 (ChooseGroupedPriorRatio).
   struct Candidate {
-    int ratio_index;
     int order;
     double blend_count;
     double score = 0.0;
@@ -235,14 +229,9 @@ SparseLevelModel ChooseSparseLevelModel(const std::vector<PixelObservation>& obs
     double difference = 0.0, difference_squared = 0.0;
     bool valid = true;
   };
-  std::vector<double> ratios{0.0};
-  ratios.insert(ratios.end(), options.sparse_prior_ratios.begin(), options.sparse_prior_ratios.end());
-  std::vector<Candidate> candidates;
-  for (int r = 0; r < static_cast<int>(ratios.size()); ++r) {
-    candidates.push_back({r, 0, 0.0});
-    for (int order = options.polynomial_min_order; order <= options.polynomial_max_order; ++order)
-      for (double n0 : options.blend_counts) candidates.push_back({r, order, n0});
-  }
+  std::vector<Candidate> candidates{{0, 0.0}};
+  for (int order = options.polynomial_min_order; order <= options.polynomial_max_order; ++order)
+    for (double n0 : options.blend_counts) candidates.push_back({order, n0});
   const std::vector<double> weight = HatWeights(lo, hi);
   int held_out_observations = 0, held_out_pixels = 0;
   for (int fold = 0; fold < folds; ++fold) {
@@ -257,16 +246,15 @@ SparseLevelModel ChooseSparseLevelModel(const std::vector<PixelObservation>& obs
     std::erase_if(held_out.pixels, [](const auto& pixel) { return pixel.size() < 2; });
     for (const auto& pixel : held_out.pixels) held_out_observations += static_cast<int>(pixel.size());
     held_out_pixels += static_cast<int>(held_out.pixels.size());
-    std::vector<std::vector<double>> curves;
-    for (double ratio : ratios) curves.push_back(FitSampleCurve(training, num_samples, lo, hi, options, 0, ratio));
+    const std::vector<double> prior_curve = FitSampleCurve(training, num_samples, lo, hi, options, 0, 0.0);
     std::vector<std::optional<std::vector<double>>> polynomials(options.polynomial_max_order + 1);
     for (int order = options.polynomial_min_order; order <= options.polynomial_max_order; ++order)
-      polynomials[order] = FitPolynomial(training, num_samples, lo, hi, order, curves[0], options,
+      polynomials[order] = FitPolynomial(training, num_samples, lo, hi, order, prior_curve, options,
                                          options.cross_validation_iterations);
     std::vector<double> reference;
     for (Candidate& candidate : candidates) {
       if (!candidate.valid) continue;
-      std::vector<double> curve = curves[candidate.ratio_index];
+      std::vector<double> curve = prior_curve;
       if (candidate.order > 0) {
         const auto& coefficients = polynomials[candidate.order];
         candidate.valid = coefficients && Blend(*coefficients, candidate.blend_count, counts, lo, hi, curve);
@@ -296,7 +284,6 @@ SparseLevelModel ChooseSparseLevelModel(const std::vector<PixelObservation>& obs
   model.held_out_observations = held_out_observations;
   model.held_out_error_prior_only = std::sqrt(candidates[0].score / observations_seen);
   model.held_out_error = std::sqrt(best->score / observations_seen);
-  model.prior_ratio = ratios[best->ratio_index];
   if (best->order > 0) {
     const auto coefficients = FitPolynomial(observations, num_samples, lo, hi, best->order, g, options,
                                             options.solver.max_num_iterations);
@@ -317,22 +304,28 @@ void BlendSparseLevelModel(const SparseLevelModel& model, const std::vector<doub
   if (Blend(model.coefficients, model.blend_count, counts, lo, hi, blended)) g = std::move(blended);
 }
 
-// "R: polynomial order 5, n0 30, 12 levels carried (held-out 0.0712 vs 0.0741 without) G: no polynomial ...".
+// "R: usual prior (held-out 0.0712 vs 0.0712) B: prior bound 0.3 (held-out 0.0688 vs 0.0712), levels 238+
+// continued (order 2)"; a channel with nothing to say is left out, and the text is empty when none has.
 std::string SparseModelReport(const std::array<SparseLevelModel, 3>& models) {
   std::string text;
-  if (std::all_of(models.begin(), models.end(), [](const SparseLevelModel& m) { return m.held_out_observations == 0; }))
-    return text;  // the model is off, or no channel had sparse levels
   for (int c = 0; c < 3; ++c) {
     const SparseLevelModel& m = models[c];
-    text += fmt::format("{}{}: ", c ? " " : "", ChannelName(c));
-    if (m.order > 0)
-      text += fmt::format("polynomial order {}, n0 {:g}, {} levels carried", m.order, m.blend_count,
-                          m.carried_levels.size());
-    else
-      text += "no polynomial";
-    text += m.prior_ratio > 0 ? fmt::format(", sparse prior ratio {:g}", m.prior_ratio) : std::string();
+    std::vector<std::string> parts;
     if (m.held_out_observations > 0)
-      text += fmt::format(" (held-out {:.4f} vs {:.4f} without)", m.held_out_error, m.held_out_error_prior_only);
+      parts.push_back(m.order > 0 ? fmt::format("polynomial order {}, n0 {:g}, {} levels carried (held-out {:.4f} "
+                                                "vs {:.4f} without)",
+                                                m.order, m.blend_count, m.carried_levels.size(), m.held_out_error,
+                                                m.held_out_error_prior_only)
+                                  : fmt::format("no polynomial (held-out {:.4f})", m.held_out_error_prior_only));
+    if (m.prior_held_out_pixels > 0)
+      parts.push_back(fmt::format("{} (held-out {:.4f} vs {:.4f} usual)",
+                                  m.prior_ratio > 0 ? fmt::format("prior bound {:g}", m.prior_ratio) : "usual prior",
+                                  m.prior_held_out_error, m.prior_held_out_error_usual));
+    if (m.extrapolation_order > 0)
+      parts.push_back(fmt::format("levels {}+ continued (order {})", m.observed_max + 1, m.extrapolation_order));
+    if (parts.empty()) continue;
+    text += fmt::format("{}{}: ", text.empty() ? "" : " ", ChannelName(c));
+    for (std::size_t i = 0; i < parts.size(); ++i) text += (i ? ", " : "") + parts[i];
   }
   return text;
 }
