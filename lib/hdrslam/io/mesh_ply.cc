@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <spdlog/fmt/fmt.h>
 
+#include "hdrslam/io/ply.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/input_file.h"
@@ -145,46 +146,26 @@ ColouredMesh ReadColouredMeshPly(const std::filesystem::path& path) {
   std::ifstream file(path, std::ios::binary);
   if (ec || !file) ThrowFileError(path, "cannot open mesh PLY");
   ColouredMesh mesh;
-  std::vector<std::string> lines;
-  std::size_t pos = 0;
+  std::size_t lines = 0;  // the element and property lines so far
   int line_number = 0;
   long long vertices = -1, faces = -1;
-  for (std::string line;;) {
-    if (line_number > 10000 || !std::getline(file, line) || file.eof())
-      ThrowFileError(path, "not a PLY file: no end_header line");
-    pos += line.size() + 1;
-    ++line_number;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line_number == 1 && line != "ply") ThrowFileError(path, 1, "not a PLY file (the first line is not 'ply')");
-    if (line_number == 1) continue;
-    if (line_number == 2) {
-      if (line != "format binary_little_endian 1.0")
-        ThrowFileError(path, 2, "expected 'format binary_little_endian 1.0', got '" + Excerpt(line) + "'");
-      continue;
-    }
-    if (line.rfind("comment", 0) == 0) {
-      mesh.comments.push_back(line.size() > 8 ? line.substr(8) : std::string());
-      continue;
-    }
-    if (line.rfind("obj_info", 0) == 0) continue;
-    if (line == "end_header") break;
-    const std::size_t index = lines.size();
-    lines.push_back(line);
+  const std::size_t pos = ReadBinaryPlyHeader(path, file, [&](const std::string& line, int number) {
+    const std::size_t index = lines++;
     if (index == 0 && (vertices = ElementCount(line, "vertex")) < 0)
-      ThrowFileError(path, line_number, "expected 'element vertex N', got '" + Excerpt(line) + "'");
+      ThrowFileError(path, number, "expected 'element vertex N', got '" + Excerpt(line) + "'");
     const std::vector<std::string> expected = PropertyLines(static_cast<std::size_t>(vertices), 0);
     const std::size_t face_line = expected.size() - 2;
     if (index == face_line) {
       if ((faces = ElementCount(line, "face")) < 0)
-        ThrowFileError(path, line_number, "expected 'element face N', got '" + Excerpt(line) + "'");
-      continue;
+        ThrowFileError(path, number, "expected 'element face N', got '" + Excerpt(line) + "'");
+      return;
     }
     if (index >= expected.size())
-      ThrowFileError(path, line_number, "unexpected header line '" + Excerpt(line) + "' (a mesh PLY has two elements)");
+      ThrowFileError(path, number, "unexpected header line '" + Excerpt(line) + "' (a mesh PLY has two elements)");
     if (line != expected[index])
-      ThrowFileError(path, line_number, "expected '" + expected[index] + "', got '" + Excerpt(line) +
-                                            "' (docs/formats.md \"Mesh PLY\")");
-  }
+      ThrowFileError(path, number, "expected '" + expected[index] + "', got '" + Excerpt(line) +
+                                       "' (docs/formats.md \"Mesh PLY\")");
+  }, &mesh.comments, &line_number);
   if (faces < 0)
     ThrowFileError(path, line_number, "the header ends before the face element (docs/formats.md \"Mesh PLY\")");
   // Before allocating: corrupt counts must not exhaust memory.

@@ -345,4 +345,34 @@ void WritePlyMesh(const fs::path& path, const PlyMesh& mesh, PlyEncoding encodin
   WriteTextFileAtomic(path, out);
 }
 
+std::size_t ReadBinaryPlyHeader(const std::filesystem::path& path, std::istream& file,
+                                const std::function<void(const std::string&, int)>& on_line,
+                                std::vector<std::string>* comments, int* last_line) {
+  std::size_t bytes = 0;
+  int line_number = 0;
+  for (std::string line;;) {
+    if (line_number > 10000 || !std::getline(file, line) || file.eof())
+      ThrowFileError(path, "not a PLY file: no end_header line");
+    bytes += line.size() + 1;
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line_number == 1) {
+      if (line != "ply") ThrowFileError(path, 1, "not a PLY file (the first line is not 'ply')");
+    } else if (line_number == 2) {
+      if (line != "format binary_little_endian 1.0")
+        ThrowFileError(path, 2, "expected 'format binary_little_endian 1.0', got '" + Excerpt(line) + "'");
+    } else if (line.rfind("comment", 0) == 0) {
+      comments->push_back(line.size() > 8 ? line.substr(8) : std::string());
+    } else if (line.rfind("obj_info", 0) == 0) {
+      continue;
+    } else if (line == "end_header") {
+      break;
+    } else {
+      on_line(line, line_number);
+    }
+  }
+  *last_line = line_number;
+  return bytes;
+}
+
 }  // namespace hdrslam

@@ -4,6 +4,9 @@
 
 #include <array>
 #include <filesystem>
+#include <functional>
+#include <istream>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -26,5 +29,14 @@ PlyMesh ReadPlyMesh(const std::filesystem::path& path);
 // Writes vertices as float x y z and faces as `vertex_indices` (uchar count, int indices); atomic.
 void WritePlyMesh(const std::filesystem::path& path, const PlyMesh& mesh,
                   PlyEncoding encoding = PlyEncoding::kBinaryLittleEndian);
+
+// The header of hdrslam's own fixed-layout PLYs (surfel and mesh PLY): reads lines up to `end_header`; the first
+// must be `ply`, the second `format binary_little_endian 1.0`; `comment` lines go to `comments` (text after
+// "comment "), `obj_info` lines are skipped, and every other line is handed to `on_line(text, line_number)` in
+// order, which throws for a line it does not expect. Throws hdrslam::Error naming the file (and line). Returns
+// the header's size in bytes; `last_line` gets the number of the end_header line.
+std::size_t ReadBinaryPlyHeader(const std::filesystem::path& path, std::istream& file,
+                                const std::function<void(const std::string&, int)>& on_line,
+                                std::vector<std::string>* comments, int* last_line);
 
 }  // namespace hdrslam

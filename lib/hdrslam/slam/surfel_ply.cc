@@ -8,6 +8,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "hdrslam/io/ply.h"
 #include "hdrslam/radiometry/display.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/check_options.h"
@@ -242,54 +243,33 @@ SurfelPlyData ReadSurfelPly(const std::filesystem::path& path) {
 
   // Header: lines up to end_header; comments and obj_info are free, everything else must match exactly.
   SurfelPlyData data;
-  std::vector<std::string> lines;  // the non-comment lines after `format`
-  std::size_t pos = 0;             // bytes of the header read so far
+  std::vector<std::string> lines;  // the element and property lines
   int line_number = 0;
-  bool ended = false;
-  std::string line;
-  while (!ended) {
-    if (line_number > 10000 || !std::getline(file, line) || file.eof())
-      ThrowFileError(path, "not a PLY file: no end_header line");
-    pos += line.size() + 1;
-    ++line_number;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line_number == 1) {
-      if (line != "ply") ThrowFileError(path, 1, "not a PLY file (the first line is not 'ply')");
-    } else if (line_number == 2) {
-      if (line != "format binary_little_endian 1.0")
-        ThrowFileError(path, 2, "expected 'format binary_little_endian 1.0', got '" + Excerpt(line) + "'");
-    } else if (line.rfind("comment", 0) == 0) {
-      data.comments.push_back(line.size() > 8 ? line.substr(8) : std::string());
-    } else if (line.rfind("obj_info", 0) == 0) {
-      continue;
-    } else if (line == "end_header") {
-      ended = true;
-    } else {
-      const std::size_t index = lines.size();
-      lines.push_back(line);
-      if (index == 0) {  // element vertex N
-        std::istringstream in(line);
-        std::string element, name;
-        long long count = -1;
-        std::string rest;
-        if (!(in >> element >> name >> count) || element != "element" || name != "vertex" || count < 0 || (in >> rest))
-          ThrowFileError(path, line_number, "expected 'element vertex N', got '" + Excerpt(line) + "'");
-        // Before allocating: a corrupt count must not exhaust memory.
-        if (static_cast<unsigned long long>(count) > file_size / kRecordBytes)
-          ThrowFileError(path, line_number, fmt::format("truncated: {} vertices need {} bytes, the file has {} in all",
-                                                        count, static_cast<unsigned long long>(count) * kRecordBytes,
-                                                        file_size));
-        data.Resize(static_cast<std::size_t>(count));
-        continue;
-      }
-      const std::vector<std::string> expected = SurfelPlyPropertyLines(data.size());
-      if (index >= expected.size())
-        ThrowFileError(path, line_number, "unexpected header line '" + line + "' (a surfel PLY has one element)");
-      if (line != expected[index])
-        ThrowFileError(path, line_number, "expected '" + expected[index] + "', got '" + Excerpt(line) + "' (the surfel PLY's "
-                                          "properties are fixed, docs/formats.md \"Surfel PLY\")");
+  const std::size_t pos = ReadBinaryPlyHeader(path, file, [&](const std::string& line, int number) {
+    const std::size_t index = lines.size();
+    lines.push_back(line);
+    if (index == 0) {  // element vertex N
+      std::istringstream in(line);
+      std::string element, name;
+      long long count = -1;
+      std::string rest;
+      if (!(in >> element >> name >> count) || element != "element" || name != "vertex" || count < 0 || (in >> rest))
+        ThrowFileError(path, number, "expected 'element vertex N', got '" + Excerpt(line) + "'");
+      // Before allocating: a corrupt count must not exhaust memory.
+      if (static_cast<unsigned long long>(count) > file_size / kRecordBytes)
+        ThrowFileError(path, number, fmt::format("truncated: {} vertices need {} bytes, the file has {} in all",
+                                                 count, static_cast<unsigned long long>(count) * kRecordBytes,
+                                                 file_size));
+      data.Resize(static_cast<std::size_t>(count));
+      return;
     }
-  }
+    const std::vector<std::string> expected = SurfelPlyPropertyLines(data.size());
+    if (index >= expected.size())
+      ThrowFileError(path, number, "unexpected header line '" + line + "' (a surfel PLY has one element)");
+    if (line != expected[index])
+      ThrowFileError(path, number, "expected '" + expected[index] + "', got '" + Excerpt(line) + "' (the surfel PLY's "
+                                   "properties are fixed, docs/formats.md \"Surfel PLY\")");
+  }, &data.comments, &line_number);
   if (lines.size() != SurfelPlyPropertyLines(0).size())
     ThrowFileError(path, line_number, fmt::format("the header ends after {} of the {} element/property lines",
                                                   lines.size(), SurfelPlyPropertyLines(0).size()));
