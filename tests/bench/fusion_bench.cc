@@ -131,7 +131,7 @@ int main(int argc, char** argv) {
       predict_cpu_ms.push_back(predict_cpu);
     }
     std::printf("frame %2d: fuse %6.2f ms (%s), predict %6.2f ms (%d in view), map %zu surfels\n", f, fuse,
-                stats.BriefReport().c_str(), predict, prediction.surfels_in_view, map.size());
+                stats.BriefReport().c_str(), predict, prediction.surfels_in_view, map.live());
   }
   std::vector<double> fuse_repeat, predict_repeat;
   for (int r = 0; r < repeat; ++r) {
@@ -184,9 +184,12 @@ int main(int argc, char** argv) {
   std::printf("Preprocessor::Process median %.2f ms, min %.2f ms\n", Median(preprocess_ms),
               preprocess_ms.empty() ? 0.0 : *std::min_element(preprocess_ms.begin(), preprocess_ms.end()));
   std::printf("%dx%d, %d threads: FuseFrame median %.2f ms (CPU %.2f ms), PredictView median %.2f ms (CPU %.2f ms); "
-              "map %zu surfels, %zu bytes (%zu per surfel)\n",
+              "map %zu live surfels (%zu tombstones), %zu bytes of payload (%zu per surfel); allocated per live "
+              "surfel %.1f bytes for the arrays, %.2f for the block table and dead bitmap\n",
               camera.width, camera.height, ResolveThreadCount(threads), Median(fuse_ms), Median(fuse_cpu_ms),
-              Median(predict_ms), Median(predict_cpu_ms), map.size(), map.bytes(),
-              map.size() ? map.bytes() / map.size() : 0);
+              Median(predict_ms), Median(predict_cpu_ms), map.live(), map.dead(), map.bytes(),
+              map.live() ? map.bytes() / map.live() : 0,
+              static_cast<double>(map.capacity_bytes()) / std::max<std::size_t>(map.live(), 1),
+              static_cast<double>(map.bookkeeping_bytes()) / std::max<std::size_t>(map.live(), 1));
   return 0;
 }

@@ -5,7 +5,9 @@
 //     lifted 100 m, 200 m, ... above the room and copies of the surfels in view rotated just outside the view
 //     (Grown), and the next frame's fusion (on a copy of the map, not timed) and prediction are timed on each:
 //     minimum of `--repeat R`, with the map's block table and, in the same run, without it (every surfel
-//     visited). Printed: surfels, in view, ms per stage, bytes per surfel (arrays, block table), peak memory.
+//     visited) and with it but compacting the arrays on every removal (eager, as before deferred compaction).
+//     Printed: surfels, in view, removed, ms per stage, the compaction's cost and its amortised share per frame,
+//     bytes per live surfel (arrays, block table), peak memory.
 //  2. Revisits: `--long-frames L` frames (default 5000) of the office's hand-held path, which wanders around one
 //     spot keeping the room's centre in view, at 320x240; the surfel count and frames/s every `--every K` frames.
 //     No duplicate surfels on revisits means the count levels off once the room is mapped.
@@ -63,6 +65,7 @@ std::vector<std::size_t> InViewSurfels(const SurfelMap& map, const Eigen::Isomet
 SurfelMap Grown(const SurfelMap& base, std::size_t target, const Eigen::Isometry3d& world_from_camera,
                 const Intrinsics& k) {
   SurfelMap map = base;
+  map.CompactDead();  // no tombstones (nor copies of them)
   map.Reserve(target);
   const std::vector<std::size_t> in_view = InViewSurfels(base, world_from_camera, k);
   const double hfov = 2.0 * std::atan(0.5 * k.width / k.fx), vfov = 2.0 * std::atan(0.5 * k.height / k.fy);
@@ -99,7 +102,8 @@ SurfelMap Grown(const SurfelMap& base, std::size_t target, const Eigen::Isometry
       continue;
     }
     const Eigen::Isometry3f lift(Eigen::Translation3f(0.0f, 0.0f, 100.0f * copy));
-    for (std::size_t i = 0; i < base.size() && map.size() < target; ++i) add(i, lift);
+    for (std::size_t i = 0; i < base.size() && map.size() < target; ++i)
+      if (base.alive(i)) add(i, lift);
   }
   return map;
 }
@@ -107,34 +111,52 @@ SurfelMap Grown(const SurfelMap& base, std::size_t target, const Eigen::Isometry
 struct StageMs {
   double fuse = 1e30, predict = 1e30;
   int in_view = 0;
-  double bytes_per_surfel = 0.0, chunk_bytes_per_surfel = 0.0;  // of the fused map
+  double bytes_per_surfel = 0.0, chunk_bytes_per_surfel = 0.0;  // of the fused map, per live surfel
+  // Deferred compaction (mode 0): the frame's removals, and a compaction of every tombstone after the frame (the
+  // one that the slack triggers moves at most as much: the whole map's tail from its first tombstone).
+  int removed = 0;
+  double compact = 1e30;
 };
 
+constexpr int kModes = 3;  // 0: block table, deferred compaction; 1: every surfel visited; 2: eager compaction
+
 // Fuse (the next frame, on a copy of `grown` with the growth policy's room, as a running map has) and predict,
-// min of `repeat`, with the map's block table (out[0]) and without it (out[1], every surfel visited, as before
-// issue 22), the two alternating so that other work on the machine weighs on both alike.
+// min of `repeat`, with the map's block table and deferred compaction (out[0]), without the table (out[1], every
+// surfel visited, as before issue 22) and with the table and eager compaction (out[2], the array tail moved on
+// every frame's removal, as before deferred compaction), alternating so that other work on the machine weighs on
+// all alike.
 void TimeStages(const SurfelMap& grown, const Frame& frame, const Eigen::Isometry3d& pose, const Intrinsics& k,
-                const SlamOptions& used, int repeat, StageMs out[2]) {
+                const SlamOptions& used, int repeat, StageMs out[kModes]) {
   ModelPrediction prediction;
-  Fuser fusers[2] = {Fuser(used.fusion), Fuser(used.fusion)};  // each mode's buffers, warm after the first repeat
-  ViewPredictor predictors[2] = {ViewPredictor(used.prediction, true), ViewPredictor(used.prediction, true)};
+  std::vector<Fuser> fusers;  // each mode's buffers, warm after the first repeat
+  std::vector<ViewPredictor> predictors;
+  for (int mode = 0; mode < kModes; ++mode) {
+    fusers.emplace_back(used.fusion);
+    predictors.emplace_back(used.prediction, true);
+  }
   for (int r = 0; r < repeat; ++r)
-    for (int mode = 0; mode < 2; ++mode) {
+    for (int mode = 0; mode < kModes; ++mode) {
       StageMs& ms = out[mode];
       Fuser& fuser = fusers[mode];
       ViewPredictor& predictor = predictors[mode];
       SurfelMap map = grown;
-      map.SetChunked(mode == 0);
+      map.SetChunked(mode != 1);
+      map.SetCompactionSlack(mode == 2 ? 0.0 : SurfelMap::kDefaultCompactionSlack);
       map.ReserveForGrowth(map.size() + 4096);  // (SurfelMap::ReserveForGrowth)
       Timer timer;
-      fuser.Fuse(frame, pose, frame.index, &map);
+      ms.removed = fuser.Fuse(frame, pose, frame.index, &map).removed;
       ms.fuse = std::min(ms.fuse, timer.ElapsedSeconds() * 1e3);
       timer.Restart();
       predictor.Predict(map, pose, k, frame.index, &prediction);
       ms.predict = std::min(ms.predict, timer.ElapsedSeconds() * 1e3);
       ms.in_view = prediction.surfels_in_view;
-      ms.bytes_per_surfel = static_cast<double>(map.capacity_bytes()) / map.size();
-      ms.chunk_bytes_per_surfel = static_cast<double>(map.bookkeeping_bytes()) / map.size();
+      ms.bytes_per_surfel = static_cast<double>(map.capacity_bytes()) / map.live();
+      ms.chunk_bytes_per_surfel = static_cast<double>(map.bookkeeping_bytes()) / map.live();
+      if (mode == 0) {
+        timer.Restart();
+        map.CompactDead();
+        ms.compact = std::min(ms.compact, timer.ElapsedSeconds() * 1e3);
+      }
     }
 }
 
@@ -155,31 +177,48 @@ void MapGrowth(const bench::BenchConfig& config, int frames, int repeat) {
   const Eigen::Isometry3d& pose = tracked.world_from_camera;
 
   std::printf("1. map growth at %dx%d: the office after %d frames, grown with copies far away and just outside the\n"
-              "   view (beside, behind, above, below); min of %d; chunked map (block table) and every surfel visited\n",
+              "   view (beside, behind, above, below); min of %d; chunked map (block table, deferred compaction),\n"
+              "   every surfel visited, and the chunked map compacting on every removal (eager)\n",
               info.width, info.height, frames, repeat);
-  std::printf("%10s %8s %9s %9s %9s %14s %9s %9s %14s %8s %7s %8s\n", "surfels", "in view", "fuse ms", "pred ms",
-              "fuse+pred", "(x small map)", "all fuse", "all pred", "all fuse+pred", "B/surfel", "B/chunk", "peak MiB");
+  std::printf("%10s %8s %8s %8s %8s %9s %12s %9s %14s %9s %14s %8s %9s %8s %7s %8s\n", "surfels", "in view",
+              "removed", "fuse ms", "pred ms", "fuse+pred", "(x small)", "all fuse", "all fuse+pred", "eager fuse",
+              "eager f+p", "compact", "amortised", "B/surfel", "B/chunk", "peak MiB");
   std::vector<std::size_t> targets = {slam.map().size()};
   for (std::size_t t : {std::size_t{1000000}, std::size_t{3000000}, std::size_t{10000000}})
     if (t > slam.map().size()) targets.push_back(t);
-  double first_chunked = 0.0, first_all = 0.0;
+  double first[kModes] = {0.0, 0.0, 0.0};
   for (std::size_t target : targets) {
     const SurfelMap grown = Grown(slam.map(), target, pose, slam.intrinsics());
-    StageMs modes[2];
+    StageMs modes[kModes];
     TimeStages(grown, frame, pose, slam.intrinsics(), used, repeat, modes);
+    double total[kModes];
+    for (int m = 0; m < kModes; ++m) {
+      total[m] = modes[m].fuse + modes[m].predict;
+      if (first[m] == 0.0) first[m] = total[m];
+    }
     const StageMs& chunked = modes[0];
-    const StageMs& all = modes[1];
-    const double total = chunked.fuse + chunked.predict, total_all = all.fuse + all.predict;
-    if (first_chunked == 0.0) first_chunked = total, first_all = total_all;
-    std::printf("%10zu %8d %9.2f %9.2f %9.2f %14s %9.2f %9.2f %14s %8.1f %7.2f %8.0f\n", grown.size(),
-                chunked.in_view, chunked.fuse, chunked.predict, total, fmt::format("(x{:.2f})", total / first_chunked).c_str(),
-                all.fuse, all.predict, fmt::format("{:.2f} (x{:.2f})", total_all, total_all / first_all).c_str(),
+    // The compaction that the slack triggers comes once per slack x surfels / removed frames at this rate of
+    // removal (at most: a suffix reaching the slack earlier moves less).
+    const double amortised = chunked.removed > 0
+                                 ? chunked.compact * chunked.removed /
+                                       (SurfelMap::kDefaultCompactionSlack * static_cast<double>(grown.size()))
+                                 : 0.0;
+    std::printf("%10zu %8d %8d %8.2f %8.2f %9.2f %12s %9.2f %14s %9.2f %14s %8.1f %9.3f %8.1f %7.2f %8.0f\n",
+                grown.size(), chunked.in_view, chunked.removed, chunked.fuse, chunked.predict, total[0],
+                fmt::format("(x{:.2f})", total[0] / first[0]).c_str(), modes[1].fuse,
+                fmt::format("{:.2f} (x{:.2f})", total[1], total[1] / first[1]).c_str(), modes[2].fuse,
+                fmt::format("{:.2f} (x{:.2f})", total[2], total[2] / first[2]).c_str(), chunked.compact, amortised,
                 chunked.bytes_per_surfel, chunked.chunk_bytes_per_surfel, PeakMemoryMib());
-    if (chunked.in_view != all.in_view) std::printf("   !! in view differs: %d chunked, %d all\n", chunked.in_view, all.in_view);
+    for (int m = 1; m < kModes; ++m)
+      if (modes[m].in_view != chunked.in_view || modes[m].removed != chunked.removed)
+        std::printf("   !! mode %d differs: in view %d, removed %d (chunked: %d, %d)\n", m, modes[m].in_view,
+                    modes[m].removed, chunked.in_view, chunked.removed);
   }
   std::printf("(x: fuse+predict relative to the first row, whose surfels in view every row shares; all: the same map\n"
-              " without its block table; B/surfel: the fused map's arrays' allocated capacity / its\n"
-              " surfels, B/chunk: its block table's)\n\n");
+              " without its block table; eager: with it, compacting the arrays on every frame's removal; compact:\n"
+              " ms to compact this frame's tombstones away, amortised: that x removed / (slack x surfels), the ms per\n"
+              " frame of the compactions at this rate of removal; B/surfel: the fused map's arrays' allocated\n"
+              " capacity / its live surfels, B/chunk: its block table's and dead bitmap's)\n\n");
 }
 
 void Revisits(const bench::BenchConfig& config, int frames, int every) {
@@ -204,10 +243,10 @@ void Revisits(const bench::BenchConfig& config, int frames, int every) {
     if (!report.fused) ++rejected;
     if ((i + 1) % every == 0 || i + 1 == frames) {
       const int window = (i + 1) % every == 0 ? every : (i + 1) % every;
-      std::printf("%8d %12zu %14.1f %10.1f %9d %12.0f\n", i + 1, slam.map().size(),
-                  (static_cast<double>(slam.map().size()) - static_cast<double>(last_surfels)) / window,
+      std::printf("%8d %12zu %14.1f %10.1f %9d %12.0f\n", i + 1, slam.map().live(),
+                  (static_cast<double>(slam.map().live()) - static_cast<double>(last_surfels)) / window,
                   window / seconds, rejected, PeakMemoryMib());
-      last_surfels = slam.map().size();
+      last_surfels = slam.map().live();
       seconds = 0.0;
     }
   }

@@ -26,7 +26,12 @@ namespace {
 using testing::IntrinsicsOf;
 using testing::SmallCamera;
 
-// Every covered surfel inside its block's box, radius and unstable_seen; every block inside its group's.
+// The same floats bit for bit (tombstones' NaNs included).
+bool SameBits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+// Every covered live surfel inside its block's box, radius and unstable_seen; every block inside its group's.
 void ExpectBoundsContainTheirSurfels(const SurfelMap& map) {
   ASSERT_EQ(map.covered(), map.size());
   const auto& blocks = map.blocks();
@@ -35,6 +40,7 @@ void ExpectBoundsContainTheirSurfels(const SurfelMap& map) {
   ASSERT_EQ(groups.size(), (blocks.size() + SurfelMap::kGroupBlocks - 1) / SurfelMap::kGroupBlocks);
   int failures = 0;
   for (std::size_t i = 0; i < map.size() && failures < 5; ++i) {
+    if (!map.alive(i)) continue;  // a tombstone (SurfelMap::Remove) is in no summary
     const SurfelBounds& b = blocks[i / SurfelMap::kBlockSurfels];
     const float p[3] = {map.x[i], map.y[i], map.z[i]};
     bool inside = map.radius[i] <= b.max_radius;
@@ -200,7 +206,10 @@ TEST(SurfelChunks, FusionGivesTheFullScansMapAndKeepsTheBounds) {
             options, &map);
   ExpectBoundsContainTheirSurfels(map);
   SurfelMap plain = WithoutBlocks(map);
-  Fuser with_blocks(options), without(options);
+  SurfelMap eager = map;  // compacted on every removal (slack 0), as before deferred compaction
+  eager.SetCompactionSlack(0.0);
+  eager.CompactDead();
+  Fuser with_blocks(options), without(options), compacting(options);
   int removed = 0;
   for (int f = 1; f <= 3; ++f) {
     const Eigen::Isometry3d moved = pose * Eigen::Translation3d(0.02 * f, 0.01 * f, -0.03 * f);
@@ -208,19 +217,37 @@ TEST(SurfelChunks, FusionGivesTheFullScansMapAndKeepsTheBounds) {
         testing::FrameFromView(ViewRenderer(camera).Render(scene, moved), camera, {0.002, 0.01, std::uint64_t(3 + f)});
     const FusionStats a = with_blocks.Fuse(frame, moved, 40 + 20 * f, &map);
     const FusionStats b = without.Fuse(frame, moved, 40 + 20 * f, &plain);
+    const FusionStats c = compacting.Fuse(frame, moved, 40 + 20 * f, &eager);
+    EXPECT_EQ(c.merged, a.merged);
+    EXPECT_EQ(c.added, a.added);
+    EXPECT_EQ(c.removed, a.removed);
+    // The live surfels of the deferred map are the eager map's, in order, bit for bit.
+    ASSERT_EQ(eager.dead(), 0u);
+    ASSERT_EQ(map.live(), eager.size());
+    for (std::size_t i = 0, j = 0; i < map.size(); ++i) {
+      if (!map.alive(i)) continue;
+      const Surfel p = map.Get(i), q = eager.Get(j++);
+      ASSERT_TRUE(p.position == q.position && p.normal == q.normal && p.radius == q.radius && p.weight == q.weight &&
+                  p.colour.c1 == q.colour.c1 && p.colour.c4 == q.colour.c4 && p.created == q.created &&
+                  p.last_seen == q.last_seen)
+          << "live surfel " << j - 1 << " (slot " << i << ")";
+    }
     EXPECT_EQ(a.merged, b.merged);
     EXPECT_EQ(a.added, b.added);
     EXPECT_EQ(a.removed, b.removed);
     removed += a.removed;
     ASSERT_EQ(map.size(), plain.size());
-    EXPECT_EQ(map.x, plain.x);
-    EXPECT_EQ(map.nz, plain.nz);
-    EXPECT_EQ(map.weight, plain.weight);
+    EXPECT_EQ(map.dead(), plain.dead());
+    for (std::size_t i = 0; i < map.size(); ++i) ASSERT_EQ(map.alive(i), plain.alive(i)) << "surfel " << i;
+    EXPECT_TRUE(SameBits(map.x, plain.x));
+    EXPECT_TRUE(SameBits(map.nz, plain.nz));
+    EXPECT_TRUE(SameBits(map.weight, plain.weight));
     EXPECT_EQ(map.last_seen, plain.last_seen);
     ExpectBoundsContainTheirSurfels(map);
     EXPECT_EQ(plain.covered(), 0u);
   }
   EXPECT_GT(removed, 1000);  // the random map's stale unstable surfels, found through the blocks
+  EXPECT_GT(map.dead(), 0u);   // and the comparison with the eager map saw tombstones
 }
 
 }  // namespace

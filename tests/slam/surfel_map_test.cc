@@ -2,6 +2,11 @@
 // footprint is the 48 bytes per surfel.
 #include "hdrslam/slam/surfel_map.h"
 
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <unordered_set>
+
 #include <gtest/gtest.h>
 
 #include "support/test_support.h"
@@ -84,6 +89,111 @@ TEST(SurfelMap, CompactKeepsALeadingPrefixAndAllKeptMaps) {
     EXPECT_EQ(map.size(), j) << "first dropped " << first_dropped;
     EXPECT_EQ(map.last_seen.size(), j);
   }
+}
+
+// The live surfels of `map`, in order.
+std::vector<Surfel> LiveSurfels(const SurfelMap& map) {
+  std::vector<Surfel> live;
+  for (std::size_t i = 0; i < map.size(); ++i)
+    if (map.alive(i)) live.push_back(map.Get(i));
+  return live;
+}
+
+// Random sequences of adds (in batches appended directly, as fusion does, or through Add) and removals (anywhere,
+// mostly recent surfels) give, with deferred compaction at several slacks and with or without the block table,
+// the live surfels of eager compaction (slack 0) in the same order; the tombstones stay below the slack, never
+// widen a block's summary, and are never written back by a PLY-style walk over alive().
+TEST(SurfelMap, DeferredCompactionKeepsTheEagerMapsLiveSurfelsInOrder) {
+  for (const double slack : {SurfelMap::kDefaultCompactionSlack, 0.01, 0.3})
+    for (const bool chunked : {true, false}) {
+      SCOPED_TRACE(::testing::Message() << "slack " << slack << (chunked ? ", chunked" : ", full scan"));
+      std::mt19937 rng(22);
+      SurfelMap eager, deferred;
+      eager.SetCompactionSlack(0.0);
+      deferred.SetCompactionSlack(slack);
+      deferred.SetChunked(chunked);
+      int next_id = 0;
+      for (int step = 0; step < 300; ++step) {
+        // Add a batch: directly appended to the arrays or through Add.
+        const int batch = static_cast<int>(rng() % 400);
+        const bool direct = rng() % 2 == 0;
+        for (SurfelMap* map : {&eager, &deferred}) {
+          for (int k = 0; k < batch; ++k) {
+            const Surfel s = MakeSurfel(next_id + k);
+            if (!direct) {
+              map->Add(s);
+              continue;
+            }
+            map->x.push_back(s.position.x()), map->y.push_back(s.position.y()), map->z.push_back(s.position.z());
+            map->nx.push_back(s.normal.x()), map->ny.push_back(s.normal.y()), map->nz.push_back(s.normal.z());
+            map->radius.push_back(s.radius), map->weight.push_back(s.weight), map->colour.push_back(s.colour);
+            map->created.push_back(s.created), map->last_seen.push_back(s.last_seen);
+          }
+          if (direct) map->BoundsChanged(map->covered(), map->size());
+        }
+        next_id += batch;
+        // Remove some live surfels (by id: `created`), three in four among the last 2000 ids.
+        std::unordered_set<std::uint32_t> ids;
+        const int removals = static_cast<int>(rng() % 150);
+        for (int k = 0; k < removals && next_id > 0; ++k) {
+          const int span = rng() % 4 != 0 ? std::min(next_id, 2000) : next_id;
+          ids.insert(static_cast<std::uint32_t>(next_id - 1 - static_cast<int>(rng() % span)));
+        }
+        for (SurfelMap* map : {&eager, &deferred}) {
+          std::vector<std::uint32_t> slots;
+          for (std::size_t i = 0; i < map->size(); ++i)
+            if (map->alive(i) && ids.count(map->created[i])) slots.push_back(static_cast<std::uint32_t>(i));
+          std::reverse(slots.begin(), slots.end());  // any order
+          map->Remove(&slots);
+        }
+        ASSERT_EQ(eager.dead(), 0u);
+        ASSERT_EQ(eager.live(), deferred.live());
+        ASSERT_LT(static_cast<double>(deferred.dead()), std::max(1.0, slack * static_cast<double>(deferred.size())));
+      }
+      const std::vector<Surfel> want = LiveSurfels(eager), got = LiveSurfels(deferred);
+      ASSERT_EQ(want.size(), got.size());
+      ASSERT_GT(want.size(), 10000u);
+      ASSERT_GT(deferred.dead(), 0u);  // the comparison saw tombstones
+      for (std::size_t i = 0; i < want.size(); ++i) ExpectSame(got[i], want[i]);
+      // Each block's summary is that of its live surfels.
+      if (chunked) {
+        ASSERT_EQ(deferred.covered(), deferred.size());
+        for (std::size_t b = 0; b < deferred.blocks().size(); ++b) {
+          float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY}, max_radius = 0;
+          for (std::size_t i = b * SurfelMap::kBlockSurfels; i < std::min(deferred.size(), (b + 1) * SurfelMap::kBlockSurfels); ++i) {
+            if (!deferred.alive(i)) continue;
+            const float p[3] = {deferred.x[i], deferred.y[i], deferred.z[i]};
+            for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
+            max_radius = std::max(max_radius, deferred.radius[i]);
+          }
+          const SurfelBounds& box = deferred.blocks()[b];
+          for (int a = 0; a < 3; ++a) ASSERT_EQ(box.lo[a], lo[a]) << "block " << b;
+          for (int a = 0; a < 3; ++a) ASSERT_EQ(box.hi[a], hi[a]) << "block " << b;
+          ASSERT_EQ(box.max_radius, max_radius) << "block " << b;
+        }
+      }
+      // A tombstone is rejected by every pass's tests on its fields.
+      for (std::size_t i = 0; i < deferred.size(); ++i)
+        if (!deferred.alive(i)) {
+          ASSERT_TRUE(std::isnan(deferred.x[i]) && std::isnan(deferred.z[i]) && std::isnan(deferred.weight[i]));
+          ASSERT_EQ(deferred.radius[i], 0.0f);
+        }
+      // CompactDead leaves the eager map's arrays.
+      deferred.CompactDead();
+      EXPECT_EQ(deferred.dead(), 0u);
+      ASSERT_EQ(deferred.size(), eager.size());
+      for (std::size_t i = 0; i < eager.size(); ++i) ExpectSame(deferred.Get(i), eager.Get(i));
+    }
+}
+
+TEST(SurfelMap, RemoveRejectsRepeatsAndBadIndices) {
+  SurfelMap map;
+  for (int i = 0; i < 100; ++i) map.Add(MakeSurfel(i));
+  std::vector<std::uint32_t> twice = {5, 7, 5};
+  EXPECT_NE(testing::ErrorOf([&] { map.Remove(&twice); }).find("listed twice"), std::string::npos);
+  std::vector<std::uint32_t> beyond = {100};
+  EXPECT_NE(testing::ErrorOf([&] { map.Remove(&beyond); }).find("out of range"), std::string::npos);
+  EXPECT_NE(testing::ErrorOf([&] { map.SetCompactionSlack(1.0); }).find("not in [0, 1)"), std::string::npos);
 }
 
 TEST(SurfelMap, RejectsBadIndicesAndFlags) {

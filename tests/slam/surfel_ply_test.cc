@@ -1,5 +1,6 @@
 // The surfel PLY: the header exactly as docs/formats.md gives it, a round trip of every field, the weight
-// filter, the colour-state mapping (not the c4 encoding), the preview tonemap, and malformed files.
+// filter, the removed surfels skipped, the colour-state mapping (not the c4 encoding), the preview tonemap, and
+// malformed files.
 #include "hdrslam/slam/surfel_ply.h"
 
 #include <gmock/gmock.h>
@@ -141,6 +142,32 @@ TEST(SurfelPly, RoundTripKeepsEveryField) {
                                         1.0 / result.preview_scale)
       ++clipped;
   EXPECT_NEAR(static_cast<double>(clipped) / valid, 0.01, 0.0021);
+}
+
+// Tombstones (SurfelMap::Remove, not yet compacted) are never written, with the weight filter or without: the
+// file is the compacted map's, byte for byte.
+TEST(SurfelPly, SkipsRemovedSurfels) {
+  testing::TempDir dir;
+  SurfelMap map = RandomMap(3000, 2);
+  map.SetCompactionSlack(0.5);  // leaves the tombstones in place
+  std::vector<std::uint32_t> removed;
+  for (std::uint32_t i = 5; i < 3000; i += 7) removed.push_back(i);
+  map.Remove(&removed);
+  ASSERT_EQ(map.dead(), removed.size());
+  SurfelMap compacted = map;
+  compacted.CompactDead();
+  ASSERT_EQ(compacted.size(), map.live());
+  for (const bool all : {true, false}) {
+    SurfelPlyOptions options;
+    options.all = all;
+    const SurfelPlyWriteResult a = WriteSurfelPly(dir / "deferred.ply", map, options);
+    const SurfelPlyWriteResult b = WriteSurfelPly(dir / "compacted.ply", compacted, options);
+    EXPECT_EQ(a.written, b.written);
+    if (all) {
+      EXPECT_EQ(a.written, map.live());
+    }
+    EXPECT_EQ(testing::ReadText(dir / "deferred.ply"), testing::ReadText(dir / "compacted.ply"));
+  }
 }
 
 TEST(SurfelPly, ToSurfelMapGivesBackTheSameColourCodes) {

@@ -70,7 +70,14 @@ TEST(ReconstructTool, WritesModelTrajectoryAndReport) {
   EXPECT_GT(cpu_s, 0.0);
   EXPECT_LE(cpu_s, report["summary"]["seconds"].get<double>() * std::thread::hardware_concurrency() + 0.05);
   EXPECT_EQ(report["frames"].size(), 11u);
-  EXPECT_LE(report["summary"]["bytes_per_surfel"].get<double>(), 48.0);
+  // Allocated bytes per live surfel: the 48 of payload, plus the growth slack (1/16 of the size and at least
+  // 4096 slots: SurfelMap::ReserveForGrowth) and the tombstones (below 1/16 of the slots: SurfelMap::Remove).
+  const double surfels = report["summary"]["surfels"].get<double>();
+  EXPECT_EQ(report["summary"]["map_bytes"].get<double>(), 48.0 * surfels);
+  EXPECT_GT(report["summary"]["bytes_per_surfel"].get<double>(), 48.0);
+  EXPECT_LE(report["summary"]["bytes_per_surfel"].get<double>(), 48.0 * (17.0 / 15.0 + 4096.0 / surfels) + 1e-9);
+  EXPECT_GT(report["summary"]["bookkeeping_bytes_per_surfel"].get<double>(), 0.0);
+  EXPECT_LE(report["summary"]["bookkeeping_bytes_per_surfel"].get<double>(), 2.0);
   // 11 frames of 160x120: not every surfel is stable yet (weight >= 3), so only some are written.
   EXPECT_GT(report["summary"]["surfels"].get<int>(), 5000);
   EXPECT_GT(report["summary"]["surfels_written"].get<int>(), 100);

@@ -10,7 +10,8 @@
 //   4. merge: Keller's update of the matched surfels and the four-case colour rule (eq. 4), the merges ordered
 //      by bucket of 1024 surfels and split into chunks of equal numbers of merges;
 //   5. add: new surfels for the pixels nothing explains, appended in pixel order;
-//   6. remove: unstable surfels that were not updated for unstable_max_age_frames, and the violations.
+//   6. remove: unstable surfels that were not updated for unstable_max_age_frames, and the violations, as the
+//      map's tombstones (SurfelMap::Remove: compacted away once they reach its slack, not on every frame).
 #include "hdrslam/slam/fusion.h"
 
 #include <algorithm>
@@ -107,10 +108,10 @@ struct Fuser::Workspace {
   std::vector<std::uint32_t> bucket_cursor;  // row chunks x surfel buckets, scratch
   std::vector<std::uint32_t> merge_pixel;    // the merged pixels (v << 16 | u), by surfel bucket
   std::vector<std::uint32_t> merge_surfel;   // their surfels
-  std::vector<std::uint8_t> keep;   // per surfel, 1 between frames (only the dropped ones are 0, until Compact)
-  std::vector<std::size_t> violations, first_violation;  // per index band: free-space violations, the lowest
-  std::vector<std::uint32_t> changed_blocks;             // the map's blocks that the merges changed
-  std::vector<std::size_t> stale, first_stale;           // per removal task: stale unstable surfels, the lowest
+  std::vector<std::vector<std::uint32_t>> violations;  // per index band: the free-space violations
+  std::vector<std::uint32_t> changed_blocks;            // the map's blocks that the merges changed
+  std::vector<std::vector<std::uint32_t>> stale;        // per removal task: the stale unstable surfels
+  std::vector<std::uint32_t> removed;                   // both lists, for SurfelMap::Remove
   std::vector<int> row_band_first;  // bands of rows for the row loops (ForEachRow)
   std::unique_ptr<NormalGateTable> gate;  // of the options, made once
 };
@@ -303,16 +304,16 @@ void Associate(const FusePass& pass) {
 
 // Free-space violations (Keller's removal of outliers in front of the surface), kept conservative: a stable
 // surfel is removed only if the measured surface lies behind it by more than the gate at its pixel and at all
-// eight neighbours (so silhouettes, holes and grazing surfaces never remove anything). Marks them in w.keep.
+// eight neighbours (so silhouettes, holes and grazing surfaces never remove anything). Lists them in
+// w.violations (a surfel has one cell of the index map: listed once).
 void MarkFreeSpaceViolations(const FusePass& pass) {
   Fuser::Workspace& w = pass.w;
-  w.keep.resize(pass.old_size, 1);  // all 1 (RemoveSurfels restores them)
   const int ss = pass.options.index_supersample, width = pass.width, height = pass.height;
   const float stable_weight = pass.options.stable_weight, depth_gate = pass.depth_gate;
   const auto& row_offset = w.index.row_offset;
   const auto& index_entries = w.index.sorted;
-  w.violations.assign(w.index.bands, 0);
-  w.first_violation.assign(w.index.bands, SurfelMap::kFind);
+  w.violations.resize(std::max<std::size_t>(w.violations.size(), w.index.bands));
+  for (auto& list : w.violations) list.clear();
   internal::ForEachBandOf(w.index.bands, w.index.band_first_row, pass.threads, [&](int band, int first_row, int end_row) {
     for (int cell_row = first_row; cell_row < end_row; ++cell_row) {
       const int v = cell_row / ss;
@@ -333,11 +334,7 @@ void MarkFreeSpaceViolations(const FusePass& pass) {
             }
           }
         }
-        if (violated) {  // a surfel has one cell of the index map: counted once
-          w.keep[e.surfel] = 0;
-          ++w.violations[band];
-          w.first_violation[band] = std::min(w.first_violation[band], static_cast<std::size_t>(e.surfel));
-        }
+        if (violated) w.violations[band].push_back(static_cast<std::uint32_t>(e.surfel));
       }
     }
   });
@@ -594,12 +591,12 @@ void UpdateBounds(const FusePass& pass, std::uint32_t merges) {
 }
 
 // Remove: unstable surfels not updated for more than unstable_max_age_frames (only the map's groups and blocks
-// that hold one: SurfelBounds::unstable_seen), and the free-space violations (w.keep). Returns the number removed.
+// that hold one: SurfelBounds::unstable_seen), and the free-space violations (w.violations), through
+// SurfelMap::Remove (tombstones, compacted once they reach the map's slack). The two never meet: a violation had
+// the stable weight before the merges, which only raise it. Returns the number removed.
 int RemoveSurfels(const FusePass& pass, int frame_index) {
   Fuser::Workspace& w = pass.w;
   SurfelMap* map = pass.map;
-  const std::size_t grown = map->size();
-  w.keep.resize(grown, 1);
   const long long oldest = static_cast<long long>(frame_index) - pass.options.unstable_max_age_frames;
   const float stable_weight = pass.options.stable_weight;
   const std::size_t old_size = pass.old_size, tasks = 64;
@@ -607,19 +604,17 @@ int RemoveSurfels(const FusePass& pass, int frame_index) {
   const std::vector<SurfelBounds>& blocks = map->blocks();
   const std::size_t old_groups = (old_size + (std::size_t{1} << (SurfelMap::kBlockShift + SurfelMap::kGroupShift)) - 1) >>
                                  (SurfelMap::kBlockShift + SurfelMap::kGroupShift);
-  w.stale.assign(tasks, 0);
-  w.first_stale.assign(tasks, SurfelMap::kFind);
+  w.stale.resize(tasks);
+  // (A tombstone's weight is NaN: never below the stable weight.)
   auto scan = [&](std::size_t task, std::size_t first, std::size_t end) {
     for (std::size_t i = first; i < end; ++i)
-      if (map->weight[i] < stable_weight && static_cast<long long>(map->last_seen[i]) < oldest && w.keep[i]) {
-        w.keep[i] = 0;
-        ++w.stale[task];
-        w.first_stale[task] = std::min(w.first_stale[task], i);
-      }
+      if (map->weight[i] < stable_weight && static_cast<long long>(map->last_seen[i]) < oldest)
+        w.stale[task].push_back(static_cast<std::uint32_t>(i));
   };
   ParallelFor(
       0, tasks,
       [&](std::size_t task) {
+        w.stale[task].clear();
         for (std::size_t g = old_groups * task / tasks, g_end = old_groups * (task + 1) / tasks; g < g_end; ++g) {
           if (!(static_cast<long long>(groups[g].unstable_seen) < oldest)) continue;
           for (std::size_t b = g << SurfelMap::kGroupShift, b_end = std::min(blocks.size(), (g + 1) << SurfelMap::kGroupShift);
@@ -633,16 +628,12 @@ int RemoveSurfels(const FusePass& pass, int frame_index) {
         scan(task, covered + rest * task / tasks, covered + rest * (task + 1) / tasks);
       },
       pass.threads);
-  std::size_t removed = 0, first = SurfelMap::kFind;
-  for (std::size_t t = 0; t < tasks; ++t) removed += w.stale[t], first = std::min(first, w.first_stale[t]);
-  for (std::size_t b = 0; b < w.violations.size(); ++b)
-    removed += w.violations[b], first = std::min(first, w.first_violation[b]);
-  if (removed > 0) {
-    map->Compact(w.keep, first);
-    std::fill(w.keep.begin() + static_cast<std::ptrdiff_t>(first), w.keep.end(), 1);  // all 1 again
-    w.keep.resize(map->size());
-  }
-  return static_cast<int>(removed);
+  w.removed.clear();
+  for (const auto& list : w.stale) w.removed.insert(w.removed.end(), list.begin(), list.end());
+  for (const auto& list : w.violations) w.removed.insert(w.removed.end(), list.begin(), list.end());
+  const int removed = static_cast<int>(w.removed.size());
+  map->Remove(&w.removed);
+  return removed;
 }
 
 }  // namespace

@@ -88,7 +88,7 @@ FrameReport DenseSlam::Process(const RgbdInput& input, const Eigen::Isometry3d* 
 
   // Fusion (section 4.4, eq. 4): a frame whose pose was rejected is never fused.
   if (report.tracking.ok) Fuse(frame, &report);
-  report.surfels = map_.size();
+  report.surfels = map_.live();
   report.timings.fuse = ElapsedMs(&stage);
 
   // View prediction (section 4.5) at the latest accepted pose: the next frame's tracking target and S of eq. (5).

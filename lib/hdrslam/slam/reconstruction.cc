@@ -224,10 +224,11 @@ bool ReconstructionOptions::Check() const {
 std::string ReconstructionSummary::BriefReport() const {
   return fmt::format(
       "{} frames ({} fused, {} rejected, {} skipped; {} tracking losses, {} frames lost{}) in {:.1f} s = {:.2f} "
-      "frames/s; {} surfels ({} written, {:.1f}% valid colour), {:.0f} bytes/surfel, peak memory {:.0f} MiB",
+      "frames/s; {} surfels ({} written, {:.1f}% valid colour), {:.1f} + {:.2f} bytes/surfel, peak memory {:.0f} MiB",
       frames, frames_fused, frames_rejected, frames_skipped, losses.size(), frames_lost,
       interrupted ? ", interrupted" : stopped_lost ? ", stopped: tracking lost" : "", seconds,
-      frames_per_second, surfels, surfels_written, 100.0 * valid_colour_fraction, bytes_per_surfel, peak_memory_mib) +
+      frames_per_second, surfels, surfels_written, 100.0 * valid_colour_fraction, bytes_per_surfel,
+      bookkeeping_bytes_per_surfel, peak_memory_mib) +
          (keyframes == 0 ? std::string()
                          : fmt::format("; loop closure: {} keyframes, {} candidates, {} accepted{}", keyframes,
                                        loop_candidates, loops_accepted,
@@ -389,8 +390,11 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
   summary.seconds = processing_s;
   summary.cpu_seconds = processing_cpu_s;
   summary.frames_per_second = processing_s > 0 ? summary.frames / processing_s : 0.0;
-  summary.surfels = map.size();
-  summary.bytes_per_surfel = static_cast<double>(SurfelMap::kBytesPerSurfel);
+  summary.surfels = map.live();
+  // Allocated, per live surfel: the arrays (48 payload, growth slack and tombstones), and the block table.
+  summary.bytes_per_surfel = static_cast<double>(map.capacity_bytes()) / static_cast<double>(std::max<std::size_t>(map.live(), 1));
+  summary.bookkeeping_bytes_per_surfel =
+      static_cast<double>(map.bookkeeping_bytes()) / static_cast<double>(std::max<std::size_t>(map.live(), 1));
   const double n = std::max(summary.frames, 1);
   summary.mean_ms = {sum.preprocess / n, sum.track / n, sum.fuse / n, sum.predict / n, sum.control / n, sum.total / n};
 
@@ -426,6 +430,7 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         {"surfels", summary.surfels},
         {"surfels_written", summary.surfels_written},
         {"bytes_per_surfel", summary.bytes_per_surfel},
+        {"bookkeeping_bytes_per_surfel", summary.bookkeeping_bytes_per_surfel},
         {"map_bytes", map.bytes()},
         {"peak_memory_mib", summary.peak_memory_mib},
         {"valid_colour_fraction", summary.valid_colour_fraction},

@@ -84,7 +84,8 @@ struct ReconstructionSummary {
   double loop_closure_seconds = 0.0, refusion_seconds = 0.0, total_seconds = 0.0;
   std::vector<LoopCandidate> loops;
   std::size_t surfels = 0, surfels_written = 0;
-  double bytes_per_surfel = 0.0;
+  double bytes_per_surfel = 0.0;              // the map's arrays' allocated bytes / live surfels (48 payload)
+  double bookkeeping_bytes_per_surfel = 0.0;  // its block table's and dead bitmap's
   double peak_memory_mib = 0.0;
   double valid_colour_fraction = 0.0;  // of the surfels written
   StageTimings mean_ms;

@@ -8,7 +8,6 @@
 
 #include "hdrslam/util/error.h"
 #include "hdrslam/util/parallel.h"
-#include "hdrslam/util/soa.h"
 
 namespace hdrslam {
 namespace {
@@ -39,6 +38,28 @@ inline void IncludeSurfel(const SurfelMap& map, std::size_t i, float stable_weig
   if (map.weight[i] < stable_weight) into->unstable_seen = std::min(into->unstable_seen, map.last_seen[i]);
 }
 
+// Keeps the entries of `values` from `first` on whose slot is not a tombstone (`dead`: the map's bitmap), in
+// order; whole blocks without one move at once.
+template <typename T>
+void CompactLive(const std::vector<std::uint64_t>& dead, std::size_t first, std::vector<T>* values) {
+  T* v = values->data();
+  const std::size_t n = values->size();
+  std::size_t out = first, i = first;
+  while (i < n) {
+    const std::size_t word = i >> 6, block_end = std::min(n, (word + 1) << 6);
+    const std::uint64_t bits = word < dead.size() ? dead[word] : 0;
+    if (bits == 0) {  // no tombstone in the rest of this block
+      if (out != i) std::copy(v + i, v + block_end, v + out);
+      out += block_end - i;
+      i = block_end;
+      continue;
+    }
+    for (; i < block_end; ++i)
+      if (((bits >> (i & 63)) & 1u) == 0) v[out++] = v[i];
+  }
+  values->resize(out);
+}
+
 }  // namespace
 
 void SurfelMap::Reserve(std::size_t n) {
@@ -63,7 +84,8 @@ std::size_t SurfelMap::capacity_bytes() const {
 }
 
 std::size_t SurfelMap::bookkeeping_bytes() const {
-  return (blocks_.capacity() + groups_.capacity()) * sizeof(SurfelBounds);
+  return (blocks_.capacity() + groups_.capacity()) * sizeof(SurfelBounds) +
+         dead_bits_.capacity() * sizeof(std::uint64_t) + removed_blocks_.capacity() * sizeof(std::uint32_t);
 }
 
 void SurfelMap::Clear() {
@@ -74,6 +96,8 @@ void SurfelMap::Clear() {
   blocks_.clear();
   groups_.clear();
   covered_ = 0;
+  dead_bits_.clear();
+  dead_ = 0;
 }
 
 std::size_t SurfelMap::Add(const Surfel& surfel) {
@@ -139,15 +163,85 @@ void SurfelMap::Compact(const std::vector<std::uint8_t>& keep, std::size_t first
   const std::size_t first =
       first_dropped != kFind ? std::min(first_dropped, keep.size())
                              : static_cast<std::size_t>(std::find(keep.begin(), keep.end(), 0) - keep.begin());
-  if (first == keep.size()) return;
+  // The dropped surfels become tombstones (only in the bitmap: they go at once), then every tombstone goes.
+  for (std::size_t i = first; i < keep.size(); ++i)
+    if (!keep[i] && alive(i)) {
+      if (dead_bits_.size() <= (i >> kBlockShift)) dead_bits_.resize((i >> kBlockShift) + 1, 0);
+      dead_bits_[i >> kBlockShift] |= std::uint64_t{1} << (i & (kBlockSurfels - 1));
+      ++dead_;
+    }
+  CompactDead();
+}
+
+void SurfelMap::CompactDead() {
+  std::size_t first = 0;
+  while (first < dead_bits_.size() && dead_bits_[first] == 0) ++first;
+  if (first == dead_bits_.size()) return;
+  CompactFrom((first << kBlockShift) + static_cast<std::size_t>(__builtin_ctzll(dead_bits_[first])));
+}
+
+void SurfelMap::SetCompactionSlack(double slack) {
+  HDRSLAM_CHECK(slack >= 0.0 && slack < 1.0, "SurfelMap::SetCompactionSlack: {} is not in [0, 1)", slack);
+  compaction_slack_ = slack;
+}
+
+void SurfelMap::Remove(std::vector<std::uint32_t>* indices) {
+  std::vector<std::uint32_t>& list = *indices;
+  if (list.empty()) return;
+  std::sort(list.begin(), list.end());
+  const std::size_t n = size();
+  HDRSLAM_CHECK(list.back() < n, "SurfelMap::Remove: index {} out of range (size {})", list.back(), n);
+  for (std::size_t k = 0; k < list.size(); ++k)  // checked before any change
+    HDRSLAM_CHECK((k == 0 || list[k] != list[k - 1]) && alive(list[k]),
+                  "SurfelMap::Remove: surfel {} is already removed (or listed twice)", list[k]);
+  if (dead_bits_.size() <= (list.back() >> kBlockShift)) dead_bits_.resize((list.back() >> kBlockShift) + 1, 0);
+  constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+  removed_blocks_.clear();
+  for (std::uint32_t i : list) {
+    dead_bits_[i >> kBlockShift] |= std::uint64_t{1} << (i & (kBlockSurfels - 1));
+    x[i] = y[i] = z[i] = kNaN;
+    radius[i] = 0.0f;
+    weight[i] = kNaN;
+    if (i < covered_ && (removed_blocks_.empty() || removed_blocks_.back() != (i >> kBlockShift)))
+      removed_blocks_.push_back(i >> kBlockShift);
+  }
+  dead_ += list.size();
+  BlocksChanged(removed_blocks_);  // the summaries without the tombstones
+
+  // The longest suffix from a block's start whose tombstones reach the slack (with no slack: any tombstone).
+  std::size_t dead_in_suffix = 0, start = kFind;
+  for (std::size_t word = dead_bits_.size(); word-- > 0;) {
+    dead_in_suffix += static_cast<std::size_t>(__builtin_popcountll(dead_bits_[word]));
+    const std::size_t slots = n - (word << kBlockShift);
+    if (dead_in_suffix > 0 && static_cast<double>(dead_in_suffix) >= compaction_slack_ * static_cast<double>(slots))
+      start = word;
+  }
+  if (start == kFind) return;
+  while (dead_bits_[start] == 0) ++start;  // the suffix's first tombstone
+  CompactFrom((start << kBlockShift) + static_cast<std::size_t>(__builtin_ctzll(dead_bits_[start])));
+}
+
+void SurfelMap::CompactFrom(std::size_t first) {
+  std::size_t removed = 0;
+  for (std::size_t word = first >> kBlockShift; word < dead_bits_.size(); ++word)
+    removed += static_cast<std::size_t>(__builtin_popcountll(dead_bits_[word]));
   // The eleven arrays are independent: compact them in parallel (each in order, so the result is deterministic).
   std::vector<float>* floats[] = {&x, &y, &z, &nx, &ny, &nz, &radius, &weight};
   ParallelFor(0, 11, [&](std::size_t a) {
-    if (a < 8) CompactArray(keep, floats[a], first);
-    else if (a == 8) CompactArray(keep, &colour, first);
-    else if (a == 9) CompactArray(keep, &created, first);
-    else CompactArray(keep, &last_seen, first);
+    if (a < 8) CompactLive(dead_bits_, first, floats[a]);
+    else if (a == 8) CompactLive(dead_bits_, first, &colour);
+    else if (a == 9) CompactLive(dead_bits_, first, &created);
+    else CompactLive(dead_bits_, first, &last_seen);
   });
+  // No tombstone from `first` on now (the bits below it in its word stay).
+  const std::size_t word = first >> kBlockShift;
+  if (word < dead_bits_.size()) {
+    dead_bits_[word] &= (std::uint64_t{1} << (first & (kBlockSurfels - 1))) - 1;
+    dead_bits_.resize(word + 1);
+  }
+  while (!dead_bits_.empty() && dead_bits_.back() == 0) dead_bits_.pop_back();
+  dead_ -= removed;
+  ++compactions_;
   // The blocks from the first dropped surfel's on hold other surfels now.
   covered_ = std::min(covered_, first);
   RecomputeBlocks(covered_ >> kBlockShift, (size() + kBlockSurfels - 1) >> kBlockShift);

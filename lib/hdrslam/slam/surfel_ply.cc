@@ -100,9 +100,9 @@ SurfelPlyData ToSurfelPlyData(const SurfelMap& map, const SurfelPlyOptions& opti
                     map.colour.size() == n && map.last_seen.size() == n,
                 "ToSurfelPlyData: the surfel map's arrays differ in size");
   std::vector<std::size_t> selected;
-  selected.reserve(n);
-  for (std::size_t i = 0; i < n; ++i)
-    if (options.all || map.weight[i] >= options.min_weight) selected.push_back(i);
+  selected.reserve(map.live());
+  for (std::size_t i = 0; i < n; ++i)  // never the tombstones of removed surfels (SurfelMap::Remove)
+    if (map.alive(i) && (options.all || map.weight[i] >= options.min_weight)) selected.push_back(i);
 
   SurfelPlyWriteResult stats;
   SurfelPlyData data;
