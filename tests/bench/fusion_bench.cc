@@ -6,9 +6,9 @@
 // Then it repeats the last frame's FuseFrame (on copies of the map before it) and PredictView R times and prints
 // the minimum and median, the minimum being the figure for a machine nobody else is using.
 // It also times Preprocessor::Process (sRGB response, no vignetting, 16-bit depth) on each rendered view, and,
-// side by side in the same loop, the last frame's fusion with its index map from the whole map and from the
-// candidates the previous frame's prediction kept (issue 22, item 2), and the prediction with and without keeping
-// them.
+// side by side in the same loop, the last frame's fusion with its index map from the whole map, from the
+// candidates the previous frame's prediction kept (issue 22, item 2; both without the block table) and through
+// the block table, and the prediction with and without keeping them.
 // Usage: fusion_bench [--frames N] [--threads T] [--width W] [--repeat R]
 #include <algorithm>
 #include <cmath>
@@ -152,34 +152,44 @@ int main(int argc, char** argv) {
                 *std::min_element(predict_repeat.begin(), predict_repeat.end()), Median(predict_repeat),
                 prediction.surfels_in_view);
   if (repeat > 0 && frames > 1) {
-    // The candidates the previous frame's prediction kept, as DenseSlam keeps them.
+    // The candidates the previous frame's prediction kept, as DenseSlam keeps them: only of a map without its
+    // block table (ViewPredictor::index_candidates); the chunked map's index map culls its own blocks instead.
+    SurfelMap plain_before = map_before_last;
+    plain_before.SetChunked(false);
     ViewPredictor kept_before(prediction_options, /*keep_index_candidates=*/true);
     ModelPrediction previous;
-    kept_before.Predict(map_before_last, previous_pose, last_frame.intrinsics(), frames - 1, &previous);
-    const internal::IndexCandidates& candidates = *kept_before.index_candidates();
-    const bool covered = internal::CandidatesCover(candidates, map_before_last, last_pose, last_frame.intrinsics());
-    ViewPredictor keeping(prediction_options, /*keep_index_candidates=*/true);
-    std::vector<double> whole_ms, candidate_ms, plain_ms, keeping_ms;
-    for (int r = 0; r < repeat; ++r) {
-      for (const bool use : {false, true}) {
-        SurfelMap copy;
-        copy.Reserve(2 * map_before_last.size());
-        copy = map_before_last;
+    kept_before.Predict(plain_before, previous_pose, last_frame.intrinsics(), frames - 1, &previous);
+    const internal::IndexCandidates* candidates = kept_before.index_candidates();
+    if (candidates == nullptr) {
+      std::printf("one projection per frame: the prediction kept no candidates\n");
+    } else {
+      const bool covered = internal::CandidatesCover(*candidates, plain_before, last_pose, last_frame.intrinsics());
+      SurfelMap plain = map;
+      plain.SetChunked(false);
+      ViewPredictor keeping(prediction_options, /*keep_index_candidates=*/true);
+      std::vector<double> ms[3], plain_ms, keeping_ms;  // fuse: whole map, candidates, block table
+      for (int r = 0; r < repeat; ++r) {
+        for (int mode = 0; mode < 3; ++mode) {
+          SurfelMap copy;
+          copy.Reserve(2 * map_before_last.size());
+          copy = mode == 2 ? map_before_last : plain_before;
+          Timer timer;
+          fuser.Fuse(last_frame, last_pose, frames - 1, &copy, mode == 1 ? candidates : nullptr);
+          ms[mode].push_back(1e3 * timer.ElapsedSeconds());
+        }
         Timer timer;
-        fuser.Fuse(last_frame, last_pose, frames - 1, &copy, use ? &candidates : nullptr);
-        (use ? candidate_ms : whole_ms).push_back(1e3 * timer.ElapsedSeconds());
+        predictor.Predict(plain, last_pose, last_frame.intrinsics(), frames, &prediction);
+        plain_ms.push_back(1e3 * timer.ElapsedSeconds());
+        timer.Restart();
+        keeping.Predict(plain, last_pose, last_frame.intrinsics(), frames, &prediction);
+        keeping_ms.push_back(1e3 * timer.ElapsedSeconds());
       }
-      Timer timer;
-      predictor.Predict(map, last_pose, last_frame.intrinsics(), frames, &prediction);
-      plain_ms.push_back(1e3 * timer.ElapsedSeconds());
-      timer.Restart();
-      keeping.Predict(map, last_pose, last_frame.intrinsics(), frames, &prediction);
-      keeping_ms.push_back(1e3 * timer.ElapsedSeconds());
+      std::printf("one projection per frame (%zu of %zu surfels are candidates%s), medians of %d: fuse %.2f ms from "
+                  "the whole map, %.2f ms from the candidates, %.2f ms through the block table; predict (no block "
+                  "table) %.2f ms, %.2f ms keeping the candidates\n",
+                  candidates->surfel.size(), map_before_last.live(), covered ? "" : ", NOT covering the view", repeat,
+                  Median(ms[0]), Median(ms[1]), Median(ms[2]), Median(plain_ms), Median(keeping_ms));
     }
-    std::printf("one projection per frame (%zu of %zu surfels are candidates%s), medians of %d: fuse %.2f ms from "
-                "the whole map, %.2f ms from the candidates; predict %.2f ms, %.2f ms keeping the candidates\n",
-                candidates.surfel.size(), map_before_last.size(), covered ? "" : ", NOT covering the view", repeat,
-                Median(whole_ms), Median(candidate_ms), Median(plain_ms), Median(keeping_ms));
   }
   std::printf("Preprocessor::Process median %.2f ms, min %.2f ms\n", Median(preprocess_ms),
               preprocess_ms.empty() ? 0.0 : *std::min_element(preprocess_ms.begin(), preprocess_ms.end()));
