@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <utility>
@@ -101,6 +102,7 @@ TEST(TrackingRow, InstancesAgreeWithTheBaseline) {
   std::vector<std::pair<const char*, Instance>> instances;
 #if HDRSLAM_X86_KERNELS
   if (KernelIsaAvailable(KernelIsa::kAvx2Fma)) instances.push_back({"AVX2+FMA", TrackingRowAvx2Fma});
+  if (KernelIsaAvailable(KernelIsa::kAvx512)) instances.push_back({"AVX-512+FMA", TrackingRowAvx512});
 #endif
   int inliers = 0;
   for (auto [width, height] : {std::pair{37, 9}, std::pair{160, 12}}) {
@@ -123,6 +125,42 @@ TEST(TrackingRow, InstancesAgreeWithTheBaseline) {
   }
   EXPECT_GT(inliers, 1000);  // the gates pass most pixels: the comparison is not of empty sums
   if (instances.empty()) std::printf("no AVX2 + FMA on this CPU, or no x86 instances in this build: only the baseline instance ran\n");
+}
+
+// The AVX-512 instance keeps the AVX2 + FMA one's arithmetic (the same contractions into FMA, the same 8 lanes of
+// partial sums), so the two agree bit for bit: the pipeline's results on an AVX-512 CPU are those of AVX2.
+TEST(TrackingRow, Avx512IsBitIdenticalToAvx2Fma) {
+#if HDRSLAM_X86_KERNELS
+  if (!KernelIsaAvailable(KernelIsa::kAvx512) || !KernelIsaAvailable(KernelIsa::kAvx2Fma))
+    GTEST_SKIP() << "no AVX-512 on this CPU: its instance was not checked";
+  std::mt19937 rng(32);
+  int inliers = 0;
+  for (auto [width, height] : {std::pair{37, 9}, std::pair{161, 12}, std::pair{640, 6}}) {
+    const Level level = MakeLevel(width, height, &rng);
+    for (bool photometric : {false, true}) {
+      const RowInput in = MakeInput(level, photometric);
+      RowTerms terms;
+      terms.Resize(width);
+      for (int y = 0; y < height; ++y) {
+        NormalEquations avx2, avx512;
+        TrackingRowAvx2Fma(in, y, &terms, &avx2);
+        TrackingRowAvx512(in, y, &terms, &avx512);
+        inliers += avx2.icp_inliers + avx2.photometric_inliers;
+        // Bit for bit (memcmp, not ==: also -0 against +0), field by field (the struct has padding).
+        const auto same = [](const auto& a, const auto& b) { return std::memcmp(&a, &b, sizeof(a)) == 0; };
+        EXPECT_TRUE(same(avx2.ata, avx512.ata) && same(avx2.atb, avx512.atb) &&
+                    same(avx2.icp_squared_m2, avx512.icp_squared_m2) &&
+                    same(avx2.photometric_squared, avx512.photometric_squared) &&
+                    avx2.icp_inliers == avx512.icp_inliers && avx2.photometric_inliers == avx512.photometric_inliers &&
+                    avx2.depth_pixels == avx512.depth_pixels)
+            << width << "x" << height << (photometric ? " photometric" : " geometry") << ", row " << y;
+      }
+    }
+  }
+  EXPECT_GT(inliers, 1000);
+#else
+  GTEST_SKIP() << "no x86 instances in this build";
+#endif
 }
 
 }  // namespace

@@ -30,11 +30,17 @@
 // those CPUs prefers 256). Its file's -ffp-contract=off (SAME_BITS) keeps it free of FMA, so it rounds like the
 // baseline instance.
 #define HDRSLAM_TARGET_AVX512 __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,prefer-vector-width=512")))
+// AVX-512 with FMA, for a kernel whose AVX2 instance is HDRSLAM_TARGET_AVX2_FMA: GCC contracts the same
+// expressions into FMA, so the two round alike (the kernel's test checks it bit for bit). tune=icelake-server,
+// like the AVX2 instance's tune=haswell, makes GCC 12 emit hardware gathers.
+#define HDRSLAM_TARGET_AVX512_FMA \
+  __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq,fma,prefer-vector-width=512,tune=icelake-server")))
 #else
 #define HDRSLAM_X86_KERNELS 0
 #define HDRSLAM_TARGET_AVX2
 #define HDRSLAM_TARGET_AVX2_FMA
 #define HDRSLAM_TARGET_AVX512
+#define HDRSLAM_TARGET_AVX512_FMA
 #endif
 
 // A kernel's body, inlined into each instance so that it is compiled for each instance's target (GCC does not

@@ -1,7 +1,7 @@
 // Internal to slam/: the row kernel of frame-to-model tracking (tracking.cc), one row's ICP and photometric
-// terms and their normal equations, compiled for the baseline target and for AVX2 + FMA and chosen at run time.
-// The AVX2 instance contracts into FMA, so the two differ in the last bits; the tracking tests check the one
-// this CPU runs.
+// terms and their normal equations, compiled for the baseline target, for AVX2 + FMA and for AVX-512 + FMA and
+// chosen at run time. The FMA instances contract into FMA, so they differ from the baseline in the last bits
+// (and agree with each other bit for bit); the tracking tests check the one this CPU runs.
 #pragma once
 
 #include <vector>
@@ -79,12 +79,14 @@ struct RowInput {
 };
 
 // The normal equations of row y, into *sums (zeroed by the caller), with *terms as scratch (Resize'd to at least
-// in.width). TrackingRow runs the AVX2 + FMA instance where the build has it and the CPU has AVX2 and FMA
-// (KernelIsaAvailable(KernelIsa::kAvx2Fma), util/cpu_features.h), else the baseline one.
+// in.width). TrackingRow runs the AVX-512 instance where the build has it and the CPU has AVX-512 (F, VL, BW,
+// DQ: KernelIsaAvailable(KernelIsa::kAvx512), util/cpu_features.h), else the AVX2 + FMA one where the CPU has
+// AVX2 and FMA, else the baseline one.
 void TrackingRow(const RowInput& in, int y, RowTerms* terms, NormalEquations* sums);
 void TrackingRowBaseline(const RowInput& in, int y, RowTerms* terms, NormalEquations* sums);
 #if HDRSLAM_X86_KERNELS
 void TrackingRowAvx2Fma(const RowInput& in, int y, RowTerms* terms, NormalEquations* sums);
+void TrackingRowAvx512(const RowInput& in, int y, RowTerms* terms, NormalEquations* sums);
 #endif
 
 }  // namespace hdrslam::internal
