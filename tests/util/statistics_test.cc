@@ -55,5 +55,38 @@ TEST(StatisticsTest, WeightedMedianReachesHalfTheWeight) {
   EXPECT_TRUE(std::isnan(WeightedMedian(std::vector<std::pair<double, double>>{{1, 0}})));
 }
 
+// The selection against the definition (sort, then the first value whose running weight reaches half), on
+// values with many ties and weights that are small integers or 0, so that every weight sum is exact in double
+// and the two must agree exactly, whatever the order they sum in.
+TEST(StatisticsTest, WeightedMedianMatchesTheSortedDefinition) {
+  std::mt19937 rng(22);
+  for (int trial = 0; trial < 400; ++trial) {
+    const int n = 1 + static_cast<int>(rng() % (trial < 200 ? 12 : 3000));
+    const int distinct = 1 + static_cast<int>(rng() % 40);
+    std::vector<std::pair<float, float>> values(static_cast<std::size_t>(n));
+    for (auto& [value, weight] : values) {
+      value = static_cast<float>(static_cast<int>(rng() % distinct)) * 0.25f - 3.0f;
+      weight = static_cast<float>(rng() % 5);  // 0 to 4
+    }
+    std::vector<std::pair<float, float>> sorted = values;
+    std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    double total = 0.0;
+    for (const auto& v : sorted) total += v.second;
+    if (total == 0.0) {
+      EXPECT_TRUE(std::isnan(WeightedMedian(values)));
+      continue;
+    }
+    double cumulative = 0.0, expected = sorted.back().first;
+    for (const auto& [value, weight] : sorted) {
+      cumulative += weight;
+      if (cumulative >= 0.5 * total) {
+        expected = value;
+        break;
+      }
+    }
+    ASSERT_EQ(WeightedMedian(values), expected) << "trial " << trial << ", " << n << " values";
+  }
+}
+
 }  // namespace
 }  // namespace hdrslam

@@ -51,19 +51,36 @@ double RobustSigma(const std::vector<T>& values) {
 }
 
 // The weighted median: the smallest value whose cumulative weight reaches half the total weight. Pairs are
-// (value, weight) with weight >= 0; NaN when the total weight is not positive.
+// (value, weight) with weight >= 0; NaN when the total weight is not positive. By weighted selection, O(n)
+// expected (a three-way partition around a median-of-three pivot, then on into the side that holds the half
+// weight) rather than a sort: issue 22 found the sort of the exposure estimation's ~77k pixels, twice a frame,
+// at 5% of a real frame's time. Which value is chosen does not depend on the order of the pairs; the weight
+// sums do, in their last bits (double sums of the weights), as with the sort's order of equal values.
 template <typename T>
 double WeightedMedian(std::vector<std::pair<T, T>> values) {
   double total = 0.0;
   for (const auto& [value, weight] : values) total += static_cast<double>(weight);
   if (!(total > 0.0)) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(values.begin(), values.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  double cumulative = 0.0;
-  for (const auto& [value, weight] : values) {
-    cumulative += static_cast<double>(weight);
-    if (cumulative >= 0.5 * total) return static_cast<double>(value);
+  const double half = 0.5 * total;
+  double below = 0.0;  // the weight of the values left behind below [first, last); always < half
+  auto first = values.begin(), last = values.end();
+  for (;;) {
+    const T a = first->first, b = first[(last - first) / 2].first, c = (last - 1)->first;
+    const T pivot = std::max(std::min(a, b), std::min(std::max(a, b), c));
+    const auto equal_begin = std::partition(first, last, [&](const auto& p) { return p.first < pivot; });
+    const auto equal_end = std::partition(equal_begin, last, [&](const auto& p) { return !(pivot < p.first); });
+    double lower = 0.0, equal = 0.0;
+    for (auto it = first; it != equal_begin; ++it) lower += static_cast<double>(it->second);
+    if (below + lower >= half) {  // reached before the pivot's values (below < half: that range is not empty)
+      last = equal_begin;
+      continue;
+    }
+    for (auto it = equal_begin; it != equal_end; ++it) equal += static_cast<double>(it->second);
+    // Nothing above the pivot: the largest value (where rounding left the sums a hair short of half).
+    if (below + lower + equal >= half || equal_end == last) return static_cast<double>(pivot);
+    below += lower + equal;
+    first = equal_end;
   }
-  return static_cast<double>(values.back().first);
 }
 
 }  // namespace hdrslam
