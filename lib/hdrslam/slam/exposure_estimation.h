@@ -3,6 +3,7 @@
 // frame's radiance rectified at unit exposure, over confidently observed pixels, is the frame's exposure.
 #pragma once
 
+#include <memory>
 #include <string>
 
 #include <Eigen/Geometry>
@@ -38,6 +39,9 @@ ExposureEstimate EstimateExposure(const Frame& frame, const Eigen::Isometry3d& w
 class ExposureEstimator {
  public:
   explicit ExposureEstimator(const ExposureEstimationOptions& options);  // throws hdrslam::Error naming a bad field
+  ~ExposureEstimator();
+  ExposureEstimator(ExposureEstimator&&) noexcept;
+  ExposureEstimator& operator=(ExposureEstimator&&) noexcept;
   // Estimates the exposure of the unit-exposure `frame` tracked at `world_from_camera` (EstimateExposure) and
   // rescales the frame to it (ApplyExposure); a frame whose estimate fails takes the latest good estimate (1 ms
   // before any), so the map keeps growing. The first frame of the map defines the unit: 1 ms, frame unchanged.
@@ -47,6 +51,12 @@ class ExposureEstimator {
  private:
   ExposureEstimationOptions options_;
   double last_exposure_ms_ = 1.0;
+
+ public:
+  struct Workspace;  // the estimate's buffers, reused from frame to frame
+
+ private:
+  std::unique_ptr<Workspace> workspace_;
 };
 
 // Rescales a unit-exposure frame to `exposure_ms`: radiance / t, confidence * t^2, log intensities - log2 t.
