@@ -102,7 +102,8 @@ TEST(TrackingRow, InstancesAgreeWithTheBaseline) {
   std::vector<std::pair<const char*, Instance>> instances;
 #if HDRSLAM_X86_KERNELS
   if (KernelIsaAvailable(KernelIsa::kAvx2Fma)) instances.push_back({"AVX2+FMA", TrackingRowAvx2Fma});
-  if (KernelIsaAvailable(KernelIsa::kAvx512)) instances.push_back({"AVX-512+FMA", TrackingRowAvx512});
+  if (KernelIsaAvailable(KernelIsa::kAvx512) && KernelIsaAvailable(KernelIsa::kAvx2Fma))
+    instances.push_back({"AVX-512+FMA", TrackingRowAvx512});
 #endif
   int inliers = 0;
   for (auto [width, height] : {std::pair{37, 9}, std::pair{160, 12}}) {

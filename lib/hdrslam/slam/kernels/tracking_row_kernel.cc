@@ -227,7 +227,9 @@ HDRSLAM_TARGET_AVX512_FMA void TrackingRowAvx512(const RowInput& in, int y, RowT
 
 void TrackingRow(const RowInput& in, int y, RowTerms* terms, NormalEquations* sums) {
 #if HDRSLAM_X86_KERNELS
-  if (KernelIsaAvailable(KernelIsa::kAvx512)) return TrackingRowAvx512(in, y, terms, sums);
+  // Every AVX-512 CPU has FMA; testing for it as well covers a virtual machine that hides FMA.
+  if (KernelIsaAvailable(KernelIsa::kAvx512) && KernelIsaAvailable(KernelIsa::kAvx2Fma))
+    return TrackingRowAvx512(in, y, terms, sums);
   if (KernelIsaAvailable(KernelIsa::kAvx2Fma)) return TrackingRowAvx2Fma(in, y, terms, sums);
 #endif
   TrackingRowBaseline(in, y, terms, sums);
