@@ -110,18 +110,23 @@ TEST(LoopCloser, DetectsVerifiesAndCorrectsARevisit) {
   EXPECT_LT((result.corrected.at(0).translation() - s.tracked.at(0).translation()).norm(), 1e-9);  // the anchor
 }
 
-// A keyframe of another scene (the cavity) where tracking believed the office's first view was: every query
-// that can only see it as a candidate (ferns similarity threshold 0) is rejected by ICP.
-TEST(LoopCloser, ACandidateOfAnotherPlaceFailsVerification) {
-  const Sequence s = MakeSequence();
+// A frame of another scene (the cavity), from its path's start.
+Frame ForeignFrame(const Sequence& s) {
   SyntheticSourceOptions foreign_options;
   foreign_options.scene = "cavity";
   foreign_options.camera.camera = s.camera->options().camera;
   foreign_options.path.duration_s = 1.0;
   foreign_options.scene_options.cache_texel_m = 0.02;
   const auto foreign_camera = MakeVirtualCamera(foreign_options);
-  const Frame foreign = s.preprocessor->Process(
-      RgbdInputFromShot(foreign_camera->Capture(foreign_camera->path().start_time(), 8.0), 0, s.camera->options().camera));
+  return s.preprocessor->Process(RgbdInputFromShot(foreign_camera->Capture(foreign_camera->path().start_time(), 8.0),
+                                                   0, s.camera->options().camera));
+}
+
+// A keyframe of another scene (the cavity) where tracking believed the office's first view was: every query
+// that can only see it as a candidate (ferns similarity threshold 0) is rejected by ICP.
+TEST(LoopCloser, ACandidateOfAnotherPlaceFailsVerification) {
+  const Sequence s = MakeSequence();
+  const Frame foreign = ForeignFrame(s);
 
   LoopClosureOptions options = TestOptions();
   options.place.min_similarity = 0.0;
@@ -141,6 +146,49 @@ TEST(LoopCloser, ACandidateOfAnotherPlaceFailsVerification) {
   EXPECT_EQ(closer.Finish().loops_accepted, 0);
 }
 
+// Global relocalisation: keyframes of the pan's first half (the centre and one side) at their true poses; the
+// frames of its second half (the other side, never mapped, then the centre again, at 4x the exposure) are placed
+// with no prior pose: those back at the centre to the ICP test's accuracy, those of the unmapped side nowhere; a
+// frame of another scene is placed nowhere.
+TEST(LoopCloser, RelocalisesALostFrameAnywhereInTheMap) {
+  const Sequence s = MakeSequence(4.0);
+  LoopCloser closer(TestOptions(), TrackingOptions(),
+                    [&](int index) -> std::optional<Frame> { return s.frames.at(index); });
+  const int half = (kShots / 2) * kFrameStep;
+  for (const auto& [index, frame] : s.frames)
+    if (index < half) closer.AddFrame(frame, s.truth.at(index));
+  int relocalised = 0;
+  for (const auto& [index, frame] : s.frames) {
+    if (index < half + 4 * kFrameStep) continue;  // well away from the last keyframe
+    const Relocalisation r = closer.Relocalise(frame);
+    EXPECT_EQ(r.frame, index);
+    double nearest_deg = 180;  // the turn to the nearest keyframe's view
+    for (const auto& [k, pose] : s.truth)
+      if (k < half)
+        nearest_deg = std::min(nearest_deg, Eigen::AngleAxisd((pose.inverse() * s.truth.at(index)).rotation()).angle() * 180 / M_PI);
+    if (nearest_deg > 12) {
+      EXPECT_FALSE(r.ok) << index << ": " << nearest_deg << " degrees from every keyframe's view";
+    }
+    if (!r.ok) continue;
+    ++relocalised;
+    const Eigen::Isometry3d error = s.truth.at(index).inverse() * r.world_from_camera;
+    EXPECT_LT(error.translation().norm(), 0.01) << index << " at keyframe " << r.keyframe_frame;
+    EXPECT_LT(Eigen::AngleAxisd(error.rotation()).angle() * 180 / M_PI, 0.5) << index;
+    EXPECT_LT(r.keyframe_frame, half);
+    EXPECT_EQ(r.verdict, "relocalised");
+  }
+  EXPECT_GE(relocalised, 2);
+  LoopClosureOptions any = TestOptions();
+  any.place.min_similarity = 0.0;  // every keyframe is a candidate: ICP alone must refuse them
+  LoopCloser permissive(any, TrackingOptions(), [&](int index) -> std::optional<Frame> { return s.frames.at(index); });
+  for (const auto& [index, frame] : s.frames)
+    if (index < half) permissive.AddFrame(frame, s.truth.at(index));
+  const Relocalisation foreign = permissive.Relocalise(ForeignFrame(s));
+  EXPECT_FALSE(foreign.ok);
+  EXPECT_EQ(foreign.candidates, any.relocalisation_candidates);
+  EXPECT_EQ(foreign.verdict.rfind("ICP: ", 0), 0u) << foreign.verdict;
+}
+
 TEST(LoopCloser, RejectsBadOptions) {
   LoopClosureOptions options;
   options.keyframe_interval = 0;
@@ -150,6 +198,9 @@ TEST(LoopCloser, RejectsBadOptions) {
   EXPECT_THROW(options.Check(), std::exception);
   options = {};
   options.place.tests_per_fern = 9;
+  EXPECT_THROW(options.Check(), std::exception);
+  options = {};
+  options.relocalisation_candidates = 0;
   EXPECT_THROW(options.Check(), std::exception);
 }
 

@@ -8,6 +8,7 @@
 
 #include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
+#include "hdrslam/util/statistics.h"
 
 namespace hdrslam {
 namespace {
@@ -26,6 +27,36 @@ Eigen::Isometry3d Blend(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, 
 
 }  // namespace
 
+PhotometricAgreement CompareRadiance(const Frame& frame, const Frame& target, const Eigen::Isometry3d& target_from_frame,
+                                     float max_depth_difference_m) {
+  PhotometricAgreement out;
+  const FrameLevel& from = frame.levels[1];  // half resolution: plenty for two scalars
+  const FrameLevel& to = target.levels[1];
+  const Eigen::Isometry3f pose = target_from_frame.cast<float>();
+  std::vector<double> differences;
+  for (int y = 0; y < from.vertex.rows; ++y) {
+    const cv::Vec3f* vertex = from.vertex.ptr<cv::Vec3f>(y);
+    const float* intensity = from.intensity.ptr<float>(y);
+    for (int x = 0; x < from.vertex.cols; ++x) {
+      if (vertex[x][2] <= 0.0f || !std::isfinite(intensity[x])) continue;
+      const Eigen::Vector3f p = pose * Eigen::Vector3f(vertex[x][0], vertex[x][1], vertex[x][2]);
+      if (p.z() <= 0.0f) continue;
+      const Eigen::Vector2f uv = to.intrinsics.Project(p);
+      if (!to.intrinsics.Contains(uv.x(), uv.y())) continue;
+      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+      const float z = to.depth.at<float>(v, u), seen = to.intensity.at<float>(v, u);
+      if (z <= 0.0f || std::abs(z - p.z()) > max_depth_difference_m || !std::isfinite(seen)) continue;
+      differences.push_back(static_cast<double>(intensity[x]) - seen);
+    }
+  }
+  out.pairs = static_cast<int>(differences.size());
+  if (differences.empty()) return out;
+  out.offset_stops = Median(differences);
+  for (double& d : differences) d = std::abs(d - out.offset_stops);
+  out.spread_stops = Median(differences);
+  return out;
+}
+
 bool LoopClosureOptions::Check() const {
   HDRSLAM_CHECK_OPTION_GT(LoopClosureOptions, keyframe_interval, 0);
   HDRSLAM_CHECK_OPTION_GT(LoopClosureOptions, min_frames_apart, 0);
@@ -41,6 +72,7 @@ bool LoopClosureOptions::Check() const {
   HDRSLAM_CHECK_OPTION_FINITE_GT(LoopClosureOptions, loop_sigma_m, 0);
   HDRSLAM_CHECK_OPTION_FINITE_GT(LoopClosureOptions, loop_sigma_deg, 0);
   HDRSLAM_CHECK_OPTION_FINITE_GT(LoopClosureOptions, max_loop_chi, 0);
+  HDRSLAM_CHECK_OPTION_GT(LoopClosureOptions, relocalisation_candidates, 0);
   graph.Check();
   return true;
 }
@@ -120,9 +152,7 @@ void LoopCloser::TryLoop(const Frame& frame, const Keyframe& query, const PlaceC
     return;
   }
   // ICP from the tracked poses: what tracking believes of the two frames' relative pose is the initial guess.
-  ModelPrediction prediction;
-  PredictionFromFrame(*target, candidate->tracked, &prediction);
-  const TrackingResult icp = TrackFrame(frame, prediction, query.tracked, verify_options_);
+  const TrackingResult icp = Verify(frame, *target, *candidate, query.tracked);
   loop.icp_ok = icp.ok;
   loop.icp_failure = icp.failure;
   loop.inlier_ratio = icp.inlier_ratio;
@@ -156,6 +186,63 @@ void LoopCloser::TryLoop(const Frame& frame, const Keyframe& query, const PlaceC
                 loop.correction_m, loop.correction_deg, loop.chi, loop.verdict);
   loop_edges_.push_back({edge, static_cast<int>(candidates_.size())});
   candidates_.push_back(loop);
+}
+
+TrackingResult LoopCloser::Verify(const Frame& frame, const Frame& target, const Keyframe& keyframe,
+                                  const Eigen::Isometry3d& guess, std::optional<double> offset_stops) const {
+  ModelPrediction prediction;
+  PredictionFromFrame(target, keyframe.tracked, &prediction);
+  if (!offset_stops) return TrackFrame(frame, prediction, guess, verify_options_);
+  // The photometric term too, with the keyframe's log luminance shifted by the two frames' exposure ratio.
+  for (PredictedLevel& level : prediction.levels) level.intensity = level.intensity + *offset_stops;
+  TrackingOptions options = verify_options_;
+  options.use_photometric = true;
+  return TrackFrame(frame, prediction, guess, options);
+}
+
+Relocalisation LoopCloser::Relocalise(const Frame& frame) const {
+  HDRSLAM_CHECK(options_.relocalise, "loop closure: relocalisation is off (LoopClosureOptions.relocalise)");
+  Relocalisation result;
+  result.frame = frame.index;
+  result.verdict = "no keyframe is similar enough";
+  for (const PlaceCandidate& place :
+       ferns_.Query(ferns_.Encode(frame), {}, options_.relocalisation_candidates)) {
+    const Keyframe* keyframe = FindKeyframe(place.id);
+    HDRSLAM_CHECK(keyframe != nullptr, "loop closure: no keyframe at frame {}", place.id);
+    const std::optional<Frame> target = loader_(keyframe->frame);
+    ++result.candidates;
+    if (!target) continue;
+    // Where the lost frame is, nothing but the keyframe says: its pose is the initial guess.
+    TrackingResult icp = Verify(frame, *target, *keyframe, keyframe->tracked);
+    PhotometricAgreement agreement;
+    if (icp.ok) {
+      // Geometry alone can trade a turn for a slide (a view that is mostly one far plane); the texture cannot.
+      agreement = CompareRadiance(frame, *target, keyframe->tracked.inverse() * icp.world_from_camera,
+                                  static_cast<float>(2 * options_.max_icp_rmse_m));
+      icp = Verify(frame, *target, *keyframe, icp.world_from_camera, agreement.offset_stops);
+      agreement = CompareRadiance(frame, *target, keyframe->tracked.inverse() * icp.world_from_camera,
+                                  static_cast<float>(2 * options_.max_icp_rmse_m));
+    }
+    spdlog::debug("relocalisation {} at {}: icp {} inliers {:.2f} rmse {:.4f}, photometric {} pairs, spread {:.3f}",
+                  frame.index, keyframe->frame, icp.ok, icp.inlier_ratio, icp.icp_rmse_m, agreement.pairs,
+                  agreement.spread_stops);
+    if (result.candidates == 1 || icp.ok) {
+      result.keyframe_frame = keyframe->frame;
+      result.similarity = place.similarity;
+      result.inlier_ratio = icp.inlier_ratio;
+      result.icp_rmse_m = icp.icp_rmse_m;
+      result.photometric_spread_stops = agreement.spread_stops;
+      result.verdict = icp.ok ? "relocalised" : "ICP: " + icp.failure;
+    }
+    if (icp.ok) {
+      result.ok = true;
+      result.world_from_camera = icp.world_from_camera;
+      break;
+    }
+  }
+  spdlog::debug("relocalisation of frame {}: {} (keyframe {}, {} candidates)", frame.index, result.verdict,
+                result.keyframe_frame, result.candidates);
+  return result;
 }
 
 void LoopCloser::InjectLoop(int keyframe_frame, int frame, const Eigen::Isometry3d& keyframe_from_frame) {

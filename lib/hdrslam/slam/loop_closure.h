@@ -39,6 +39,10 @@ struct LoopClosureOptions {
   double odometry_sigma_m = 0.005, odometry_sigma_deg = 0.25;
   double loop_sigma_m = 0.005, loop_sigma_deg = 0.25;
   double max_loop_chi = 5.0;  // whitened loop residual (standard deviations) after optimisation; above: rejected
+  // Global relocalisation (Relocalise): after a tracking loss, the keyframes most similar to the lost frame,
+  // anywhere in the map, each verified by the same ICP test from the keyframe's pose.
+  bool relocalise = true;
+  int relocalisation_candidates = 3;
   PoseGraphOptions graph;
   bool Check() const;         // throws hdrslam::Error naming the field
 };
@@ -58,6 +62,18 @@ struct LoopCandidate {
   std::string verdict;      // "accepted", or why not
 };
 
+// A relocalisation attempt (report.json's "relocalisations").
+struct Relocalisation {
+  int frame = 0;              // the lost frame
+  bool ok = false;            // a candidate passed the ICP test: world_from_camera is the frame's pose
+  int keyframe_frame = -1;    // the keyframe that placed it (or the best candidate tried)
+  int candidates = 0;         // keyframes tried
+  double similarity = 0.0, inlier_ratio = 0.0, icp_rmse_m = 0.0;
+  double photometric_spread_stops = 0.0;  // CompareRadiance against the keyframe's frame at the ICP pose
+  Eigen::Isometry3d world_from_camera = Eigen::Isometry3d::Identity();
+  std::string verdict;        // "relocalised", or why not
+};
+
 struct LoopClosureResult {
   std::map<int, Eigen::Isometry3d> corrected;  // frame index -> corrected world_from_camera (every added frame)
   int keyframes = 0, loops_accepted = 0;
@@ -75,6 +91,11 @@ class LoopCloser {
   // Joint re-check of the accepted loops, then the corrected poses of every added frame.
   LoopClosureResult Finish();
   const std::vector<LoopCandidate>& candidates() const { return candidates_; }
+  // Global relocalisation of a frame tracking could not place: the relocalisation_candidates keyframes the ferns
+  // find most similar (any age), each verified as a loop candidate is (ICP against the keyframe's own frame with
+  // the inlier, RMSE and correction tests), started from the keyframe's tracked pose. The pose is in the map's
+  // frame (the keyframes' tracked poses), where tracking continues. Needs options.relocalise.
+  Relocalisation Relocalise(const Frame& frame) const;
 
   // Benchmarks: a loop edge between the keyframes nearest the two frames, added without verification and never
   // re-checked (a wrong loop left to the robust loss alone).
@@ -87,6 +108,10 @@ class LoopCloser {
     Eigen::Isometry3d tracked;
   };
   void TryLoop(const Frame& frame, const Keyframe& query, const PlaceCandidate& candidate);
+  // ICP of `frame` against keyframe `target`'s own frame, from `guess` (verify_options_); with `offset_stops`
+  // (frame minus keyframe log luminance), the photometric term as well.
+  TrackingResult Verify(const Frame& frame, const Frame& target, const Keyframe& keyframe,
+                        const Eigen::Isometry3d& guess, std::optional<double> offset_stops = std::nullopt) const;
   int AddLoopEdge(const Keyframe& from, const Keyframe& to, const Eigen::Isometry3d& from_to);
   const Keyframe* FindKeyframe(int frame) const;
 
@@ -101,6 +126,17 @@ class LoopCloser {
   std::vector<std::pair<int, int>> loop_edges_;  // (edge index, candidate index or -1 for injected)
   int fused_since_keyframe_ = 0;
 };
+
+// How well two frames' log luminance agree where the first lands on the second at `target_from_frame` (pixels
+// whose depths agree within max_depth_difference_m, half resolution): the median difference (an exposure ratio,
+// in stops: the frames' exposures need not be known) and the median absolute deviation around it. A pose that
+// fits the geometry but not the texture (sliding along a wall) has a large spread.
+struct PhotometricAgreement {
+  int pairs = 0;
+  double offset_stops = 0.0, spread_stops = 0.0;
+};
+PhotometricAgreement CompareRadiance(const Frame& frame, const Frame& target, const Eigen::Isometry3d& target_from_frame,
+                                     float max_depth_difference_m);
 
 // A prediction made of one frame's own geometry (vertex, normal and intensity pyramids) at `world_from_camera`:
 // the target of frame-to-frame ICP.

@@ -1,5 +1,7 @@
 #include "hdrslam/slam/pipeline.h"
 
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "hdrslam/util/check_options.h"
@@ -8,6 +10,10 @@
 
 namespace hdrslam {
 namespace {
+
+// Frames without a recorded exposure: rounds of tracking at the latest exposure estimate and re-estimating it
+// at the tracked pose (TrackWithoutExposure), at most.
+constexpr int kExposureRounds = 4;
 
 double ElapsedMs(Timer* timer) {
   const double ms = timer->ElapsedSeconds() * 1e3;
@@ -70,6 +76,18 @@ FrameReport DenseSlam::ProcessFrameAt(const RgbdInput& input, const Eigen::Isome
   return Process(input, &world_from_camera);
 }
 
+FrameReport DenseSlam::ProcessFrameFrom(const RgbdInput& input, const Eigen::Isometry3d& guess) {
+  const Eigen::Isometry3d last_good = world_from_camera_;
+  world_from_camera_ = guess;
+  predictor_.Predict(map_, world_from_camera_, preprocessor_.intrinsics(), last_fused_frame_, &prediction_);
+  FrameReport report = Process(input, nullptr);
+  if (!report.fused) {
+    world_from_camera_ = last_good;
+    predictor_.Predict(map_, world_from_camera_, preprocessor_.intrinsics(), last_fused_frame_, &prediction_);
+  }
+  return report;
+}
+
 FrameReport DenseSlam::Process(const RgbdInput& input, const Eigen::Isometry3d* given_pose) {
   Timer stage, total;
   FrameReport report;
@@ -82,8 +100,12 @@ FrameReport DenseSlam::Process(const RgbdInput& input, const Eigen::Isometry3d* 
 
   // Tracking (section 4.3) against the prediction at the last accepted pose; then, for a frame recorded without
   // its exposure, the exposure (HDRFusion), timed with tracking.
-  report.tracking = Track(frame, given_pose);
-  EstimateExposure(report.tracking, &frame, &report);
+  if (!frame.exposure_known && options_.preprocess.rectify && frames_fused_ > 0 && !given_pose) {
+    TrackWithoutExposure(&frame, &report);
+  } else {
+    report.tracking = Track(frame, given_pose);
+    EstimateExposure(report.tracking, &frame, &report);
+  }
   report.timings.track = ElapsedMs(&stage);
 
   // Fusion (section 4.4, eq. 4): a frame whose pose was rejected is never fused.
@@ -126,6 +148,55 @@ void DenseSlam::EstimateExposure(const TrackingResult& tracking, Frame* frame, F
   }
   report->exposure_ms = frame->exposure_ms;
   report->gain = frame->gain;
+}
+
+// A frame without a recorded exposure (auto exposure without its log). Geometry alone slides along a view that
+// is mostly one plane (a wall), and an exposure estimated at a slid pose absorbs the shading the slide brings,
+// so both drift together (docs/reconstruct.md). So the frame is first taken at the latest estimate (an auto
+// exposure changes little from frame to frame) and tracked with the photometric term, its exposure is estimated
+// at that pose, and it is tracked again from there at that exposure, the exposure estimated once more. Where
+// photometric tracking fails (a large exposure step), geometry alone places it, as before.
+void DenseSlam::TrackWithoutExposure(Frame* frame, FrameReport* report) {
+  report->exposure_estimated = true;
+  ApplyExposure(prior_exposure_ms_, frame);
+  frame->exposure_known = true;  // while it is tracked: the tracker then uses its photometric term
+  TrackingResult tracking = tracker_.Track(*frame, prediction_, world_from_camera_);
+  ExposureEstimate estimate;
+  if (tracking.ok) {
+    estimate = Reestimate(tracking.world_from_camera, frame);
+    for (int round = 0; round < kExposureRounds && estimate.ok; ++round) {
+      const double before_ms = frame->exposure_ms;
+      const TrackingResult refined = tracker_.Track(*frame, prediction_, tracking.world_from_camera);
+      if (!refined.ok) break;
+      tracking = refined;
+      const ExposureEstimate again = Reestimate(tracking.world_from_camera, frame);
+      if (!again.ok) break;
+      estimate = again;
+      if (std::abs(std::log2(frame->exposure_ms / before_ms)) < 0.002) break;  // converged
+    }
+  }
+  frame->exposure_known = false;
+  if (!tracking.ok) {  // geometry alone, then the exposure at its pose
+    tracking = tracker_.Track(*frame, prediction_, world_from_camera_);
+    if (tracking.ok) estimate = Reestimate(tracking.world_from_camera, frame);
+  }
+  if (estimate.ok) prior_exposure_ms_ = frame->exposure_ms;
+  report->tracking = tracking;
+  report->exposure_estimate = estimate;
+  report->exposure_ms = frame->exposure_ms;
+  report->gain = frame->gain;
+}
+
+// The exposure of `frame` (rectified at frame->exposure_ms) at `world_from_camera`, applied when plausible: the
+// ratio measured against the model is t / frame->exposure_ms.
+ExposureEstimate DenseSlam::Reestimate(const Eigen::Isometry3d& world_from_camera, Frame* frame) {
+  ExposureEstimate estimate =
+      hdrslam::EstimateExposure(*frame, world_from_camera, prediction_, options_.exposure_estimation);
+  estimate.exposure_ms *= frame->exposure_ms;
+  estimate.ok = estimate.ok && estimate.exposure_ms >= options_.exposure_estimation.min_exposure_ms &&
+                estimate.exposure_ms <= options_.exposure_estimation.max_exposure_ms;
+  if (estimate.ok) ApplyExposure(estimate.exposure_ms, frame);
+  return estimate;
 }
 
 // The index map comes from the candidates the predictor kept at the previous frame (the map has not changed

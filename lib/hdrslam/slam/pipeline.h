@@ -81,6 +81,10 @@ class DenseSlam {
   // The same stages with the pose given (external tracking, or the re-fusion pass of loop closure): no tracking,
   // the frame is fused at `world_from_camera` (camera-to-world) as if tracking had returned it.
   FrameReport ProcessFrameAt(const RgbdInput& input, const Eigen::Isometry3d& world_from_camera);
+  // Relocalisation: the frame tracked as ProcessFrame does, but against the model predicted at `guess` (a pose a
+  // place-recognition candidate verified) instead of the last accepted pose. When it is not fused, the state is
+  // as before the call (the prediction at the last accepted pose).
+  FrameReport ProcessFrameFrom(const RgbdInput& input, const Eigen::Isometry3d& guess);
 
   const SurfelMap& map() const { return map_; }
   const ModelPrediction& prediction() const { return prediction_; }  // at the latest tracked pose
@@ -98,6 +102,8 @@ class DenseSlam {
   FrameReport Process(const RgbdInput& input, const Eigen::Isometry3d* given_pose);
   TrackingResult Track(const Frame& frame, const Eigen::Isometry3d* given_pose);
   void EstimateExposure(const TrackingResult& tracking, Frame* frame, FrameReport* report);
+  void TrackWithoutExposure(Frame* frame, FrameReport* report);
+  ExposureEstimate Reestimate(const Eigen::Isometry3d& world_from_camera, Frame* frame);
   void Fuse(const Frame& frame, FrameReport* report);
 
   SlamOptions options_;
@@ -114,6 +120,7 @@ class DenseSlam {
   int frames_processed_ = 0;
   int frames_fused_ = 0;
   int last_fused_frame_ = 0;  // frame index of the latest fused frame
+  double prior_exposure_ms_ = 1.0;  // without recorded exposures: the latest estimate (map units)
 };
 
 }  // namespace hdrslam

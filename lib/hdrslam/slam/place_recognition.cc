@@ -107,7 +107,8 @@ std::vector<std::uint8_t> FernDatabase::Encode(const Frame& frame) const {
 }
 
 std::vector<PlaceCandidate> FernDatabase::Query(const std::vector<std::uint8_t>& code,
-                                                const std::function<bool(int id)>& allowed) const {
+                                                const std::function<bool(int id)>& allowed,
+                                                int max_results) const {
   HDRSLAM_CHECK(static_cast<int>(code.size()) == options_.num_ferns, "place recognition: a code of {} ferns, not {}",
                 code.size(), options_.num_ferns);
   std::vector<int> votes(ids_.size(), 0);
@@ -121,7 +122,8 @@ std::vector<PlaceCandidate> FernDatabase::Query(const std::vector<std::uint8_t>&
   }
   std::stable_sort(candidates.begin(), candidates.end(),
                    [](const PlaceCandidate& a, const PlaceCandidate& b) { return a.similarity > b.similarity; });
-  if (static_cast<int>(candidates.size()) > options_.max_candidates) candidates.resize(options_.max_candidates);
+  const int limit = max_results > 0 ? max_results : options_.max_candidates;
+  if (static_cast<int>(candidates.size()) > limit) candidates.resize(limit);
   return candidates;
 }
 

@@ -42,10 +42,10 @@ class FernDatabase {
   explicit FernDatabase(const PlaceRecognitionOptions& options = {});  // throws for bad options
   std::vector<std::uint8_t> Encode(const Frame& frame) const;         // one code per fern
   std::vector<std::uint8_t> EncodeImage(const cv::Mat& place_image) const;
-  // The most similar entries (at least min_similarity, best first, at most max_candidates) among those `allowed`
-  // accepts (all when empty).
+  // The most similar entries (at least min_similarity, best first, at most max_candidates, or `max_results`
+  // when > 0) among those `allowed` accepts (all when empty).
   std::vector<PlaceCandidate> Query(const std::vector<std::uint8_t>& code,
-                                    const std::function<bool(int id)>& allowed = {}) const;
+                                    const std::function<bool(int id)>& allowed = {}, int max_results = 0) const;
   void Add(const std::vector<std::uint8_t>& code, int id);
   int size() const { return static_cast<int>(ids_.size()); }
   const PlaceRecognitionOptions& options() const { return options_; }

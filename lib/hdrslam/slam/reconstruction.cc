@@ -110,6 +110,7 @@ class LossMonitor {
     return true;
   }
   int open_frames() const { return open_ ? open_->frames : 0; }
+  bool tracking_started() const { return last_good_ >= 0; }
   // The run ended: a loss still open is recorded as not recovered.
   void Finish(std::vector<TrackingLoss>* losses) {
     if (!open_) return;
@@ -190,6 +191,40 @@ void CloseLoops(const RgbdStream& stream, const InverseResponse& crf, const Vign
   }
   summary->refusion_pass = true;
   summary->refusion_seconds = refusion.ElapsedSeconds();
+}
+
+// Global relocalisation of a frame tracking rejected: the ferns' candidates anywhere in the map, verified by ICP
+// (LoopCloser::Relocalise); the first that passes is where the frame is tracked from again against the model.
+void Relocalise(const LoopCloser& closer, const RgbdInput& input, DenseSlam& slam, FrameReport* report,
+                ReconstructionSummary* summary) {
+  Relocalisation attempt = closer.Relocalise(slam.last_frame());
+  if (attempt.ok) {
+    FrameReport again = slam.ProcessFrameFrom(input, attempt.world_from_camera);
+    if (again.fused) {
+      *report = again;
+    } else {
+      attempt.ok = false;
+      attempt.verdict = "verified, but tracking against the model failed: " + again.tracking.failure;
+    }
+  }
+  if (attempt.ok)
+    spdlog::warn("frame {}: relocalised globally at keyframe {} (similarity {:.2f}, ICP inliers {:.2f})",
+                 attempt.frame, attempt.keyframe_frame, attempt.similarity, attempt.inlier_ratio);
+  summary->relocalisations.push_back(attempt);
+}
+
+json RelocalisationsJson(const std::vector<Relocalisation>& attempts) {
+  json out = json::array();
+  for (const Relocalisation& r : attempts)
+    out.push_back({{"frame", r.frame},
+                   {"ok", r.ok},
+                   {"keyframe_frame", r.keyframe_frame},
+                   {"candidates", r.candidates},
+                   {"similarity", r.similarity},
+                   {"inlier_ratio", r.inlier_ratio},
+                   {"icp_rmse_m", r.icp_rmse_m},
+                   {"verdict", r.verdict}});
+  return out;
 }
 
 // max_lost_frames reached: the run stops, with a warning.
@@ -348,8 +383,10 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
       }
       const Timer timer;
       const std::clock_t cpu_start = std::clock();  // CPU time of the process, all threads
-      const FrameReport report =
+      FrameReport report =
           given_pose ? slam->ProcessFrameAt(frame.input, *given_pose) : slam->ProcessFrame(frame.input);
+      if (!report.fused && closer && options.loop_closure.relocalise && monitor.tracking_started())
+        Relocalise(*closer, frame.input, *slam, &report, &summary);
       if (closer && report.fused) closer->AddFrame(slam->last_frame(), report.tracking.world_from_camera);
       processing_s += timer.ElapsedSeconds();
       processing_cpu_s += static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
@@ -431,6 +468,7 @@ ReconstructionSummary ReconstructInto(const RgbdStream& stream, const InverseRes
         {"valid_colour_fraction", summary.valid_colour_fraction},
         {"poses", options.poses_file ? json(options.poses_file->string()) : json(nullptr)},
         {"loop_closure", LoopClosureJson(loop_closure, summary)},
+        {"relocalisations", RelocalisationsJson(summary.relocalisations)},
         {"mean_ms",
          {{"preprocess", summary.mean_ms.preprocess},
           {"track", summary.mean_ms.track},

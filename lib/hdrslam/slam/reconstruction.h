@@ -83,6 +83,7 @@ struct ReconstructionSummary {
   bool refusion_pass = false;  // the map and trajectory are the re-fusion pass's
   double loop_closure_seconds = 0.0, refusion_seconds = 0.0, total_seconds = 0.0;
   std::vector<LoopCandidate> loops;
+  std::vector<Relocalisation> relocalisations;  // global relocalisation attempts (loop closure on), in frame order
   std::size_t surfels = 0, surfels_written = 0;
   double bytes_per_surfel = 0.0;
   double peak_memory_mib = 0.0;
