@@ -189,6 +189,48 @@ TEST(LoopCloser, RelocalisesALostFrameAnywhereInTheMap) {
   EXPECT_EQ(foreign.verdict.rfind("ICP: ", 0), 0u) << foreign.verdict;
 }
 
+// Perceptual aliasing: the pan recorded in one room, then (after a walk of 4.2 m through a door, which tracking
+// followed) the same pan in an identical room next door: the second room's frames are the first room's images,
+// at tracked poses 4.2 m away. The ferns propose the first room's keyframes (identical codes); none is
+// accepted, since no pose near what tracking believes explains them, while the second room's own revisits
+// are.
+TEST(LoopCloser, TwinRoomsGiveNoFalseLoopAndKeepTheTrueRevisits) {
+  const Sequence s = MakeSequence();
+  constexpr int kNextDoor = 1000;  // frame index offset of the second room's frames
+  Eigen::Isometry3d next_door = Eigen::Isometry3d::Identity();
+  next_door.translation() = Eigen::Vector3d(4.2, 0, 0);
+  LoopClosureOptions options = TestOptions();
+  options.place.max_candidates = 3;
+  LoopCloser closer(options, TrackingOptions(), [&](int index) -> std::optional<Frame> {
+    return s.frames.at(index % kNextDoor);
+  });
+  for (const auto& [index, frame] : s.frames) closer.AddFrame(frame, s.truth.at(index));
+  for (const auto& [index, frame] : s.frames) {
+    Frame twin = frame;
+    twin.index = index + kNextDoor;
+    closer.AddFrame(twin, next_door * s.truth.at(index));
+  }
+  const LoopClosureResult result = closer.Finish();
+  int proposed_across = 0, accepted_within = 0;
+  for (const LoopCandidate& loop : closer.candidates()) {
+    if (loop.frame < kNextDoor) continue;  // the first room's own loops (the first test)
+    if (loop.keyframe_frame < kNextDoor) {
+      ++proposed_across;
+      EXPECT_FALSE(loop.accepted) << loop.frame << " -> " << loop.keyframe_frame << ": " << loop.verdict;
+    } else {
+      accepted_within += loop.accepted;
+    }
+  }
+  EXPECT_GE(proposed_across, 10);  // the aliasing is real: the ferns cannot tell the rooms apart
+  EXPECT_GE(accepted_within, 2);
+  // The second room stays next door: its corrected poses are where tracking put them (no false loop pulled it).
+  for (const auto& [index, pose] : result.corrected) {
+    if (index >= kNextDoor) {
+      EXPECT_LT((pose.translation() - (next_door * s.truth.at(index - kNextDoor)).translation()).norm(), 0.01) << index;
+    }
+  }
+}
+
 TEST(LoopCloser, RejectsBadOptions) {
   LoopClosureOptions options;
   options.keyframe_interval = 0;
