@@ -7,6 +7,9 @@
 #   depth_noise_scale: multiplies DepthNoiseOptions' sigma_base_m and sigma_quadratic_per_m
 #   fixed_exposure_ms: the auto-exposure controller's first exposure
 #   throughput_runs: repeated timed runs of the on/off pair; medians reported
+#   splice_at, splice_frames, splice_back: the splice run (issue 23 item 6): frames 0..splice_at-1, then
+#     splice_frames frames of the cavity scene, then the circuit again from frame splice_at - splice_back (the
+#     camera moved 48 degrees and 0.33 m while the foreign frames played); loop closure (relocalisation) on
 scene: office
 width: 320
 height: 240
@@ -24,3 +27,6 @@ fixed_exposure_ms: 8.0
 depth_noise_scale: 2.0
 motion_blur: 1
 throughput_runs: 1
+splice_at: 300
+splice_frames: 5
+splice_back: 60

@@ -9,7 +9,9 @@
 // Prints ATE (rigidly aligned, cm), the median radiance error (percent), loops accepted, and the cost ratios of
 // on against off: tracking-pass frames/s, total wall time (re-fusion included), peak memory growth. With --runs R
 // the on/off pair is timed R times; medians. The bars are the issue's; the figures say whether they hold.
-// Usage: loop_bench [CONFIG.yaml] [--frames N] [--runs R] [--hide-exposure]
+// Usage: loop_bench [CONFIG.yaml] [--frames N] [--runs R] [--hide-exposure] [--keep DIR] [--off-only]
+// (--off-only: only the frame-to-model run, for a quick look at the drift)
+// (--keep: each run's OUTDIR under DIR, kept for inspection: report.json, trajectory.txt, model.ply)
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -22,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "bench_office.h"
@@ -45,6 +48,9 @@ namespace fs = std::filesystem;
 struct Config : bench::BenchConfig {
   double angular_speed_deg_s = 24, jitter_deg = 0.5, depth_noise_scale = 2;
   bool motion_blur = true;
+  // The splice (issue 23 item 6): after splice_at frames, splice_frames frames of the cavity, then the circuit
+  // again from splice_back frames earlier (the camera moved while the foreign frames played).
+  int splice_at = 300, splice_frames = 5, splice_back = 60;
 };
 
 Config ReadConfig(const std::string& path) {
@@ -55,6 +61,9 @@ Config ReadConfig(const std::string& path) {
   c.jitter_deg = static_cast<double>(fs["jitter_deg"]);
   c.depth_noise_scale = static_cast<double>(fs["depth_noise_scale"]);
   c.motion_blur = static_cast<int>(fs["motion_blur"]) != 0;
+  if (!fs["splice_at"].empty()) c.splice_at = static_cast<int>(fs["splice_at"]);
+  if (!fs["splice_frames"].empty()) c.splice_frames = static_cast<int>(fs["splice_frames"]);
+  if (!fs["splice_back"].empty()) c.splice_back = static_cast<int>(fs["splice_back"]);
   return c;
 }
 
@@ -79,6 +88,12 @@ class MemoryStream : public RgbdStream {
 struct Figures {  // what a run's process sends back
   double ate_cm = 0, radiance_median = 0, fps = 0, total_s = 0, memory_mib = 0;
   int fused = 0, keyframes = 0, candidates = 0, accepted = 0;
+  int first_fused_after = -1;  // the splice: the first frame fused at or after `after_frame` (-1: none)
+  int foreign_fused = 0;       // the splice: frames in [foreign_first, after_frame) fused
+};
+
+struct SpliceWindow {
+  int foreign_first = -1, after_frame = -1;  // frame indices; -1: not a splice run
 };
 
 double RssMib() {
@@ -96,7 +111,7 @@ double RssMib() {
 // One reconstruction in a child process: its figures through a pipe. Peak memory is the child's high-water
 // mark above its resident size at the start (the rendered frames, shared with the parent, are not counted).
 Figures RunChild(const MemoryStream& stream, const VirtualCamera& camera, const ReconstructionOptions& options,
-                 const std::vector<StampedPose>& truth, const fs::path& output) {
+                 const std::vector<StampedPose>& truth, const fs::path& output, SpliceWindow splice = {}) {
   int fds[2];
   if (pipe(fds) != 0) std::exit(1);
   const pid_t pid = fork();
@@ -115,6 +130,15 @@ Figures RunChild(const MemoryStream& stream, const VirtualCamera& camera, const 
     f.keyframes = s.keyframes;
     f.candidates = s.loop_candidates;
     f.accepted = s.loops_accepted;
+    if (splice.after_frame >= 0) {
+      const nlohmann::json report = nlohmann::json::parse(std::ifstream(output / "report.json"));
+      for (const nlohmann::json& frame : report["frames"]) {
+        const int index = frame["index"].get<int>();
+        if (!frame["fused"].get<bool>()) continue;
+        if (index >= splice.foreign_first && index < splice.after_frame) ++f.foreign_fused;
+        if (index >= splice.after_frame && f.first_fused_after < 0) f.first_fused_after = index;
+      }
+    }
     f.ate_cm = 100.0 * EvaluateTrajectory(ReadTumTrajectory(output / "trajectory.txt"), truth).ate_m.rmse;
     f.radiance_median = 100.0 * RadianceError(camera.scene(), ModelSamplesFromPly(ReadSurfelPly(output / "model.ply"))).median;
     if (write(fds[1], &f, sizeof f) != static_cast<ssize_t>(sizeof f)) _exit(2);
@@ -139,11 +163,14 @@ int main(int argc, char** argv) {
   ConfigureLogging(-1);
   std::string config_path = "calib_data/bench/loop_bench.yaml";  // run from the repository root
   int frames_override = 0, runs_override = 0;
-  bool hide_exposure = false;
+  bool hide_exposure = false, off_only = false;
+  std::string keep;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames_override = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs_override = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--hide-exposure")) hide_exposure = true;
+    else if (!std::strcmp(argv[i], "--off-only")) off_only = true;
+    else if (!std::strcmp(argv[i], "--keep") && i + 1 < argc) keep = argv[++i];
     else config_path = argv[i];
   }
   Config c = ReadConfig(config_path);
@@ -198,6 +225,39 @@ int main(int argc, char** argv) {
     captured.gain = shot.gain;
     exposure = controller->Next(captured, source_info).exposure_ms;
   }
+  // The splice: frames 0..splice_at-1, splice_frames of the cavity (same camera), then the circuit again from
+  // frame splice_at - splice_back; renumbered at fps. Its truth leaves the foreign frames out.
+  std::vector<StreamFrame> spliced;
+  std::vector<StampedPose> spliced_truth;
+  double splice_deg = 0, splice_m = 0;
+  const bool splice = c.splice_frames > 0 && c.splice_at > c.splice_back && c.splice_at < c.frames;
+  if (splice) {
+    SyntheticSourceOptions cavity_source = source;
+    cavity_source.scene = "cavity";
+    cavity_source.path.kind = PathKind::kHandheld;
+    const auto cavity = MakeVirtualCamera(cavity_source);
+    const auto append = [&](StreamFrame frame, bool foreign) {
+      const int index = static_cast<int>(spliced.size());
+      frame.input.index = index;
+      frame.input.timestamp = index / c.fps;
+      if (foreign) frame.groundtruth.reset();
+      else spliced_truth.push_back({frame.input.timestamp, *frame.groundtruth});
+      spliced.push_back(std::move(frame));
+    };
+    for (int i = 0; i < c.splice_at; ++i) append(frames[i], false);
+    for (int i = 0; i < c.splice_frames; ++i) {
+      const VirtualShot shot = cavity->Capture(cavity->path().start_time() + i / c.fps, exposure);
+      StreamFrame frame{RgbdInputFromShot(shot, 0, info), shot.world_from_camera, "cavity " + std::to_string(i)};
+      if (hide_exposure) frame.input.exposure_ms.reset();
+      append(std::move(frame), true);
+    }
+    for (int i = c.splice_at - c.splice_back; i < c.frames; ++i) append(frames[i], false);
+    const Eigen::Isometry3d jump =
+        frames[c.splice_at - 1].groundtruth->inverse() * *frames[c.splice_at - c.splice_back].groundtruth;
+    splice_deg = Eigen::AngleAxisd(jump.rotation()).angle() * 180 / M_PI;
+    splice_m = jump.translation().norm();
+  }
+  const MemoryStream spliced_stream(info, std::move(spliced), !hide_exposure);
   const MemoryStream stream(info, std::move(frames), !hide_exposure);
   double path_m = 0;
   for (std::size_t i = 1; i < truth.size(); ++i)
@@ -208,18 +268,27 @@ int main(int argc, char** argv) {
               hide_exposure ? " without its log (estimated)" : " with its log", c.depth_noise_scale,
               c.motion_blur ? "on" : "off", c.runs);
 
-  const hdrslam::testing::TempDir dir;
+  const hdrslam::testing::TempDir temp;
+  const fs::path out_root = keep.empty() ? temp.path() : fs::path(keep);
+  fs::create_directories(out_root);
   ReconstructionOptions off;
   off.world = WorldFrame::kGroundTruth;
   off.slam.initial_exposure_ms = c.fixed_exposure_ms;
   off.loop_closure.enabled = false;
+  off.overwrite = true;  // --keep DIR may hold an earlier run's
   ReconstructionOptions on = off;
   on.loop_closure.enabled = true;
   int run_id = 0;
   const auto run = [&](const ReconstructionOptions& options) {
-    return RunChild(stream, *camera, options, truth, dir.path() / ("run" + std::to_string(run_id++)));
+    return RunChild(stream, *camera, options, truth, out_root / ("run" + std::to_string(run_id++)));
   };
   std::vector<Figures> offs, ons;
+  if (off_only) {
+    const Figures f = run(off);
+    std::printf("off (frame-to-model): ATE %.2f cm, radiance %.2f%%, %d fused, %.2f frames/s\n", f.ate_cm,
+                f.radiance_median, f.fused, f.fps);
+    return 0;
+  }
   for (int r = 0; r < c.runs; ++r) {
     offs.push_back(run(off));
     ons.push_back(run(on));
@@ -234,10 +303,14 @@ int main(int argc, char** argv) {
   }
   const Figures wrong_figures = run(wrong);
   ReconstructionOptions at_truth = off;
-  const fs::path poses = dir.path() / "truth.txt";
+  const fs::path poses = out_root / "truth.txt";
   WriteTumTrajectory(poses, truth);
   at_truth.poses_file = poses;
   const Figures truth_figures = run(at_truth);
+  Figures splice_figures;
+  if (splice)
+    splice_figures = RunChild(spliced_stream, *camera, on, spliced_truth, out_root / "splice",
+                              {c.splice_at, c.splice_at + c.splice_frames});
 
   const auto median = [](const std::vector<Figures>& runs, double Figures::*field) {
     std::vector<double> v;
@@ -257,6 +330,9 @@ int main(int argc, char** argv) {
   row("on, one wrong loop injected", wrong_figures, wrong_figures.fps, wrong_figures.total_s, wrong_figures.memory_mib);
   row("fused at the true poses (--poses)", truth_figures, truth_figures.fps, truth_figures.total_s,
       truth_figures.memory_mib);
+  if (splice)
+    row("splice, loop closure on", splice_figures, splice_figures.fps, splice_figures.total_s,
+        splice_figures.memory_mib);
   const double fps_ratio = median(ons, &Figures::fps) / median(offs, &Figures::fps);
   const double wall_ratio = median(ons, &Figures::total_s) / median(offs, &Figures::total_s);
   const double memory_ratio = median(ons, &Figures::memory_mib) / median(offs, &Figures::memory_mib);
@@ -271,5 +347,15 @@ int main(int argc, char** argv) {
   std::printf("  tracking-pass frames/s >= 0.9x:           %.3fx   %s\n", fps_ratio, verdict(fps_ratio >= 0.9));
   std::printf("  total wall time <= 2x:                    %.3fx   %s\n", wall_ratio, verdict(wall_ratio <= 2));
   std::printf("  peak memory <= 1.2x:                      %.3fx   %s\n", memory_ratio, verdict(memory_ratio <= 1.2));
+  if (splice) {
+    const int after = c.splice_at + c.splice_frames;
+    const int recovery = splice_figures.first_fused_after < 0 ? -1 : splice_figures.first_fused_after - after;
+    std::printf("  splice (%d cavity frames after frame %d; the camera moved %.0f degrees, %.2f m):\n", c.splice_frames,
+                c.splice_at, splice_deg, splice_m);
+    std::printf("    foreign frames fused: %d   %s\n", splice_figures.foreign_fused,
+                verdict(splice_figures.foreign_fused == 0));
+    std::printf("    tracking recovered %d frames after them (<= 30)   %s\n", recovery,
+                verdict(recovery >= 0 && recovery <= 30));
+  }
   return 0;
 }
