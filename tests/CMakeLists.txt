@@ -25,7 +25,7 @@ endforeach()
 # venv python3 earlier on PATH would hide.
 find_program(HDRSLAM_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(HDRSLAM_SYSTEM_PYTHON3)
-  foreach(test export/model_export_test export/mesh_export_test tools/open3d_baseline_test)
+  foreach(test export/model_export_test export/mesh_export_test export/mesh_texture_test tools/open3d_baseline_test)
     set_property(TEST ${test} APPEND PROPERTY ENVIRONMENT "HDRSLAM_PYTHON3=${HDRSLAM_SYSTEM_PYTHON3}")
   endforeach()
 endif()

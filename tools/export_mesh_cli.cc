@@ -4,6 +4,8 @@
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/export/tonemap.h"
+#include "hdrslam/io/camera.h"
+#include "hdrslam/io/trajectory.h"
 #include "hdrslam/util/interrupt.h"
 #include "tool_common.h"
 
@@ -38,10 +40,40 @@ void AddExportMeshCommand(CLI::App& app, ExportMeshCli& cli) {
   mesh->add_option("--percentile", o.colour.tonemap.percentile,
                    "Luminance percentile that is white (exposure) or L_white (reinhard)")
       ->capture_default_str()->check(CLI::Range(0.001, 100.0));
+  mesh->add_option("--texture", cli.texture_size,
+                   "Also write mesh.obj + mesh.mtl (map_Kd texture.png), texture.exr (linear R G B + valid mask) and "
+                   "texture.png: an HDR atlas of SIZE x SIZE texels filled from the surfels")
+      ->check(CLI::Range(16, 16384));
+  mesh->add_option("--charts", cli.charts, "Atlas charts: normals (region growing) or axes (six axis directions)")
+      ->capture_default_str()->check(CLI::IsMember({"normals", "axes"}));
+  mesh->add_option("--chart-angle", o.atlas.max_chart_angle_deg,
+                   "normals: largest angle between a triangle's normal and its chart's, degrees")
+      ->capture_default_str()->check(CLI::Range(1.0, 44.0));
+  mesh->add_option("--gutter", o.atlas.gutter_texels, "Empty texels around each chart, filled by dilation")
+      ->capture_default_str()->check(CLI::Range(1, 16));
+  mesh->add_option("--render-poses", cli.render_poses,
+                   "With --texture: render the textured mesh from each pose of this TUM file (world_from_camera) to "
+                   "render_NNN.exr (R G B linear, Z, valid) and render_NNN.png")
+      ->check(CLI::ExistingFile);
+  mesh->add_option("--camera", cli.camera, "camera.yaml of --render-poses (its pinhole; distortion is ignored)")
+      ->check(CLI::ExistingFile);
 }
 
 int RunExportMesh(ExportMeshCli& cli) {
-  cli.options.colour.tonemap.op = TonemapOperatorFromString(cli.tonemap);
+  MeshExportOptions& o = cli.options;
+  o.colour.tonemap.op = TonemapOperatorFromString(cli.tonemap);
+  o.texture = cli.texture_size > 0;
+  if (o.texture) o.atlas.size = cli.texture_size;
+  o.atlas.charts = ChartMethodFromString(cli.charts);
+  o.texture_fill.dilate_texels = o.atlas.gutter_texels + 1;
+  if (!cli.render_poses.empty()) {
+    if (!o.texture) throw CLI::ValidationError("--render-poses", "needs --texture SIZE");
+    if (cli.camera.empty()) throw CLI::RequiredError("--camera (with --render-poses)");
+    const CameraInfo info = ReadCameraYaml(cli.camera);
+    o.render_intrinsics = {info.width, info.height, static_cast<float>(info.fx), static_cast<float>(info.fy),
+                           static_cast<float>(info.cx), static_cast<float>(info.cy)};
+    for (const StampedPose& pose : ReadTumTrajectory(cli.render_poses)) o.render_poses.push_back(pose.world_from_camera);
+  }
   cli.options.Check();
   cli.options.stop = InstallInterruptFlag();  // Ctrl-C: stop between stages, remove the partial output, exit 130
   const MeshExportResult result = RethrowNamingFile(

@@ -15,6 +15,9 @@ struct ExportMeshCli {
   std::filesystem::path model, output;
   MeshExportOptions options;
   std::string tonemap = "exposure";
+  int texture_size = 0;  // --texture: 0 = no texture
+  std::string charts = "normals";
+  std::filesystem::path render_poses, camera;
 };
 
 // Adds the `mesh` subcommand to `app`.

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <vector>
 #include <string>
 
 #include "hdrslam/export/surfel_index.h"
@@ -34,5 +36,17 @@ struct MeshColourResult {
 // weight), confidence = sum k_i c_i / sum k_i over them; else the vertex stays invalid, underexposed or
 // overexposed by the larger summed k_i.
 MeshColourResult ColourMesh(const SurfelIndex& surfels, const MeshColourOptions& options, ColouredMesh* mesh);
+
+// The colour of one surface point by ColourMesh's rule (the vertices' and the texture's texels').
+struct PointColour {
+  std::uint8_t state = 1;            // SurfelPlyColourState
+  Eigen::Vector3f radiance{0, 0, 0}; // linear; 0 unless valid
+  float confidence = 0.0f;           // 0 unless valid
+  std::uint8_t how = 2;              // 0 explained, 1 by the nearest disc within fallback_m, 2 no surfel near
+};
+PointColour ColourAtPoint(const SurfelIndex& surfels, const Eigen::Vector3f& point, const MeshColourOptions& options);
+
+// The global operator of options (kLocal replaced by kReinhard) fixed by these valid luminances (reordered).
+GlobalTonemap MeshTonemap(std::vector<double>& luminance, const TonemapOptions& options);
 
 }  // namespace hdrslam

@@ -3,6 +3,8 @@
 #include <spdlog/spdlog.h>
 
 #include "hdrslam/export/model_export.h"
+#include "hdrslam/io/image_io.h"
+#include "hdrslam/io/trajectory.h"
 #include "hdrslam/util/atomic_file.h"
 #include "hdrslam/util/check_options.h"
 #include "hdrslam/util/error.h"
@@ -19,6 +21,13 @@ bool MeshExportOptions::Check() const {
   surface.Check();
   colour.Check();
   HDRSLAM_CHECK_OPTION_GE(MeshExportOptions, support_samples, 1);
+  atlas.Check();
+  texture_fill.Check();
+  render.Check();
+  HDRSLAM_CHECK(render_poses.empty() || texture, "MeshExportOptions: render_poses need texture (--texture SIZE)");
+  HDRSLAM_CHECK(render_poses.empty() || (render_intrinsics.width > 0 && render_intrinsics.height > 0 &&
+                                         render_intrinsics.fx > 0 && render_intrinsics.fy > 0),
+                "MeshExportOptions: render_poses need render_intrinsics (--camera)");
   return true;
 }
 
@@ -34,15 +43,19 @@ double FarFromSurfelsAreaFraction(const ColouredMesh& mesh, const SurfelIndex& s
 }
 
 std::string MeshExportResult::BriefReport() const {
-  return fmt::format("{} of {} surfels meshed: {}; colour: {}; {:.3f}% of the area farther than {:.0f} mm from every "
-                     "surfel; {:.2f} s", surfels_kept, surfels_read, surface.BriefReport(), colour.BriefReport(),
-                     100.0 * far_area_fraction, 1e3 * trim_distance_m, seconds);
+  std::string textured;
+  if (atlas.size > 0)
+    textured = fmt::format("; atlas: {}; texture: {}{}", atlas.BriefReport(), texture.BriefReport(),
+                           renders ? fmt::format("; {} renders", renders) : std::string());
+  return fmt::format("{} of {} surfels meshed: {}; colour: {}{}; {:.3f}% of the area farther than {:.0f} mm from "
+                     "every surfel; {:.2f} s", surfels_kept, surfels_read, surface.BriefReport(), colour.BriefReport(),
+                     textured, 100.0 * far_area_fraction, 1e3 * trim_distance_m, seconds);
 }
 
 nlohmann::json MeshExportResult::ToJson() const {
   nlohmann::json files = nlohmann::json::array();
   for (const fs::path& path : written) files.push_back(path.filename().string());
-  return {{"surfels_read", surfels_read},
+  nlohmann::json json = {{"surfels_read", surfels_read},
           {"surfels_kept", surfels_kept},
           {"surface", surface.ToJson()},
           {"colour", {{"valid", colour.valid}, {"underexposed", colour.underexposed},
@@ -51,13 +64,24 @@ nlohmann::json MeshExportResult::ToJson() const {
           {"far_area_fraction", far_area_fraction},
           {"seconds", seconds},
           {"files", files}};
+  if (atlas.size > 0) {
+    json["atlas"] = atlas.ToJson();
+    json["texture"] = texture.ToJson();
+    json["texture"]["tonemap"] = texture_tonemap;
+    json["renders"] = renders;
+  }
+  return json;
 }
 
 MeshExportResult ExportMesh(const fs::path& model, const fs::path& output_dir, const MeshExportOptions& options,
-                            ColouredMesh* mesh_out) {
+                            ColouredMesh* mesh_out, MeshAtlas* atlas_out, MeshTexture* texture_out) {
   options.Check();
   const Timer timer;
-  const std::vector<std::string> names = {"mesh.ply", "mesh_report.json"};
+  std::vector<std::string> names = {"mesh.ply", "mesh_report.json"};
+  if (options.texture) names.insert(names.end(), {"mesh.obj", "mesh.mtl", "texture.exr", "texture.png"});
+  for (std::size_t i = 0; i < options.render_poses.size(); ++i)
+    names.insert(names.end(), {fmt::format("render_{:03d}.exr", i), fmt::format("render_{:03d}.png", i)});
+  if (!options.render_poses.empty()) names.push_back("renders.txt");
   const fs::path output = WithoutTrailingSeparators(output_dir);
   std::error_code ec;
   if (fs::exists(output, ec) && !fs::is_directory(output, ec)) ThrowFileError(output, "exists and is not a directory");
@@ -92,6 +116,38 @@ MeshExportResult ExportMesh(const fs::path& model, const fs::path& output_dir, c
                    "radiance_r radiance_g radiance_b: linear radiance, the model's scale; 0 where invalid"};
   ThrowIfInterrupted(options.stop);
   WriteColouredMeshPly(staged.partial() / "mesh.ply", mesh);
+  MeshAtlas atlas;
+  MeshTexture texture;
+  if (options.texture) {
+    atlas = BuildMeshAtlas(mesh, options.atlas);
+    spdlog::info("atlas: {}", atlas.BriefReport());
+    ThrowIfInterrupted(options.stop);
+    MeshTextureOptions fill = options.texture_fill;
+    fill.colour = options.colour;
+    texture = FillMeshTexture(mesh, atlas, index, fill);
+    const GlobalTonemap tonemap = TextureTonemap(texture, options.colour.tonemap);
+    result.texture_tonemap = tonemap.Describe();
+    spdlog::info("texture: {}; tonemap {}", texture.BriefReport(), result.texture_tonemap);
+    ThrowIfInterrupted(options.stop);
+    std::vector<std::string> comments = mesh.comments;
+    comments[2] = "mesh.mtl's map_Kd texture.png: tonemap " + result.texture_tonemap +
+                  "; texture.exr: linear radiance R G B and a valid mask";
+    WriteTexturedObj(staged.partial() / "mesh.obj", staged.partial() / "mesh.mtl", mesh, atlas, "texture.png",
+                     comments);
+    WriteTextureExr(staged.partial() / "texture.exr", texture);
+    WriteImage(staged.partial() / "texture.png", TonemapTexture(texture, tonemap));
+    std::vector<StampedPose> stamped;
+    for (std::size_t i = 0; i < options.render_poses.size(); ++i) {
+      ThrowIfInterrupted(options.stop);
+      const MeshRender render = RenderTexturedMesh(mesh, atlas, texture, options.render_poses[i],
+                                                   options.render_intrinsics, options.render);
+      WriteMeshRender(staged.partial() / fmt::format("render_{:03d}.exr", i),
+                      staged.partial() / fmt::format("render_{:03d}.png", i), render, tonemap);
+      stamped.push_back({static_cast<double>(i), options.render_poses[i]});
+    }
+    result.renders = stamped.size();
+    if (!stamped.empty()) WriteTumTrajectory(staged.partial() / "renders.txt", stamped);
+  }
   for (const std::string& name : names) result.written.push_back(output / name);
   result.seconds = timer.ElapsedSeconds();
   WriteTextFileAtomic(staged.partial() / "mesh_report.json", result.ToJson().dump(2) + "\n");
@@ -99,6 +155,12 @@ MeshExportResult ExportMesh(const fs::path& model, const fs::path& output_dir, c
   staged.MarkCommitted();
   if (mesh_out) *mesh_out = std::move(mesh);
   result.surface.mesh = ColouredMesh();
+  result.atlas = atlas;
+  result.atlas.uv_vertices = {}, result.atlas.uv_index = {}, result.atlas.chart = {};
+  result.texture = texture;
+  result.texture.radiance = cv::Mat(), result.texture.state = cv::Mat();
+  if (atlas_out) *atlas_out = std::move(atlas);
+  if (texture_out) *texture_out = std::move(texture);
   return result;
 }
 

@@ -10,8 +10,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "hdrslam/export/mesh_atlas.h"
 #include "hdrslam/export/mesh_colour.h"
+#include "hdrslam/export/mesh_render.h"
 #include "hdrslam/export/mesh_surface.h"
+#include "hdrslam/export/mesh_texture.h"
 #include "hdrslam/export/ply_export.h"
 
 namespace hdrslam {
@@ -22,6 +25,14 @@ struct MeshExportOptions {
   MeshSurfaceOptions surface;
   MeshColourOptions colour;
   std::size_t support_samples = 200000;  // area samples of the support check (far_area_fraction), >= 1
+  // --texture SIZE: also mesh.obj + mesh.mtl + texture.exr + texture.png, an atlas of atlas.size texels a side.
+  bool texture = false;
+  MeshAtlasOptions atlas;
+  MeshTextureOptions texture_fill;  // its colour options are replaced by `colour`
+  // With texture: render_NNN.exr + render_NNN.png of the textured mesh from each pose (and renders.txt, TUM).
+  std::vector<Eigen::Isometry3d> render_poses;
+  Intrinsics render_intrinsics;  // required with render_poses
+  MeshRenderOptions render;
   const std::atomic<bool>* stop = nullptr;  // set (SIGINT): stop between stages, leave nothing behind
   bool Check() const;
 };
@@ -35,6 +46,10 @@ struct MeshExportResult {
   std::size_t surfels_read = 0, surfels_kept = 0;
   MeshSurfaceResult surface;  // its mesh moved out after writing
   MeshColourResult colour;
+  MeshAtlas atlas;         // with texture: its figures (the uv arrays moved out)
+  MeshTexture texture;     // with texture: its counts (the images moved out)
+  std::string texture_tonemap;
+  std::size_t renders = 0;
   double far_area_fraction = 0.0;  // of the written mesh, at trim_distance_m
   double trim_distance_m = 0.0;
   double seconds = 0.0;
@@ -45,8 +60,9 @@ struct MeshExportResult {
 
 // Meshes and colours the surfels of `model` that pass the filter, writes mesh.ply and mesh_report.json into
 // OUTDIR (created if missing) all at once; existing targets are errors unless `overwrite`; on any error nothing
-// is left behind. `mesh`, if given, receives the written mesh.
+// is left behind. `mesh`, `atlas` and `texture`, if given, receive the written mesh, atlas and texture.
 MeshExportResult ExportMesh(const std::filesystem::path& model, const std::filesystem::path& output_dir,
-                            const MeshExportOptions& options, ColouredMesh* mesh = nullptr);
+                            const MeshExportOptions& options, ColouredMesh* mesh = nullptr, MeshAtlas* atlas = nullptr,
+                            MeshTexture* texture = nullptr);
 
 }  // namespace hdrslam
