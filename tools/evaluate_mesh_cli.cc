@@ -53,6 +53,9 @@ EvaluationReport EvaluateMeshCommand(const EvaluateCli& cli) {
       {"seen surface within --radius", e.has_seen_surface ? PercentCell(e.completeness.completeness) +
                                                                 fmt::format(" of {:.3f} m^2", e.completeness.seen_area_m2)
                                                           : std::string("n/a (no poses)")},
+      {"  to the triangles (point-to-triangle)", e.has_seen_surface
+                                                   ? PercentCell(e.triangle_completeness.completeness)
+                                                   : std::string("n/a (no poses)")},
       {"radiance error median / p90", e.radiance.evaluated ? PercentCell(e.radiance.median) + " / " +
                                                                  PercentCell(e.radiance.p90)
                                                            : std::string(kNotAvailableCell)},

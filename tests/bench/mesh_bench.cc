@@ -5,8 +5,12 @@
 // radiance error after per-channel scale fits, the area farther than 1 cm from every surfel. Then a >= 2M-surfel
 // model (the office model with every surfel split into --split discs covering it) for time and memory, and with
 // --poisson the study's baseline, Open3D's screened Poisson (scripts/mesh_poisson.py, /usr/bin/python3).
-// Usage: mesh_bench [CONFIG.yaml] [--frames N] [--voxel M] [--split K] [--poisson DEPTH]... [--model MODEL.ply] [--save-model PATH]
-//        mesh_bench --mesh-only MODEL.ply OUTDIR VOXEL   (the child: one ExportMesh, prints its seconds)
+// The export runs with --texture 2048 (the bar's); the textured mesh is rasterised at --views recorded poses and
+// compared with the simulator's true radiance image (and the surfel model's own rendering beside it), for both
+// chart methods (the atlas study: charts, seams, stretch).
+// Usage: mesh_bench [CONFIG.yaml] [--frames N] [--voxel M] [--split K] [--texture SIZE] [--views N]
+//                   [--poisson DEPTH]... [--model MODEL.ply] [--save-model PATH]
+//        mesh_bench --mesh-only MODEL.ply OUTDIR VOXEL TEXTURE   (the child: one ExportMesh, prints its seconds)
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -23,6 +27,8 @@
 #include "hdrslam/eval/mesh_evaluation.h"
 #include "hdrslam/eval/model_evaluation.h"
 #include "hdrslam/export/mesh_export.h"
+#include "hdrslam/export/model_view.h"
+#include "hdrslam/sim/render.h"
 #include "hdrslam/io/ply.h"
 #include "hdrslam/util/logging.h"
 #include "hdrslam/util/timer.h"
@@ -88,10 +94,12 @@ SurfelPlyData Split(const SurfelPlyData& in, int k) {
   return out;
 }
 
-int MeshOnly(const fs::path& model, const fs::path& out, double voxel) {
+int MeshOnly(const fs::path& model, const fs::path& out, double voxel, int texture) {
   MeshExportOptions options;
   options.overwrite = true;
   options.surface.voxel_m = voxel;
+  options.texture = texture > 0;
+  if (texture > 0) options.atlas.size = texture;
   const MeshExportResult result = ExportMesh(model, out, options);
   std::printf("%s\n", result.BriefReport().c_str());
   return 0;
@@ -100,6 +108,89 @@ int MeshOnly(const fs::path& model, const fs::path& out, double voxel) {
 void PrintRow(const char* figure, const std::string& mesh, const std::string& surfels, const char* bar) {
   std::printf("  %-44s %-14s %-14s %s\n", figure, mesh.c_str(), surfels.c_str(), bar);
 }
+// Rendered radiance against the simulator's true image at the same poses: per pixel where both see a surface
+// and the render's colour is valid, the error after per-channel scale fits (RadianceError, as for surfels).
+struct RenderComparison {
+  RadianceErrorResult error;
+  double valid_fraction = 0.0;  // of the true image's surface pixels
+};
+struct ViewTruth {
+  std::vector<Eigen::Vector3d> truth;
+  ModelSamples samples;
+  std::size_t surface_pixels = 0;
+  void Add(const RenderedView& t, const cv::Mat& radiance, const cv::Mat& valid) {
+    for (int y = 0; y < radiance.rows; ++y)
+      for (int x = 0; x < radiance.cols; ++x) {
+        if (t.depth_m.at<float>(y, x) <= 0) continue;
+        ++surface_pixels;
+        if (!valid.at<std::uint8_t>(y, x)) continue;
+        const cv::Vec3f& e = radiance.at<cv::Vec3f>(y, x);
+        const cv::Vec3f& g = t.radiance.at<cv::Vec3f>(y, x);
+        truth.emplace_back(g[0], g[1], g[2]);
+        samples.positions.emplace_back(0, 0, 0);
+        samples.valid_colour.push_back(1);
+        samples.radiance.emplace_back(e[0], e[1], e[2]);
+      }
+  }
+  RenderComparison Result() const {
+    RenderComparison r;
+    r.error = RadianceError(truth, samples, ScaleFit::kPerChannel);
+    r.error.errors = {};
+    r.valid_fraction = surface_pixels ? static_cast<double>(truth.size()) / surface_pixels : 0.0;
+    return r;
+  }
+};
+
+Intrinsics ToIntrinsics(const CameraInfo& c) {
+  return {c.width, c.height, static_cast<float>(c.fx), static_cast<float>(c.fy), static_cast<float>(c.cx),
+          static_cast<float>(c.cy)};
+}
+
+RenderComparison CompareSurfelRenders(const Scene& scene, const SurfelPlyData& model,
+                                      const std::vector<Eigen::Isometry3d>& poses, const CameraInfo& info) {
+  const SurfelMap map = ToSurfelMap(model);
+  const ViewRenderer renderer(info);
+  ViewTruth views;
+  for (const Eigen::Isometry3d& pose : poses) {
+    const ModelView view = RenderModelView(map, pose, ToIntrinsics(info), ModelRenderOptions{});
+    cv::Mat valid = view.state == static_cast<std::uint8_t>(SurfelPlyColourState::kValid);
+    views.Add(renderer.Render(scene, pose), view.radiance, valid);
+  }
+  return views.Result();
+}
+
+struct AtlasStudyRow {
+  ChartMethod method;
+  MeshAtlas atlas;
+  double fill_s = 0.0;
+  RenderComparison render;
+};
+
+// The atlas of `method` (its figures: charts, seams, stretch), the texture filled as the export does, and the
+// rendered textured mesh scored against the truth at `poses`.
+AtlasStudyRow StudyAtlas(const Scene& scene, const ColouredMesh& mesh, const SurfelIndex& index, int size,
+                         ChartMethod method, const std::vector<Eigen::Isometry3d>& poses, const CameraInfo& info) {
+  AtlasStudyRow row;
+  row.method = method;
+  MeshAtlasOptions options;
+  options.size = size, options.charts = method;
+  row.atlas = BuildMeshAtlas(mesh, options);
+  const Timer timer;
+  MeshTextureOptions fill;
+  fill.dilate_texels = options.gutter_texels + 1;
+  const MeshTexture texture = FillMeshTexture(mesh, row.atlas, index, fill);
+  row.fill_s = timer.ElapsedSeconds();
+  const ViewRenderer renderer(info);
+  ViewTruth views;
+  for (const Eigen::Isometry3d& pose : poses) {
+    const MeshRender render = RenderTexturedMesh(mesh, row.atlas, texture, pose, ToIntrinsics(info));
+    cv::Mat valid = render.state == static_cast<std::uint8_t>(SurfelPlyColourState::kValid);
+    views.Add(renderer.Render(scene, pose), render.radiance, valid);
+  }
+  row.render = views.Result();
+  return row;
+}
+
 std::string Mm(double m) { return fmt::format("{:.2f} mm", 1e3 * m); }
 std::string Pct(double f) { return fmt::format("{:.2f}%", 100.0 * f); }
 
@@ -110,10 +201,11 @@ int main(int argc, char** argv) {
   using namespace hdrslam;
   ConfigureLogging(-1);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // lines in order with the children's
-  if (argc == 5 && std::string(argv[1]) == "--mesh-only") return MeshOnly(argv[2], argv[3], std::atof(argv[4]));
+  if (argc == 6 && std::string(argv[1]) == "--mesh-only")
+    return MeshOnly(argv[2], argv[3], std::atof(argv[4]), std::atoi(argv[5]));
   std::string config_path = hdrslam::testing::SourceDir() / "calib_data/bench/reconstruct_bench.yaml";
   std::string model_path, save_model;
-  int frames = 0, split = 3;
+  int frames = 0, split = 3, texture = 2048, render_views = 10;
   double voxel = MeshSurfaceOptions{}.voxel_m;
   std::vector<std::string> poisson_depths;
   for (int i = 1; i < argc; ++i) {
@@ -121,6 +213,8 @@ int main(int argc, char** argv) {
     if (a == "--frames" && i + 1 < argc) frames = std::atoi(argv[++i]);
     else if (a == "--voxel" && i + 1 < argc) voxel = std::atof(argv[++i]);
     else if (a == "--split" && i + 1 < argc) split = std::atoi(argv[++i]);
+    else if (a == "--texture" && i + 1 < argc) texture = std::atoi(argv[++i]);
+    else if (a == "--views" && i + 1 < argc) render_views = std::atoi(argv[++i]);
     else if (a == "--model" && i + 1 < argc) model_path = argv[++i];
     else if (a == "--save-model" && i + 1 < argc) save_model = argv[++i];
     else if (a == "--poisson" && i + 1 < argc) poisson_depths.push_back(argv[++i]);
@@ -159,8 +253,11 @@ int main(int argc, char** argv) {
   const ModelEvaluation surfels = EvaluateModel(camera->scene(), model, &seen);
 
   const std::string self = fs::canonical("/proc/self/exe").string();
-  const ChildRun run = RunChild({self, "--mesh-only", model_path, (dir / "mesh").string(), std::to_string(voxel)});
-  if (run.status != 0) return std::fprintf(stderr, "mesh_bench: the mesh export failed\n"), 1;
+  // The export without the texture first (the baseline), then with it, in the same run.
+  const ChildRun plain = RunChild({self, "--mesh-only", model_path, (dir / "plain").string(), std::to_string(voxel), "0"});
+  const ChildRun run = RunChild({self, "--mesh-only", model_path, (dir / "mesh").string(), std::to_string(voxel),
+                                 std::to_string(texture)});
+  if (run.status != 0 || plain.status != 0) return std::fprintf(stderr, "mesh_bench: the mesh export failed\n"), 1;
   const ColouredMesh mesh = ReadColouredMeshPly(dir / "mesh/mesh.ply");
   const MeshEvaluation m = EvaluateMesh(camera->scene(), mesh, &seen);
   const SurfelIndex index(model, 0.01);
@@ -172,6 +269,7 @@ int main(int argc, char** argv) {
   PrintRow("distance to the true surface, p90", Mm(m.distance_p90_m), Mm(surfels.surface_distance_p90_m), "<= 10 mm");
   PrintRow("seen surface (>= 5 frames) within 1 cm", Pct(m.completeness.completeness),
            Pct(surfels.geometry_completeness.completeness), ">= 98%");
+  PrintRow("  to the triangles (point-to-triangle)", Pct(m.triangle_completeness.completeness), "-", ">= 98%");
   PrintRow("radiance error, median (per-channel scales)", Pct(m.radiance.median), Pct(surfels.radiance.median),
            "<= 3%");
   PrintRow("radiance error, p90", Pct(m.radiance.p90), Pct(surfels.radiance.p90), "");
@@ -179,13 +277,37 @@ int main(int argc, char** argv) {
   PrintRow("export time (child process, wall)", fmt::format("{:.1f} s", run.seconds), "-", "<= 30 s");
   PrintRow("  its CPU time (user + system)", fmt::format("{:.1f} s", run.cpu_s), "-", "");
   PrintRow("export peak memory (child process)", fmt::format("{:.0f} MB", run.peak_mb), "-", "<= 2048 MB");
+  PrintRow("  without the texture: wall / CPU / peak", fmt::format("{:.1f} s", plain.seconds),
+           fmt::format("{:.1f} s CPU", plain.cpu_s), fmt::format("{:.0f} MB", plain.peak_mb).c_str());
+  std::vector<Eigen::Isometry3d> view_poses;
+  for (int v = 0; v < render_views; ++v) view_poses.push_back(truth_poses[(2 * v + 1) * truth_poses.size() / (2 * render_views)]);
+  const RenderComparison surfel_render = CompareSurfelRenders(camera->scene(), model, view_poses, info);
+  std::vector<AtlasStudyRow> study;
+  if (texture > 0) {
+    for (ChartMethod method : {ChartMethod::kNormals, ChartMethod::kAxes})
+      study.push_back(StudyAtlas(camera->scene(), mesh, index, texture, method, view_poses, info));
+    const RenderComparison& r = study.front().render;
+    PrintRow("render at recorded poses, error median", Pct(r.error.median), Pct(surfel_render.error.median),
+             "<= 3%");
+    PrintRow("  p90", Pct(r.error.p90), Pct(surfel_render.error.p90), "");
+    PrintRow("  true surface pixels drawn, valid colour", Pct(r.valid_fraction), Pct(surfel_render.valid_fraction), "");
+  }
   std::printf("  (surfel distances: surfels within 5 cm of the truth; %zu farther. Mesh distances: area samples, "
               "%zu of %zu beyond 5 cm counted at 5 cm.)\n\n", surfels.surface_outliers, m.surface_outliers, m.samples);
 
+  if (!study.empty()) {
+    std::printf("atlas study (%d views at recorded poses; texture %dx%d):\n", render_views, texture, texture);
+    for (const AtlasStudyRow& row : study)
+      std::printf("  %-8s %s; fill %.1f s; rendered radiance error median %s, p90 %s\n", ToString(row.method),
+                  row.atlas.BriefReport().c_str(), row.fill_s, Pct(row.render.error.median).c_str(),
+                  Pct(row.render.error.p90).c_str());
+    std::printf("\n");
+  }
   if (split > 1) {
     const SurfelPlyData dense = Split(model, split);
     WriteSurfelPly(dir / "dense.ply", dense);
-    const ChildRun big = RunChild({self, "--mesh-only", (dir / "dense.ply").string(), (dir / "dense").string(), std::to_string(voxel)});
+    const ChildRun big = RunChild({self, "--mesh-only", (dir / "dense.ply").string(), (dir / "dense").string(),
+                                   std::to_string(voxel), std::to_string(texture)});
     const ColouredMesh dense_mesh = ReadColouredMeshPly(dir / "dense/mesh.ply");
     const MeshEvaluation d = EvaluateMesh(camera->scene(), dense_mesh, &seen);
     std::printf("dense model (every surfel split %dx%d): %zu surfels: export %.1f s (CPU %.1f s), peak %.0f MB; %s\n\n",

@@ -163,6 +163,22 @@ TEST_F(ExportTool, MeshWritesTheMeshAndItsReport) {
   EXPECT_EQ(fs::last_write_time(out / "mesh.ply"), before);
   run = RunToolCommand("export", "-q mesh " + Quote(model) + " -o " + Quote(out) + " --overwrite --voxel 0.01");
   EXPECT_EQ(run.exit_code, 0) << run.output;
+  // --texture with --render-poses: the OBJ, the atlas and one render per recorded pose; renders need a texture.
+  run = RunToolCommand("export", "-q mesh " + Quote(model) + " -o " + Quote(*dir_ / "textured") + " --voxel 0.01 " +
+                                     "--texture 512 --render-poses " + Quote(*dir_ / "seq/groundtruth.txt") +
+                                     " --camera " + Quote(*dir_ / "seq/camera.yaml"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  for (const char* name : {"mesh.obj", "mesh.mtl", "texture.exr", "texture.png", "render_000.exr", "render_000.png"})
+    EXPECT_TRUE(fs::exists(*dir_ / "textured" / name)) << name;
+  const nlohmann::json report = nlohmann::json::parse(ReadText(*dir_ / "textured/mesh_report.json"));
+  EXPECT_EQ(report["renders"].dump(), std::to_string(ReadTumTrajectory(*dir_ / "seq/groundtruth.txt").size()));
+  EXPECT_EQ(report["atlas"]["size"].dump(), "512");
+  run = RunToolCommand("export", "-q mesh " + Quote(model) + " -o " + Quote(*dir_ / "untextured") +
+                                     " --render-poses " + Quote(*dir_ / "seq/groundtruth.txt") + " --camera " +
+                                     Quote(*dir_ / "seq/camera.yaml"));
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_THAT(run.output, HasSubstr("--texture"));
+  EXPECT_FALSE(fs::exists(*dir_ / "untextured"));
   WriteText(*dir_ / "not_a_model.ply", "ply\nformat ascii 1.0\nend_header\n");
   run = RunToolCommand("export", "-q mesh " + Quote(*dir_ / "not_a_model.ply") + " -o " + Quote(*dir_ / "mesh_bad"));
   EXPECT_NE(run.exit_code, 0);

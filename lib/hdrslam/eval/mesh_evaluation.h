@@ -33,11 +33,19 @@ struct MeshEvaluation {
   // The seen area within completeness_radius_m of a mesh vertex or sample: the distance to the nearest of those is
   // at least the distance to the mesh, so this is a lower bound of the mesh's completeness.
   CompletenessResult completeness;
+  // The same seen voxels with the point-to-triangle distance of each centroid to the mesh (exact; model_valid
+  // counts the triangles).
+  CompletenessResult triangle_completeness;
   // Samples on triangles whose three vertices are valid, radiance interpolated barycentrically; per-channel scales.
   RadianceErrorResult radiance;
   std::string BriefReport() const;
   nlohmann::json ToJson() const;
 };
+
+// The area of `seen` whose voxel centroid lies within radius_m of a triangle of `mesh` (a grid of radius_m cells
+// over the triangles' boxes, exact point-to-triangle distances).
+CompletenessResult TriangleCompleteness(const SeenSurface& seen, const ColouredMesh& mesh, double radius_m,
+                                        int num_threads = 0);
 
 // `seen`: the surface the ground-truth frames saw (SampleSeenSurface), or nullptr (no completeness).
 MeshEvaluation EvaluateMesh(const Scene& scene, const ColouredMesh& mesh, const SeenSurface* seen,

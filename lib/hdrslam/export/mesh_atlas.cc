@@ -253,7 +253,9 @@ MeshAtlas BuildMeshAtlas(const ColouredMesh& mesh, const MeshAtlasOptions& optio
       stbrp_init_target(&context, options.size, options.size, nodes.data(), static_cast<int>(nodes.size()));
       if (stbrp_pack_rects(&context, rects.data(), static_cast<int>(rects.size())) == 1) break;
     }
-    HDRSLAM_CHECK(atlas.pack_attempts < 200, "BuildMeshAtlas: {} charts do not fit a {}x{} atlas", atlas.charts,
+    // Each chart needs at least (1 + 2 gutters)^2 texels however small the texel: past that, no scale helps.
+    HDRSLAM_CHECK(atlas.pack_attempts < 200, "the mesh's {} texture charts (each at least {}x{} texels with its "
+                  "gutters) do not fit a {}x{} atlas: use a larger --texture", atlas.charts, 2 + 2 * g, 2 + 2 * g,
                   options.size, options.size);
     texel_m *= 1.05;
   }

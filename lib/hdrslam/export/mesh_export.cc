@@ -45,7 +45,8 @@ double FarFromSurfelsAreaFraction(const ColouredMesh& mesh, const SurfelIndex& s
 std::string MeshExportResult::BriefReport() const {
   std::string textured;
   if (atlas.size > 0)
-    textured = fmt::format("; atlas: {}; texture: {}{}", atlas.BriefReport(), texture.BriefReport(),
+    textured = fmt::format("; atlas: {} ({:.2f} s); texture: {} ({:.2f} s, OBJ/EXR/PNG {:.2f} s){}",
+                           atlas.BriefReport(), atlas_s, texture.BriefReport(), texture_s, textured_files_s,
                            renders ? fmt::format("; {} renders", renders) : std::string());
   return fmt::format("{} of {} surfels meshed: {}; colour: {}{}; {:.3f}% of the area farther than {:.0f} mm from "
                      "every surfel; {:.2f} s", surfels_kept, surfels_read, surface.BriefReport(), colour.BriefReport(),
@@ -69,6 +70,7 @@ nlohmann::json MeshExportResult::ToJson() const {
     json["texture"] = texture.ToJson();
     json["texture"]["tonemap"] = texture_tonemap;
     json["renders"] = renders;
+    json["seconds_atlas"] = atlas_s, json["seconds_texture"] = texture_s, json["seconds_textured_files"] = textured_files_s;
   }
   return json;
 }
@@ -119,12 +121,16 @@ MeshExportResult ExportMesh(const fs::path& model, const fs::path& output_dir, c
   MeshAtlas atlas;
   MeshTexture texture;
   if (options.texture) {
+    Timer stage;
     atlas = BuildMeshAtlas(mesh, options.atlas);
+    result.atlas_s = stage.ElapsedSeconds();
     spdlog::info("atlas: {}", atlas.BriefReport());
     ThrowIfInterrupted(options.stop);
     MeshTextureOptions fill = options.texture_fill;
     fill.colour = options.colour;
+    stage.Restart();
     texture = FillMeshTexture(mesh, atlas, index, fill);
+    result.texture_s = stage.ElapsedSeconds();
     const GlobalTonemap tonemap = TextureTonemap(texture, options.colour.tonemap);
     result.texture_tonemap = tonemap.Describe();
     spdlog::info("texture: {}; tonemap {}", texture.BriefReport(), result.texture_tonemap);
@@ -136,6 +142,7 @@ MeshExportResult ExportMesh(const fs::path& model, const fs::path& output_dir, c
                      comments);
     WriteTextureExr(staged.partial() / "texture.exr", texture);
     WriteImage(staged.partial() / "texture.png", TonemapTexture(texture, tonemap));
+    result.textured_files_s = stage.ElapsedSeconds() - result.texture_s;
     std::vector<StampedPose> stamped;
     for (std::size_t i = 0; i < options.render_poses.size(); ++i) {
       ThrowIfInterrupted(options.stop);
@@ -148,6 +155,10 @@ MeshExportResult ExportMesh(const fs::path& model, const fs::path& output_dir, c
     result.renders = stamped.size();
     if (!stamped.empty()) WriteTumTrajectory(staged.partial() / "renders.txt", stamped);
   }
+  result.atlas = atlas;  // its figures; the arrays stay with `atlas`
+  result.atlas.uv_vertices = {}, result.atlas.uv_index = {}, result.atlas.chart = {};
+  result.texture = texture;
+  result.texture.radiance = cv::Mat(), result.texture.state = cv::Mat();
   for (const std::string& name : names) result.written.push_back(output / name);
   result.seconds = timer.ElapsedSeconds();
   WriteTextFileAtomic(staged.partial() / "mesh_report.json", result.ToJson().dump(2) + "\n");
@@ -155,10 +166,6 @@ MeshExportResult ExportMesh(const fs::path& model, const fs::path& output_dir, c
   staged.MarkCommitted();
   if (mesh_out) *mesh_out = std::move(mesh);
   result.surface.mesh = ColouredMesh();
-  result.atlas = atlas;
-  result.atlas.uv_vertices = {}, result.atlas.uv_index = {}, result.atlas.chart = {};
-  result.texture = texture;
-  result.texture.radiance = cv::Mat(), result.texture.state = cv::Mat();
   if (atlas_out) *atlas_out = std::move(atlas);
   if (texture_out) *texture_out = std::move(texture);
   return result;

@@ -50,6 +50,7 @@ struct MeshExportResult {
   MeshTexture texture;     // with texture: its counts (the images moved out)
   std::string texture_tonemap;
   std::size_t renders = 0;
+  double atlas_s = 0.0, texture_s = 0.0, textured_files_s = 0.0;  // with texture: the stages' wall seconds
   double far_area_fraction = 0.0;  // of the written mesh, at trim_distance_m
   double trim_distance_m = 0.0;
   double seconds = 0.0;
