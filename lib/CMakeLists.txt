@@ -6,7 +6,7 @@ file(GLOB_RECURSE HDRSLAM_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/
 # and the fuzz targets and their replay tests (tests/fuzz/) link them alone, so that a sanitizer or libFuzzer
 # build of the parsers takes minutes instead of building the whole library (docs/hardening.md "Fuzzing").
 set(HDRSLAM_PARSER_SOURCES
-  io/camera.cc io/image_io.cc io/klg.cc io/ply.cc io/sequence.cc io/text_table.cc io/trajectory.cc
+  io/camera.cc io/image_io.cc io/klg.cc io/mesh_ply.cc io/ply.cc io/sequence.cc io/text_table.cc io/trajectory.cc
   io/yaml_file.cc radiometry/calibration_files.cc radiometry/response.cc radiometry/vignetting.cc
   geometry/rigid.cc sim/builtin_scenes.cc sim/scene_description.cc util/atomic_file.cc util/error.cc util/input_file.cc
   util/output_paths.cc util/provenance.cc)

@@ -111,6 +111,32 @@ TEST(MeshAtlas, PlaneIsOneChartWithoutStretch) {
   }
 }
 
+// An empty mesh (a model with no surfel left) gives an empty atlas, texture and render, not an error; an atlas too
+// small for its charts is refused naming --texture.
+TEST(MeshAtlas, EmptyMeshAndTooSmallAtlas) {
+  const ColouredMesh empty;
+  MeshAtlasOptions options;
+  options.size = 64;
+  const MeshAtlas atlas = BuildMeshAtlas(empty, options);
+  EXPECT_EQ(atlas.charts, 0u);
+  SurfelPlyData none;
+  const SurfelIndex index(none, 0.01);
+  const MeshTexture texture = FillMeshTexture(empty, atlas, index, MeshTextureOptions{});
+  EXPECT_EQ(texture.covered, 0u);
+  EXPECT_EQ(cv::countNonZero(TonemapTexture(texture, TextureTonemap(texture, TonemapOptions{})).reshape(1)), 0);
+  const MeshRender render = RenderTexturedMesh(empty, atlas, texture, Eigen::Isometry3d::Identity(),
+                                               Intrinsics{8, 6, 10.0f, 10.0f, 3.5f, 2.5f});
+  EXPECT_EQ(cv::countNonZero(render.state != kEmptyTexel), 0);
+  // Six charts each at least 6x6 texels (1 + 1 + 2 gutters of 2): four fit 16x16 at most.
+  options.size = 16;
+  try {
+    BuildMeshAtlas(CubeMesh(0.1f, 10), options);
+    ADD_FAILURE() << "six charts were packed into 16x16 texels";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("--texture"));
+  }
+}
+
 TEST(MeshAtlas, CubeHasSixChartsAndItsEdgesForSeams) {
   const ColouredMesh cube = CubeMesh(0.1f, 10);
   for (ChartMethod method : {ChartMethod::kNormals, ChartMethod::kAxes}) {

@@ -4,7 +4,8 @@
 #   otherwise: replay_<name> (replay_main.cc) and the CTest fuzz/replay_<name>, which runs the seed corpus
 #   corpus/<name>/ and the past findings regression/<name>/ through the target; under HDRSLAM_SANITIZE this is
 #   a sanitizer check of the readers that builds in minutes: ninja hdrslam_fuzz_replay_all && ctest -R fuzz/
-set(HDRSLAM_FUZZ_TARGETS crf vignetting camera_yaml trajectory sequence bracketed exposure_list ply scene klg)
+set(HDRSLAM_FUZZ_TARGETS crf vignetting camera_yaml trajectory sequence bracketed exposure_list ply mesh_ply scene
+  klg)
 
 # Regenerates the seed corpus with the library's own writers: hdrslam_fuzz_seeds tests/fuzz/corpus
 add_executable(hdrslam_fuzz_seeds make_seeds.cc fuzz_support.h)

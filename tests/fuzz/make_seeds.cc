@@ -12,6 +12,7 @@
 #include "hdrslam/geometry/rigid.h"
 #include "hdrslam/io/image_io.h"
 #include "hdrslam/io/klg.h"
+#include "hdrslam/io/mesh_ply.h"
 #include "hdrslam/io/sequence.h"
 #include "hdrslam/io/trajectory.h"
 #include "hdrslam/radiometry/calibration_files.h"
@@ -160,6 +161,23 @@ void ExposureList(const fs::path& dir, const fs::path& work) {
   fuzz::WriteFile(dir / "stack.txt", ReadBytes(work / "stack.txt"));
 }
 
+// hdrslam-export mesh's mesh.ply (docs/formats.md "Mesh PLY"): the tetrahedron with a valid, an underexposed and
+// an overexposed vertex.
+void MeshPly(const fs::path& dir) {
+  ColouredMesh mesh;
+  for (const Eigen::Vector3d& v : fuzz::TetrahedronMesh().vertices) mesh.positions.push_back(v.cast<float>());
+  mesh.triangles = fuzz::TetrahedronMesh().triangles;
+  mesh.ResizeVertices(mesh.positions.size());
+  for (std::size_t i = 0; i < mesh.vertex_count(); ++i) {
+    mesh.normals[i] = mesh.positions[i].normalized();
+    if (!mesh.normals[i].allFinite()) mesh.normals[i] = Eigen::Vector3f::UnitZ();
+    mesh.color_state[i] = static_cast<std::uint8_t>(i % 3);
+    if (i % 3 == 0) mesh.radiance[i] = {0.5f, 0.25f, 0.125f}, mesh.rgb[i] = {200, 100, 50}, mesh.color_confidence[i] = 4;
+  }
+  mesh.comments = {"seed"};
+  WriteColouredMeshPly(dir / "tetra.ply", mesh);
+}
+
 void Ply(const fs::path& dir) {
   WritePlyMesh(dir / "tetra_binary.ply", fuzz::TetrahedronMesh(), PlyEncoding::kBinaryLittleEndian);
   WritePlyMesh(dir / "tetra_ascii.ply", fuzz::TetrahedronMesh(), PlyEncoding::kAscii);
@@ -239,7 +257,7 @@ int main(int argc, char** argv) {
     const fs::path work = fuzz::Scratch::Dir() / "seeds";
     for (const std::string& name : fuzz::FixtureImages()) fuzz::WriteFile(work / name, "");
     for (const char* target : {"crf", "vignetting", "camera_yaml", "trajectory", "sequence", "bracketed",
-                               "exposure_list", "ply", "scene", "klg"})
+                               "exposure_list", "ply", "mesh_ply", "scene", "klg"})
       fs::create_directories(out / target);
     Crf(out / "crf");
     Vignetting(out / "vignetting");
@@ -249,6 +267,7 @@ int main(int argc, char** argv) {
     Bracketed(out / "bracketed", work);
     ExposureList(out / "exposure_list", work);
     Ply(out / "ply");
+    MeshPly(out / "mesh_ply");
     SceneSeeds(out / "scene");
     Klg(out / "klg");
   } catch (const std::exception& e) {
