@@ -54,6 +54,11 @@ void AddCalibrationFlags(CLI::App& app, hdrslam::CrfCalibrationFiles& files, hdr
   app.add_option("--dilation", options.saturation_dilation_px,
                  "Pixels around an overexposed pixel excluded too (blooming), in pixels")
       ->capture_default_str()->check(CLI::Range(0, 50));
+  app.add_flag_callback("--mask-all-channels", [&options] { options.admit_cross_saturated = false; },
+                        "Where one channel is overexposed, mask the pixel's other channels at every level too. By "
+                        "default a channel with sparse levels keeps those observations (a less sensitive channel's "
+                        "shoulder); use this for a camera whose demosaicing or blooming shifts the other channels where "
+                        "one clips");
   app.add_option("--monotonicity-tolerance", options.monotonicity_tolerance,
                  "Levels a pixel may fall as the exposure grows before both observations count as outliers "
                  "(-1 = no check)")

@@ -32,14 +32,14 @@ CameraResponseModel GammaChannelsModel() {
   return model;
 }
 
-// The opt-in cross-saturated observations at sparse levels.
+// Cross-saturated observations admitted (the default) and masked (the fit before issue 21).
 CrfCalibrationOptions Admitting() {
   CrfCalibrationOptions options;
   options.admit_cross_saturated = true;
   return options;
 }
 
-// The fit before issue 21's sparse-level work (today's default).
+// The fit before issue 21's sparse-level work.
 CrfCalibrationOptions Before() {
   CrfCalibrationOptions options;
   options.admit_cross_saturated = false;
@@ -81,22 +81,25 @@ bool Masked(const std::vector<cv::Mat>& masks, int k, int y, int x, int c) {
   return masks[k].at<std::uint8_t>(y, x) >> c & 1;
 }
 
-TEST(CrossSaturated, AdmittedOnlyAtSparseLevelsOfAChannelThatIsNotItselfOverexposed) {
+// Blue has candidates (masked only by red's overexposure) on level 240, which no unmasked blue pixel has: it
+// takes them back at every level, 100 included; green's candidates all lie on its one dense level (100), so green
+// keeps the strict mask.
+TEST(CrossSaturated, AdmittedAtEveryLevelOfAChannelWithCandidatesOnASparseLevel) {
   const std::vector<cv::Mat> images = CrossSaturatedImages();
   CrfCalibrationOptions options;
   std::vector<cv::Mat> masks = crf_internal::SaturationMasks(images, 254, 0);
   const std::array<int, 3> admitted = crf_internal::AdmitCrossSaturated(images, masks, 1, 254, 0, options);
   for (int k = 0; k < 3; ++k) {
     EXPECT_FALSE(Masked(masks, k, 10, 10, 2)) << "blue at 240, a sparse level: admitted";
-    EXPECT_TRUE(Masked(masks, k, 40, 10, 2)) << "blue at 100, a dense level: stays masked";
-    EXPECT_TRUE(Masked(masks, k, 10, 10, 1)) << "green at 100, a dense level: stays masked";
+    EXPECT_FALSE(Masked(masks, k, 40, 10, 2)) << "blue at 100, a dense level of a channel admitted: admitted";
+    EXPECT_TRUE(Masked(masks, k, 10, 10, 1)) << "green has no candidate on a sparse level: stays masked";
     EXPECT_TRUE(Masked(masks, k, 10, 10, 0)) << "red is itself overexposed";
     EXPECT_TRUE(Masked(masks, k, 5, 5, 2)) << "blue is itself overexposed";
     EXPECT_FALSE(Masked(masks, k, 10, 40, 2)) << "never masked";
   }
   EXPECT_EQ(admitted[0], 0);
   EXPECT_EQ(admitted[1], 0);
-  EXPECT_EQ(admitted[2], 3 * (32 * 32 - 1));
+  EXPECT_EQ(admitted[2], 3 * (64 * 32 - 1));  // the left half less (5, 5), where blue is overexposed
 }
 
 TEST(CrossSaturated, ObservationsNextToTheChannelsOwnOverexposureStayMasked) {

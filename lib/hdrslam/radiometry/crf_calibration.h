@@ -1,8 +1,9 @@
 // Radiometric response (CRF) calibration from an exposure stack of a static scene (section 2.1, Debevec &
 // Malik): per channel, the log inverse response g(I) = log U(I) over the valid levels and one log irradiance
 // per sampled pixel, fitted with Ceres under a robust loss and a second-difference smoothness prior. Levels with
-// few samples (toe, shoulder) are carried by a Mitsunaga-Nayar polynomial inverse response, blended in with a
-// weight and an order chosen by cross-validation on held-out pixels (crf_sparse_levels.cc).
+// few samples (toe, shoulder) keep a less sensitive channel's observations where another channel clips, and the
+// prior carries what stays sparse; opt-in models chosen on held-out pixels (a bound on the prior, a
+// Mitsunaga-Nayar polynomial blend: crf_grouped_fit.cc, crf_sparse_levels.cc) are measured in docs/calibration.md.
 #pragma once
 
 #include <array>
@@ -25,13 +26,13 @@ struct CrfCalibrationOptions {
   int valid_min = -1;
   int valid_max = -1;
   int saturation_dilation_px = 2;  // pixels around an overexposed pixel also excluded (blooming), per image
-  // An overexposed channel masks every channel of the pixel (blooming, demosaicing). Opt-in: at the levels where
-  // a channel's own observations are sparse (SparseLevelThreshold: the shoulder of a less sensitive channel, which
-  // it reaches mostly where the others are overexposed), admit its observations that are masked only because of
-  // another channel (it is itself neither overexposed nor next to it). Off by default: on crf_bench it fixes the
-  // sparse blue shoulders (gamma-channels 23.1% -> 0.27% of range) but costs three log and sRGB curves 0.13-0.14%
-  // (log-wb and log-channels then miss the goal; docs/results.md section 3).
-  bool admit_cross_saturated = false;
+  // An overexposed channel masks every channel of the pixel (blooming, demosaicing), except: a channel that has
+  // such observations (masked only because of another channel; it is itself neither overexposed nor next to it)
+  // on one of its sparse levels (SparseLevelThreshold; typically the shoulder of a less sensitive channel, which
+  // it reaches mostly where the others are overexposed) takes them back at every level.
+  // crf_bench: worst case 23.1% -> 5.7% of range, goal met on 25 of 32 curves instead of 22 (docs/results.md
+  // section 3). false for a camera whose demosaicing couples the channels where one clips (docs/calibration.md).
+  bool admit_cross_saturated = true;
   // A level that falls by more than this as the exposure grows marks both observations as outliers
   // (moving objects, glitches); -1 = no check.
   int monotonicity_tolerance = 6;

@@ -35,10 +35,11 @@ std::vector<cv::Mat> SaturationMasks(const std::vector<cv::Mat>& images, int val
 // 10% of the median level's).
 double SparseLevelThreshold(const std::vector<double>& counts, int lo, int hi, const CrfCalibrationOptions& options);
 
-// At the levels where a channel's own observations under the saturation masks are sparse (the shoulder of a less
-// sensitive channel, reached mostly where the others are overexposed), clears the channel's bit where it was set
-// only because another channel is overexposed: the channel itself is neither overexposed nor within dilation_px of
-// it. Call on the saturation masks alone. Returns per channel the observations admitted.
+// The candidates of a channel are its observations masked only because another channel of the pixel is
+// overexposed: the channel itself is neither overexposed nor within dilation_px of it. For a channel with candidates
+// on a level where its own observations under the saturation masks are sparse (the shoulder of a less sensitive
+// channel, reached mostly where the others are overexposed), clears the channel's bit at every candidate, whatever
+// its level. Call on the saturation masks alone. Returns per channel the observations admitted.
 std::array<int, 3> AdmitCrossSaturated(const std::vector<cv::Mat>& images, std::vector<cv::Mat>& masks, int lo,
                                        int hi, int dilation_px, const CrfCalibrationOptions& options);
 

@@ -79,31 +79,50 @@ std::array<int, 3> AdmitCrossSaturated(const std::vector<cv::Mat>& images, std::
       for (int c = 0; c < 3; ++c)
         if (!(mask[p] >> c & 1) && rgb[p][c] >= lo && rgb[p][c] <= hi) counts[c][rgb[p][c]] += 1.0;
   }
-  std::array<std::array<bool, kLevels>, 3> sparse{};
-  for (int c = 0; c < 3; ++c) {
-    const double below = SparseLevelThreshold(counts[c], lo, hi, options);
-    for (int level = lo; level <= hi; ++level) sparse[c][level] = counts[c][level] < below;
-  }
-  std::array<int, 3> admitted{};
+  // The candidates: per image and pixel, the channels masked only because another channel is overexposed (the
+  // channel itself is neither overexposed nor next to it: blooming keeps those masked), and their levels.
   const cv::Mat kernel = dilation_px > 0 ? cv::getStructuringElement(
                                                cv::MORPH_ELLIPSE, cv::Size(2 * dilation_px + 1, 2 * dilation_px + 1))
                                          : cv::Mat();
+  std::vector<cv::Mat> candidates(images.size());
+  std::array<std::vector<double>, 3> cross;
+  for (auto& channel : cross) channel.assign(kLevels, 0.0);
   for (std::size_t k = 0; k < images.size(); ++k) {
-    // Where each channel is itself overexposed or next to it (blooming): those stay masked.
     std::vector<cv::Mat> planes;
     cv::split(images[k], planes);
-    std::array<cv::Mat, 3> own;
-    for (int c = 0; c < 3; ++c) {
-      own[c] = planes[c] > hi;
-      if (!kernel.empty()) cv::dilate(own[c], own[c], kernel);
-    }
+    candidates[k] = cv::Mat::zeros(images[k].size(), CV_8UC1);
+    auto* candidate = candidates[k].ptr<std::uint8_t>();
     const auto* rgb = images[k].ptr<cv::Vec3b>();
-    auto* mask = masks[k].ptr<std::uint8_t>();
+    const auto* mask = masks[k].ptr<std::uint8_t>();
     for (int c = 0; c < 3; ++c) {
-      const auto* own_c = own[c].ptr<std::uint8_t>();
+      cv::Mat own = planes[c] > hi;
+      if (!kernel.empty()) cv::dilate(own, own, kernel);
+      const auto* own_c = own.ptr<std::uint8_t>();
       for (int p = 0; p < num_pixels; ++p) {
         const int level = rgb[p][c];
-        if ((mask[p] >> c & 1) && !own_c[p] && level >= lo && level <= hi && sparse[c][level]) {
+        if ((mask[p] >> c & 1) && !own_c[p] && level >= lo && level <= hi) {
+          candidate[p] |= static_cast<std::uint8_t>(1 << c);
+          cross[c][level] += 1.0;
+        }
+      }
+    }
+  }
+  // A channel that has candidates on one of its sparse levels takes them back at every level, not only at the
+  // sparse ones: admitted at some levels and masked at their neighbours, they would skew which levels a pass-2
+  // group of equal irradiance hits at an exposure (its members at an admitted level kept, those one level up
+  // dropped), and that bias cost the log curves up to 0.14% of range where their counts alternate by level.
+  std::array<bool, 3> admit{};
+  for (int c = 0; c < 3; ++c) {
+    const double below = SparseLevelThreshold(counts[c], lo, hi, options);
+    for (int level = lo; level <= hi; ++level) admit[c] = admit[c] || (counts[c][level] < below && cross[c][level] > 0);
+  }
+  std::array<int, 3> admitted{};
+  for (std::size_t k = 0; k < images.size(); ++k) {
+    const auto* candidate = candidates[k].ptr<std::uint8_t>();
+    auto* mask = masks[k].ptr<std::uint8_t>();
+    for (int p = 0; p < num_pixels; ++p) {
+      for (int c = 0; c < 3; ++c) {
+        if (admit[c] && (candidate[p] >> c & 1)) {
           mask[p] &= static_cast<std::uint8_t>(~(1 << c));
           ++admitted[c];
         }
