@@ -274,6 +274,7 @@ int main(int argc, char** argv) {
   ReconstructionOptions off;
   off.world = WorldFrame::kGroundTruth;
   off.slam.initial_exposure_ms = c.fixed_exposure_ms;
+  off.slam.photometric_without_exposure = hide_exposure;  // the opt-in the hidden-exposure figures were taken with
   off.loop_closure.enabled = false;
   off.overwrite = true;  // --keep DIR may hold an earlier run's
   ReconstructionOptions on = off;

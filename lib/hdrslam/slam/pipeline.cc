@@ -100,7 +100,8 @@ FrameReport DenseSlam::Process(const RgbdInput& input, const Eigen::Isometry3d* 
 
   // Tracking (section 4.3) against the prediction at the last accepted pose; then, for a frame recorded without
   // its exposure, the exposure (HDRFusion), timed with tracking.
-  if (!frame.exposure_known && options_.preprocess.rectify && frames_fused_ > 0 && !given_pose) {
+  if (options_.photometric_without_exposure && !frame.exposure_known && options_.preprocess.rectify &&
+      frames_fused_ > 0 && !given_pose) {
     TrackWithoutExposure(&frame, &report);
   } else {
     report.tracking = Track(frame, given_pose);

@@ -31,6 +31,12 @@ struct SlamOptions {
   MapExposureOptions exposure_control;        // the map-aware controller (section 5)
   ExposureEstimationOptions exposure_estimation;  // frames without a known exposure
   double initial_exposure_ms = 10.0;          // the controller's first request
+  // Frames without a recorded exposure: false = tracked by geometry, then the exposure estimated at that pose;
+  // true = taken at the latest estimate and tracked with the photometric term, the exposure re-estimated and the
+  // frame re-tracked up to 4 rounds (DenseSlam::TrackWithoutExposure). Opt-in: it keeps the simulated circuit
+  // along a wall from sliding (300 frames: 78.0 -> 6.3 cm), but on the 50 real Kinect frames it doubles the ATE
+  // (6.05 -> 12.30 mm) and costs 1.5x tracking time (docs/reconstruct.md).
+  bool photometric_without_exposure = false;
   bool Check() const;  // checks every nested options struct
 };
 
