@@ -91,7 +91,7 @@ Run RunOnce(const std::vector<StreamFrame>& frames, const CameraInfo& camera, co
   run.cpu_ms = 1e3 * static_cast<double>(cpu) / CLOCKS_PER_SEC / n;
   run.mean_ms = {sum.preprocess / n, sum.track / n, sum.fuse / n, sum.predict / n, sum.control / n, sum.total / n};
   run.iterations = tracked > 0 ? static_cast<double>(iterations) / tracked : 0.0;
-  run.surfels = slam.map().size();
+  run.surfels = slam.map().live();
   run.bytes_per_surfel = static_cast<double>(slam.map().capacity_bytes()) / std::max<std::size_t>(run.surfels, 1);
   run.chunk_bytes_per_surfel = static_cast<double>(slam.map().bookkeeping_bytes()) / std::max<std::size_t>(run.surfels, 1);
   run.ate_rmse_m = EvaluateTrajectory(run.trajectory, truth).ate_m.rmse;

@@ -61,10 +61,11 @@ struct RunResult {
 
 void Collect(const DenseSlam& slam, RunResult* run) {
   const SurfelMap& map = slam.map();
-  run->surfels = map.size();
-  run->bytes_per_surfel = static_cast<double>(map.capacity_bytes()) / std::max<std::size_t>(map.size(), 1);
-  run->chunk_bytes_per_surfel = static_cast<double>(map.bookkeeping_bytes()) / std::max<std::size_t>(map.size(), 1);
+  run->surfels = map.live();
+  run->bytes_per_surfel = static_cast<double>(map.capacity_bytes()) / std::max<std::size_t>(map.live(), 1);
+  run->chunk_bytes_per_surfel = static_cast<double>(map.bookkeeping_bytes()) / std::max<std::size_t>(map.live(), 1);
   for (std::size_t i = 0; i < map.size(); ++i) {
+    if (!map.alive(i)) continue;  // a tombstone (deferred compaction)
     run->all_positions.emplace_back(map.x[i], map.y[i], map.z[i]);
     run->all_valid.push_back(map.colour[i].valid() ? 1 : 0);
     if (map.weight[i] < slam.options().fusion.stable_weight) continue;
@@ -150,7 +151,7 @@ void RepeatLastFrame(const DenseSlam& slam, const SurfelMap& before, const RgbdI
   }
   std::printf("last frame (%zu surfels, %d in view) repeated %d times: FuseFrame min %.2f ms, median %.2f ms; "
               "PredictView min %.2f ms, median %.2f ms\n",
-              slam.map().size(), prediction.surfels_in_view, g_repeat_last,
+              slam.map().live(), prediction.surfels_in_view, g_repeat_last,
               *std::min_element(fuse_ms.begin(), fuse_ms.end()), Median(fuse_ms),
               *std::min_element(predict_ms.begin(), predict_ms.end()), Median(predict_ms));
 }
