@@ -134,6 +134,19 @@ ExposureEstimate ExposureEstimator::EstimateAndApply(const Eigen::Isometry3d& wo
   return estimate;
 }
 
+ExposureEstimate ExposureEstimator::Reestimate(const Eigen::Isometry3d& world_from_camera,
+                                               const ModelPrediction& prediction, Frame* frame) {
+  ExposureEstimate estimate = Estimate(*frame, world_from_camera, prediction, options_, workspace_.get());
+  estimate.exposure_ms *= frame->exposure_ms;
+  estimate.ok = estimate.ok && estimate.exposure_ms >= options_.min_exposure_ms &&
+                estimate.exposure_ms <= options_.max_exposure_ms;
+  if (estimate.ok) {
+    ApplyExposure(estimate.exposure_ms, frame);
+    last_exposure_ms_ = estimate.exposure_ms;
+  }
+  return estimate;
+}
+
 void ApplyExposure(double exposure_ms, Frame* frame) {
   HDRSLAM_CHECK(std::isfinite(exposure_ms) && exposure_ms > 0.0, "exposure {} ms must be > 0", exposure_ms);
   const double factor = exposure_ms / frame->exposure_ms;  // relative to what the frame was rectified with

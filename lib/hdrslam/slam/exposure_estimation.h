@@ -47,6 +47,12 @@ class ExposureEstimator {
   // before any), so the map keeps growing. The first frame of the map defines the unit: 1 ms, frame unchanged.
   ExposureEstimate EstimateAndApply(const Eigen::Isometry3d& world_from_camera, const ModelPrediction& prediction,
                                     bool first_frame, Frame* frame);
+  // The exposure of `frame`, already rectified at frame->exposure_ms, at `world_from_camera`: applied, and kept as
+  // the latest estimate, when it lies within [min_exposure_ms, max_exposure_ms] (the estimate's ratio measured
+  // against the model is t / frame->exposure_ms). For re-estimating a frame while its pose is refined.
+  ExposureEstimate Reestimate(const Eigen::Isometry3d& world_from_camera, const ModelPrediction& prediction,
+                              Frame* frame);
+  double last_exposure_ms() const { return last_exposure_ms_; }  // the latest good estimate (1 ms before any)
 
  private:
   ExposureEstimationOptions options_;

@@ -159,18 +159,19 @@ void DenseSlam::EstimateExposure(const TrackingResult& tracking, Frame* frame, F
 // photometric tracking fails (a large exposure step), geometry alone places it, as before.
 void DenseSlam::TrackWithoutExposure(Frame* frame, FrameReport* report) {
   report->exposure_estimated = true;
-  ApplyExposure(prior_exposure_ms_, frame);
+  ApplyExposure(exposure_estimator_.last_exposure_ms(), frame);
   frame->exposure_known = true;  // while it is tracked: the tracker then uses its photometric term
   TrackingResult tracking = tracker_.Track(*frame, prediction_, world_from_camera_);
   ExposureEstimate estimate;
   if (tracking.ok) {
-    estimate = Reestimate(tracking.world_from_camera, frame);
+    estimate = exposure_estimator_.Reestimate(tracking.world_from_camera, prediction_, frame);
     for (int round = 0; round < kExposureRounds && estimate.ok; ++round) {
       const double before_ms = frame->exposure_ms;
       const TrackingResult refined = tracker_.Track(*frame, prediction_, tracking.world_from_camera);
       if (!refined.ok) break;
       tracking = refined;
-      const ExposureEstimate again = Reestimate(tracking.world_from_camera, frame);
+      const ExposureEstimate again =
+          exposure_estimator_.Reestimate(tracking.world_from_camera, prediction_, frame);
       if (!again.ok) break;
       estimate = again;
       if (std::abs(std::log2(frame->exposure_ms / before_ms)) < 0.002) break;  // converged
@@ -179,25 +180,12 @@ void DenseSlam::TrackWithoutExposure(Frame* frame, FrameReport* report) {
   frame->exposure_known = false;
   if (!tracking.ok) {  // geometry alone, then the exposure at its pose
     tracking = tracker_.Track(*frame, prediction_, world_from_camera_);
-    if (tracking.ok) estimate = Reestimate(tracking.world_from_camera, frame);
+    if (tracking.ok) estimate = exposure_estimator_.Reestimate(tracking.world_from_camera, prediction_, frame);
   }
-  if (estimate.ok) prior_exposure_ms_ = frame->exposure_ms;
   report->tracking = tracking;
   report->exposure_estimate = estimate;
   report->exposure_ms = frame->exposure_ms;
   report->gain = frame->gain;
-}
-
-// The exposure of `frame` (rectified at frame->exposure_ms) at `world_from_camera`, applied when plausible: the
-// ratio measured against the model is t / frame->exposure_ms.
-ExposureEstimate DenseSlam::Reestimate(const Eigen::Isometry3d& world_from_camera, Frame* frame) {
-  ExposureEstimate estimate =
-      hdrslam::EstimateExposure(*frame, world_from_camera, prediction_, options_.exposure_estimation);
-  estimate.exposure_ms *= frame->exposure_ms;
-  estimate.ok = estimate.ok && estimate.exposure_ms >= options_.exposure_estimation.min_exposure_ms &&
-                estimate.exposure_ms <= options_.exposure_estimation.max_exposure_ms;
-  if (estimate.ok) ApplyExposure(estimate.exposure_ms, frame);
-  return estimate;
 }
 
 // The index map comes from the candidates the predictor kept at the previous frame (the map has not changed

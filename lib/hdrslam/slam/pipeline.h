@@ -109,7 +109,6 @@ class DenseSlam {
   TrackingResult Track(const Frame& frame, const Eigen::Isometry3d* given_pose);
   void EstimateExposure(const TrackingResult& tracking, Frame* frame, FrameReport* report);
   void TrackWithoutExposure(Frame* frame, FrameReport* report);
-  ExposureEstimate Reestimate(const Eigen::Isometry3d& world_from_camera, Frame* frame);
   void Fuse(const Frame& frame, FrameReport* report);
 
   SlamOptions options_;
@@ -126,7 +125,6 @@ class DenseSlam {
   int frames_processed_ = 0;
   int frames_fused_ = 0;
   int last_fused_frame_ = 0;  // frame index of the latest fused frame
-  double prior_exposure_ms_ = 1.0;  // without recorded exposures: the latest estimate (map units)
 };
 
 }  // namespace hdrslam
